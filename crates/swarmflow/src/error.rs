@@ -1,0 +1,61 @@
+//! Errors of the core, as data: every variant carries the numbers.
+
+use thiserror::Error;
+
+/// Why a flow field could not be built.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[non_exhaustive]
+pub enum FlowError {
+    /// A parameter out of its range.
+    #[error("{what}: {message}")]
+    InvalidParameter {
+        /// What the parameter belongs to.
+        what: String,
+        /// What is wrong and what is allowed.
+        message: String,
+    },
+    /// Two obstacles' flow cylinders overlap or touch.
+    #[error("obstacles {first} and {second} overlap: their centres are {distance} apart, less than or equal to the sum of their radii {radii}")]
+    Overlap {
+        /// Index of the first obstacle.
+        first: usize,
+        /// Index of the second obstacle.
+        second: usize,
+        /// Distance between the centres.
+        distance: f64,
+        /// Sum of the radii.
+        radii: f64,
+    },
+    /// A sink lies inside (or on) an obstacle's flow cylinder.
+    #[error("sink {sink} is inside obstacle {obstacle}: {distance} from its centre, radius {radius}")]
+    SinkInsideObstacle {
+        /// Index of the sink.
+        sink: usize,
+        /// Index of the obstacle.
+        obstacle: usize,
+        /// Distance of the sink from the centre.
+        distance: f64,
+        /// Radius of the obstacle.
+        radius: f64,
+    },
+    /// The exact method's iteration did not settle.
+    #[error("the exact flow's iteration did not converge after {sweeps} sweeps; obstacles may be nearly touching: use method = \"thresholded\" or \"superposed\", or move them apart")]
+    ExactDiverged {
+        /// Sweeps done.
+        sweeps: usize,
+    },
+    /// The exact method could not reach its tolerance.
+    #[error("the exact flow cannot reach the boundary tolerance 1e-10 within {terms} Laurent terms per obstacle (best residual {residual:.2e}): obstacles {first} and {second} are only {gap} apart; move them apart or use method = \"thresholded\"")]
+    ExactNotConverged {
+        /// Best relative normal velocity reached.
+        residual: f64,
+        /// Terms used.
+        terms: usize,
+        /// Closest pair, first.
+        first: usize,
+        /// Closest pair, second.
+        second: usize,
+        /// Their gap.
+        gap: f64,
+    },
+}

@@ -1,0 +1,412 @@
+//! The exact flow past several circles (MODEL.md section 3, `exact`).
+//!
+//! The superposed potential `f + sum_k (I_k[f] + V_k)` makes circle `k` a
+//! streamline of `f + I_k[f] + V_k`, but the other obstacles' terms still
+//! cross it. We add to each obstacle a Laurent series
+//!
+//! `W_k(z) = sum_{n=1..P_k} c_kn (a_k / (z - b_k))^n`
+//!
+//! and choose the coefficients by iterated reflections (block Gauss-Seidel):
+//! on circle `k`, write the radial velocity of everything that is not
+//! obstacle `k`'s own as a Fourier series `Re(sum_m e_m e^{i m theta})`
+//! (only `m >= 1` appears, because those terms are analytic inside disk `k`);
+//! the own series adds `Re(-sum_n n c_kn e^{-i n theta})`, so `c_kn =
+//! conj(e_n) / n` cancels it exactly. Sweeping over the obstacles converges
+//! geometrically for separated disks. `P_k` comes from the distance of disk
+//! `k`'s centre to the nearest other disk (where the series' singularities
+//! lie), and is doubled until the largest normal velocity on any boundary,
+//! measured on points between the collocation points, is below `1e-10 S`.
+//!
+//! Everything here is linear in the free stream and the circulations, so the
+//! escape vortex's time-varying part is a second set of coefficients for
+//! unit amplitude, scaled by `sin(omega t)` at evaluation.
+
+use super::circle_theorem::image_dw;
+use super::{Field, FreeStream, Obstacle};
+use crate::error::FlowError;
+use num_complex::Complex64;
+use std::f64::consts::TAU;
+
+/// The tolerance on boundary normal velocity, relative to the speed scale.
+pub const TOLERANCE: f64 = 1e-10;
+const TARGET: f64 = 1e-11;
+const MAX_TERMS: usize = 1024;
+const MAX_SWEEPS: usize = 4000;
+
+/// What the exact solve did: how it may be trusted.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExactReport {
+    /// The largest number of Laurent terms of any obstacle.
+    pub max_terms: usize,
+    /// The total number of terms over all obstacles (the cost per evaluation).
+    pub total_terms: usize,
+    /// Gauss-Seidel sweeps of the last refinement.
+    pub sweeps: usize,
+    /// The largest boundary normal velocity found, relative to the speed scale.
+    pub residual: f64,
+}
+
+#[derive(Debug, Clone)]
+pub(super) struct Corrections {
+    /// Offsets into `c0` / `cesc` per obstacle (len = obstacles + 1).
+    offsets: Vec<usize>,
+    /// Coefficients for the free stream and the constant circulations.
+    c0: Vec<Complex64>,
+    /// Coefficients for the escape vortex at unit `sin(omega t)` (empty without escape).
+    cesc: Vec<Complex64>,
+    pub(super) report: ExactReport,
+}
+
+impl Corrections {
+    #[inline]
+    fn series(&self, k: usize, s: f64) -> (&[Complex64], Option<(&[Complex64], f64)>) {
+        let r = self.offsets[k]..self.offsets[k + 1];
+        let esc = if self.cesc.is_empty() || s == 0.0 {
+            None
+        } else {
+            Some((&self.cesc[r.clone()], s))
+        };
+        (&self.c0[r], esc)
+    }
+
+    /// `sum_k W_k'(z)`.
+    #[inline]
+    pub(super) fn dw(&self, obstacles: &[Obstacle], z: Complex64, s: f64) -> Complex64 {
+        let mut d = Complex64::new(0.0, 0.0);
+        for (k, o) in obstacles.iter().enumerate() {
+            let (c, esc) = self.series(k, s);
+            let r = z - o.center;
+            let q = o.radius / r;
+            let mut h = horner_dw(c, q);
+            if let Some((e, s)) = esc {
+                h += s * horner_dw(e, q);
+            }
+            d -= h / r;
+        }
+        d
+    }
+
+    /// `sum_k W_k''(z)`.
+    pub(super) fn d2w(&self, obstacles: &[Obstacle], z: Complex64, s: f64) -> Complex64 {
+        let mut d = Complex64::new(0.0, 0.0);
+        for (k, o) in obstacles.iter().enumerate() {
+            let (c, esc) = self.series(k, s);
+            let r = z - o.center;
+            let q = o.radius / r;
+            let weighted = |c: &[Complex64]| {
+                let mut acc = Complex64::new(0.0, 0.0);
+                for (i, cn) in c.iter().enumerate().rev() {
+                    let n = (i + 1) as f64;
+                    acc = (acc + n * (n + 1.0) * cn) * q;
+                }
+                acc
+            };
+            let mut h = weighted(c);
+            if let Some((e, s)) = esc {
+                h += s * weighted(e);
+            }
+            d += h / (r * r);
+        }
+        d
+    }
+
+    /// `sum_k W_k(z)`.
+    pub(super) fn w(&self, obstacles: &[Obstacle], z: Complex64, s: f64) -> Complex64 {
+        let mut w = Complex64::new(0.0, 0.0);
+        for (k, o) in obstacles.iter().enumerate() {
+            let (c, esc) = self.series(k, s);
+            let q = o.radius / (z - o.center);
+            let plain = |c: &[Complex64]| {
+                let mut acc = Complex64::new(0.0, 0.0);
+                for cn in c.iter().rev() {
+                    acc = (acc + cn) * q;
+                }
+                acc
+            };
+            w += plain(c);
+            if let Some((e, s)) = esc {
+                w += s * plain(e);
+            }
+        }
+        w
+    }
+}
+
+/// `sum_n n c_n q^n` by Horner's rule.
+#[inline]
+fn horner_dw(c: &[Complex64], q: Complex64) -> Complex64 {
+    let mut acc = Complex64::new(0.0, 0.0);
+    for (i, cn) in c.iter().enumerate().rev() {
+        acc = (acc + (i + 1) as f64 * cn) * q;
+    }
+    acc
+}
+
+/// The known part of obstacle `j`'s terms: its image of the free stream (if
+/// `free` is given) and its vortex of strength `circ[j]`.
+#[inline]
+fn known_dw(free: Option<&FreeStream>, o: &Obstacle, circ: f64, z: Complex64) -> Complex64 {
+    let r = z - o.center;
+    let mut d = Complex64::new(0.0, circ) / r;
+    if let Some(f) = free {
+        d += image_dw(f, z, o.center, o.radius * o.radius);
+    }
+    d
+}
+
+struct Problem<'a> {
+    obstacles: &'a [Obstacle],
+    free: Option<&'a FreeStream>,
+    circ: Vec<f64>,
+    /// Scale of the coefficients: speed scale times radius.
+    scale: f64,
+}
+
+/// Solves for the coefficients at given term counts; returns them and the sweeps.
+fn gauss_seidel(p: &Problem, terms: &[usize]) -> Result<(Vec<usize>, Vec<Complex64>, usize), FlowError> {
+    let n_obs = p.obstacles.len();
+    let mut offsets = Vec::with_capacity(n_obs + 1);
+    offsets.push(0);
+    for &t in terms {
+        offsets.push(offsets.last().unwrap() + t);
+    }
+    let mut c = vec![Complex64::new(0.0, 0.0); *offsets.last().unwrap()];
+    // Collocation: M_k = 2 P_k + 8 equally spaced points on circle k.
+    struct Circle {
+        m: usize,
+        points: Vec<Complex64>,
+        /// a_k e^{i theta_m}
+        radial: Vec<Complex64>,
+        /// e^{-2 pi i j / M}
+        roots: Vec<Complex64>,
+        known: Vec<Complex64>,
+    }
+    let circles: Vec<Circle> = p
+        .obstacles
+        .iter()
+        .enumerate()
+        .map(|(k, o)| {
+            let m = 2 * terms[k] + 8;
+            let radial: Vec<Complex64> = (0..m)
+                .map(|j| Complex64::from_polar(o.radius, TAU * j as f64 / m as f64))
+                .collect();
+            let points: Vec<Complex64> = radial.iter().map(|r| o.center + r).collect();
+            let roots = (0..m)
+                .map(|j| Complex64::from_polar(1.0, -TAU * j as f64 / m as f64))
+                .collect();
+            let known = points
+                .iter()
+                .zip(&radial)
+                .map(|(&z, &rad)| {
+                    let mut d = Complex64::new(0.0, 0.0);
+                    for (j, oj) in p.obstacles.iter().enumerate() {
+                        if j != k {
+                            d += known_dw(p.free, oj, p.circ[j], z);
+                        }
+                    }
+                    d * rad
+                })
+                .collect();
+            Circle {
+                m,
+                points,
+                radial,
+                roots,
+                known,
+            }
+        })
+        .collect();
+    let mut h = Vec::new();
+    let mut last_change = f64::INFINITY;
+    let mut stalled = 0;
+    for sweep in 1..=MAX_SWEEPS {
+        let mut change: f64 = 0.0;
+        for k in 0..n_obs {
+            let circle = &circles[k];
+            h.clear();
+            for (idx, &z) in circle.points.iter().enumerate() {
+                let mut d = Complex64::new(0.0, 0.0);
+                for (j, oj) in p.obstacles.iter().enumerate() {
+                    if j != k {
+                        let r = z - oj.center;
+                        let q = oj.radius / r;
+                        d -= horner_dw(&c[offsets[j]..offsets[j + 1]], q) / r;
+                    }
+                }
+                h.push(circle.known[idx] + d * circle.radial[idx]);
+            }
+            let inv_m = 1.0 / circle.m as f64;
+            let scale = p.scale * p.obstacles[k].radius;
+            for n in 1..=terms[k] {
+                let mut e = Complex64::new(0.0, 0.0);
+                for (idx, hv) in h.iter().enumerate() {
+                    e += hv * circle.roots[(n * idx) % circle.m];
+                }
+                let new = (e * inv_m).conj() / n as f64;
+                let slot = &mut c[offsets[k] + n - 1];
+                change = change.max((new - *slot).norm() / scale);
+                *slot = new;
+            }
+        }
+        if !change.is_finite() {
+            return Err(FlowError::ExactDiverged { sweeps: sweep });
+        }
+        if change < 1e-16 {
+            return Ok((offsets, c, sweep));
+        }
+        // Round-off floor: the change stops shrinking.
+        if change >= 0.5 * last_change {
+            stalled += 1;
+            if stalled > 20 && change < 1e-12 {
+                return Ok((offsets, c, sweep));
+            }
+        } else {
+            stalled = 0;
+        }
+        last_change = change;
+    }
+    Err(FlowError::ExactDiverged { sweeps: MAX_SWEEPS })
+}
+
+/// The largest normal velocity on any circle, between the collocation
+/// points, relative to `speed`.
+fn residual(field: &Field, terms: &[usize], speed: f64) -> f64 {
+    let mut worst: f64 = 0.0;
+    for (k, o) in field.obstacles().iter().enumerate() {
+        let m = 4 * (2 * terms[k] + 8) + 3;
+        for j in 0..m {
+            let theta = TAU * (j as f64 + 0.5) / m as f64;
+            let n = Complex64::from_polar(1.0, theta);
+            let z = o.center + o.radius * n;
+            for t in residual_times(field) {
+                let radial = (n * field.dw(z, t)).re;
+                worst = worst.max(radial.abs() / speed);
+            }
+        }
+    }
+    worst
+}
+
+fn residual_times(field: &Field) -> impl Iterator<Item = f64> {
+    // With escape the field is linear in sin(omega t): check sin = 0 and 1.
+    let times: &[f64] = match field.spec.escape {
+        Some(e) if e.omega != 0.0 => &[0.0, f64::NAN],
+        _ => &[0.0],
+    };
+    let omega = field.spec.escape.map_or(1.0, |e| e.omega);
+    times.iter().map(move |&t| {
+        if t.is_nan() {
+            std::f64::consts::FRAC_PI_2 / omega
+        } else {
+            t
+        }
+    })
+}
+
+/// Initial term counts from the geometry: the series of disk `k` decays like
+/// `rho^n`, `rho = a_k / (distance to the nearest other disk's far side)`.
+fn initial_terms(obstacles: &[Obstacle]) -> Vec<usize> {
+    obstacles
+        .iter()
+        .enumerate()
+        .map(|(k, o)| {
+            let nearest = obstacles
+                .iter()
+                .enumerate()
+                .filter(|&(j, _)| j != k)
+                .map(|(_, p)| (o.center - p.center).norm() - p.radius)
+                .fold(f64::INFINITY, f64::min);
+            let rho = o.radius / nearest;
+            let n = (-37.0 / rho.ln()).ceil();
+            if n.is_finite() && n >= 0.0 { (n as usize).max(4) } else { usize::MAX }
+        })
+        .collect()
+}
+
+pub(super) fn solve(field: &Field) -> Result<Corrections, FlowError> {
+    let obstacles = field.obstacles();
+    let speed = field.speed_scale().filter(|s| *s > 0.0).unwrap_or_else(|| {
+        obstacles
+            .iter()
+            .map(|o| o.circulation.abs() / o.radius)
+            .fold(0.0, f64::max)
+            .max(field.escape_amplitude.iter().map(|k| k.abs()).fold(0.0, f64::max))
+            .max(f64::MIN_POSITIVE)
+    });
+    let mut terms = initial_terms(obstacles);
+    if terms.iter().any(|&t| t > MAX_TERMS) {
+        let (first, second, gap) = closest_pair(obstacles);
+        return Err(FlowError::ExactNotConverged {
+            residual: f64::INFINITY,
+            terms: MAX_TERMS,
+            first,
+            second,
+            gap,
+        });
+    }
+    loop {
+        let base = Problem {
+            obstacles,
+            free: Some(field.free_stream()),
+            circ: obstacles.iter().map(|o| o.circulation).collect(),
+            scale: speed,
+        };
+        let (offsets, c0, sweeps) = gauss_seidel(&base, &terms)?;
+        let cesc = if field.escape_amplitude.is_empty() {
+            Vec::new()
+        } else {
+            let esc = Problem {
+                obstacles,
+                free: None,
+                circ: field.escape_amplitude.clone(),
+                scale: speed,
+            };
+            gauss_seidel(&esc, &terms)?.1
+        };
+        let max_terms = *terms.iter().max().unwrap_or(&0);
+        let mut corr = Corrections {
+            offsets,
+            c0,
+            cesc,
+            report: ExactReport {
+                max_terms,
+                total_terms: terms.iter().sum(),
+                sweeps,
+                residual: 0.0,
+            },
+        };
+        let mut probe = field.clone();
+        probe.exact = Some(corr.clone());
+        let res = residual(&probe, &terms, speed);
+        corr.report.residual = res;
+        if res < TARGET {
+            return Ok(corr);
+        }
+        if max_terms >= MAX_TERMS {
+            let (first, second, gap) = closest_pair(obstacles);
+            return Err(FlowError::ExactNotConverged {
+                residual: res,
+                terms: max_terms,
+                first,
+                second,
+                gap,
+            });
+        }
+        for t in &mut terms {
+            *t = (*t * 2).min(MAX_TERMS);
+        }
+    }
+}
+
+fn closest_pair(obstacles: &[Obstacle]) -> (usize, usize, f64) {
+    let mut best = (0, 0, f64::INFINITY);
+    for (i, a) in obstacles.iter().enumerate() {
+        for (j, b) in obstacles.iter().enumerate().skip(i + 1) {
+            let gap = (a.center - b.center).norm() - a.radius - b.radius;
+            if gap < best.2 {
+                best = (i, j, gap);
+            }
+        }
+    }
+    best
+}

@@ -1,0 +1,419 @@
+//! Navigation by stream functions (paper sections 2-4; MODEL.md sections 1-4).
+//!
+//! A [`Field`] is built once from a [`FieldSpec`] (free stream, obstacles,
+//! [`Method`], optional [`Escape`]) and then evaluated at any point and time
+//! without allocating: [`Field::velocity`], [`Field::dw`], [`Field::w`].
+//! Everything that can be precomputed (the exact method's Laurent
+//! coefficients, the escape amplitudes) is computed in [`Field::build`].
+//!
+//! The [`FlowField`] trait is the open side: the simulation is generic over
+//! it, so a user can drive a swarm with a flow of their own.
+
+pub mod circle_theorem;
+pub mod elements;
+mod exact;
+pub mod obstacle;
+pub mod stagnation;
+
+pub use elements::{FreeStream, Sink, Uniform, Vortex};
+pub use exact::{ExactReport, TOLERANCE as EXACT_TOLERANCE};
+pub use obstacle::Obstacle;
+
+use crate::error::FlowError;
+use circle_theorem::{image_d2w, image_dw, image_w};
+use num_complex::Complex64;
+
+const I: Complex64 = Complex64 { re: 0.0, im: 1.0 };
+
+/// How the flows past several obstacles are combined (MODEL.md section 3).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum Method {
+    /// `w = f + sum_k (I_k[f] + i C_k ln((z - b_k)/a_k))`: each obstacle's
+    /// circle-theorem image added as if it were alone. Cheap; not tangent to
+    /// the boundaries where obstacles interact.
+    Superposed,
+    /// The paper's "addition and thresholding" (after Waydo and Murray): each
+    /// obstacle's image and vortex enter the velocity with a smooth weight
+    /// that is 1 within `influence * a_k` of its centre and 0 beyond twice
+    /// that. Our reading; the paper does not give the rule.
+    Thresholded {
+        /// `R_k = influence * a_k`; default 3.
+        influence: f64,
+    },
+    /// The flow tangent to every circle to round-off: the superposed flow
+    /// plus Laurent corrections `sum_n c_kn (a_k / (z - b_k))^n` chosen so
+    /// that every circle is a streamline.
+    Exact,
+}
+
+impl Method {
+    /// The scenario-file name of the method.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Method::Superposed => "superposed",
+            Method::Thresholded { .. } => "thresholded",
+            Method::Exact => "exact",
+        }
+    }
+}
+
+/// The time-varying escape vortex of the paper's section 4:
+/// `C_k(t) = C_k + K_k sin(omega t)` with `K_k = gain * a_k * U`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Escape {
+    /// `K_k / (a_k U)`; the paper uses 1.5.
+    pub gain: f64,
+    /// Angular frequency in rad/s.
+    pub omega: f64,
+}
+
+impl Default for Escape {
+    fn default() -> Self {
+        Escape {
+            gain: 1.5,
+            omega: 1.0,
+        }
+    }
+}
+
+/// Everything needed to build a [`Field`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct FieldSpec {
+    /// The free stream `f`: uniform flow and sinks.
+    pub free: FreeStream,
+    /// The obstacles, disjoint, with every sink outside all of them.
+    pub obstacles: Vec<Obstacle>,
+    /// How several obstacles are combined.
+    pub method: Method,
+    /// The escape vortex, if any.
+    pub escape: Option<Escape>,
+}
+
+/// Anything that gives a velocity at a point and a time.
+///
+/// The simulation is generic over this trait; [`Field`] is the implementation
+/// that scenario files build.
+pub trait FlowField: Sync {
+    /// Velocity `u + i v` at `z` and time `t`.
+    fn velocity(&self, z: Complex64, t: f64) -> Complex64;
+}
+
+/// A built flow field, ready to evaluate.
+#[derive(Debug, Clone)]
+pub struct Field {
+    spec: FieldSpec,
+    /// `a_k^2`.
+    a2: Vec<f64>,
+    /// `K_k` of the escape vortex (empty without escape).
+    escape_amplitude: Vec<f64>,
+    exact: Option<exact::Corrections>,
+    speed_scale: Option<f64>,
+}
+
+/// The value of a term's weight in the thresholded method, `s(r)`.
+#[inline]
+pub fn threshold_weight(r: f64, big_r: f64) -> f64 {
+    if r <= big_r {
+        1.0
+    } else if r >= 2.0 * big_r {
+        0.0
+    } else {
+        let t = (r - big_r) / big_r;
+        1.0 - (3.0 * t * t - 2.0 * t * t * t)
+    }
+}
+
+impl Field {
+    /// Validates the spec and precomputes what evaluation needs.
+    ///
+    /// Fails when an obstacle has a non-positive radius, obstacles overlap,
+    /// a sink lies inside an obstacle, or the exact method cannot converge.
+    pub fn build(spec: FieldSpec) -> Result<Field, FlowError> {
+        validate(&spec)?;
+        let a2 = spec.obstacles.iter().map(|o| o.radius * o.radius).collect();
+        let speed_scale = free_stream_speed_scale(&spec.free, &spec.obstacles);
+        let escape_amplitude = match spec.escape {
+            None => Vec::new(),
+            Some(e) => spec
+                .obstacles
+                .iter()
+                .map(|o| {
+                    let u = match spec.free.uniform {
+                        Some(u) => u.speed,
+                        None => spec.free.dw(o.center).norm(),
+                    };
+                    e.gain * o.radius * u
+                })
+                .collect(),
+        };
+        let mut field = Field {
+            spec,
+            a2,
+            escape_amplitude,
+            exact: None,
+            speed_scale,
+        };
+        if matches!(field.spec.method, Method::Exact) && field.spec.obstacles.len() > 1 {
+            field.exact = Some(exact::solve(&field)?);
+        }
+        Ok(field)
+    }
+
+    /// The spec the field was built from.
+    pub fn spec(&self) -> &FieldSpec {
+        &self.spec
+    }
+
+    /// The obstacles.
+    pub fn obstacles(&self) -> &[Obstacle] {
+        &self.spec.obstacles
+    }
+
+    /// The free stream.
+    pub fn free_stream(&self) -> &FreeStream {
+        &self.spec.free
+    }
+
+    /// The method.
+    pub fn method(&self) -> Method {
+        self.spec.method
+    }
+
+    /// The speed scale `S` of MODEL.md section 9 when the field alone
+    /// determines it: the uniform speed, or the largest free-stream speed at
+    /// an obstacle centre. `None` without uniform flow and without obstacles
+    /// (then the agents' starts decide, see [`speed_scale_at`]).
+    pub fn speed_scale(&self) -> Option<f64> {
+        self.speed_scale
+    }
+
+    /// The escape amplitudes `K_k` (empty without escape).
+    pub fn escape_amplitudes(&self) -> &[f64] {
+        &self.escape_amplitude
+    }
+
+    /// What the exact method's solve did (`None` for other methods or one
+    /// obstacle).
+    pub fn exact_report(&self) -> Option<ExactReport> {
+        self.exact.as_ref().map(|c| c.report)
+    }
+
+    /// Circulation of obstacle `k` at time `t`: `C_k + K_k sin(omega t)`.
+    #[inline]
+    pub fn circulation(&self, k: usize, t: f64) -> f64 {
+        let c = self.spec.obstacles[k].circulation;
+        match self.spec.escape {
+            Some(e) => c + self.escape_amplitude[k] * (e.omega * t).sin(),
+            None => c,
+        }
+    }
+
+    #[inline]
+    fn escape_factor(&self, t: f64) -> f64 {
+        match self.spec.escape {
+            Some(e) => (e.omega * t).sin(),
+            None => 0.0,
+        }
+    }
+
+    /// The complex velocity `w'(z) = u - i v` at time `t`.
+    #[inline]
+    pub fn dw(&self, z: Complex64, t: f64) -> Complex64 {
+        let f = &self.spec.free;
+        let mut d = f.dw(z);
+        match self.spec.method {
+            Method::Thresholded { influence } => {
+                for (k, o) in self.spec.obstacles.iter().enumerate() {
+                    let r = (z - o.center).norm();
+                    let s = threshold_weight(r, influence * o.radius);
+                    if s > 0.0 {
+                        let term = image_dw(f, z, o.center, self.a2[k])
+                            + I * self.circulation(k, t) / (z - o.center);
+                        d += s * term;
+                    }
+                }
+            }
+            Method::Superposed | Method::Exact => {
+                for (k, o) in self.spec.obstacles.iter().enumerate() {
+                    d += image_dw(f, z, o.center, self.a2[k])
+                        + I * self.circulation(k, t) / (z - o.center);
+                }
+                if let Some(c) = &self.exact {
+                    d += c.dw(&self.spec.obstacles, z, self.escape_factor(t));
+                }
+            }
+        }
+        d
+    }
+
+    /// The velocity `u + i v = conj(w'(z))` at time `t`.
+    #[inline]
+    pub fn velocity(&self, z: Complex64, t: f64) -> Complex64 {
+        self.dw(z, t).conj()
+    }
+
+    /// `w''(z)` for the analytic methods (`superposed`, `exact`); `None` for
+    /// `thresholded`, whose velocity is not analytic in the blending bands.
+    pub fn d2w(&self, z: Complex64, t: f64) -> Option<Complex64> {
+        if let Method::Thresholded { .. } = self.spec.method {
+            return None;
+        }
+        let f = &self.spec.free;
+        let mut d = f.d2w(z);
+        for (k, o) in self.spec.obstacles.iter().enumerate() {
+            let r = z - o.center;
+            d += image_d2w(f, z, o.center, self.a2[k]) - I * self.circulation(k, t) / (r * r);
+        }
+        if let Some(c) = &self.exact {
+            d += c.d2w(&self.spec.obstacles, z, self.escape_factor(t));
+        }
+        Some(d)
+    }
+
+    /// The complex potential `w = phi + i psi` at time `t`, with principal
+    /// branches of every logarithm (so `phi` jumps across a vortex's cut and
+    /// `psi` across a sink's). For `thresholded`, the same weights as the
+    /// velocity applied to each term (MODEL.md section 3).
+    pub fn w(&self, z: Complex64, t: f64) -> Complex64 {
+        let f = &self.spec.free;
+        let mut w = f.w(z);
+        for (k, o) in self.spec.obstacles.iter().enumerate() {
+            let term = image_w(f, z, o.center, self.a2[k])
+                + I * self.circulation(k, t) * ((z - o.center) / o.radius).ln();
+            let s = match self.spec.method {
+                Method::Thresholded { influence } => {
+                    threshold_weight((z - o.center).norm(), influence * o.radius)
+                }
+                _ => 1.0,
+            };
+            if s > 0.0 {
+                w += s * term;
+            }
+        }
+        if let Some(c) = &self.exact {
+            w += c.w(&self.spec.obstacles, z, self.escape_factor(t));
+        }
+        w
+    }
+
+    /// Whether `z` is in the flow domain: on or outside every flow cylinder.
+    pub fn in_domain(&self, z: Complex64) -> bool {
+        !self.spec.obstacles.iter().any(|o| o.contains(z))
+    }
+}
+
+impl FlowField for Field {
+    #[inline]
+    fn velocity(&self, z: Complex64, t: f64) -> Complex64 {
+        Field::velocity(self, z, t)
+    }
+}
+
+/// The speed scale `S` of MODEL.md section 9 for a field and the agents'
+/// starts: the uniform speed; otherwise the largest free-stream speed at an
+/// obstacle centre; otherwise at an agent start. Never below `f64::MIN_POSITIVE`.
+pub fn speed_scale_at(field: &Field, starts: &[Complex64]) -> f64 {
+    let s = field.speed_scale().unwrap_or_else(|| {
+        starts
+            .iter()
+            .map(|&z| field.free_stream().dw(z).norm())
+            .filter(|v| v.is_finite())
+            .fold(0.0, f64::max)
+    });
+    if s > 0.0 { s } else { f64::MIN_POSITIVE }
+}
+
+fn free_stream_speed_scale(free: &FreeStream, obstacles: &[Obstacle]) -> Option<f64> {
+    if let Some(u) = free.uniform {
+        return Some(u.speed);
+    }
+    if obstacles.is_empty() {
+        return None;
+    }
+    Some(
+        obstacles
+            .iter()
+            .map(|o| free.dw(o.center).norm())
+            .fold(0.0, f64::max),
+    )
+}
+
+fn validate(spec: &FieldSpec) -> Result<(), FlowError> {
+    let finite = |z: Complex64| z.re.is_finite() && z.im.is_finite();
+    if let Some(u) = spec.free.uniform {
+        if !(u.speed.is_finite() && u.speed >= 0.0 && u.angle.is_finite()) {
+            return Err(FlowError::InvalidParameter {
+                what: "uniform flow".into(),
+                message: format!("speed must be finite and >= 0, angle finite (got {} and {})", u.speed, u.angle),
+            });
+        }
+    }
+    for (i, s) in spec.free.sinks.iter().enumerate() {
+        if !finite(s.at) || !s.strength.is_finite() || !(s.capture >= 0.0 && s.capture.is_finite()) {
+            return Err(FlowError::InvalidParameter {
+                what: format!("sink {i}"),
+                message: "position and strength must be finite and capture >= 0".into(),
+            });
+        }
+    }
+    for (k, o) in spec.obstacles.iter().enumerate() {
+        if !finite(o.center) || !o.circulation.is_finite() {
+            return Err(FlowError::InvalidParameter {
+                what: format!("obstacle {k}"),
+                message: "centre and circulation must be finite".into(),
+            });
+        }
+        if !(o.radius > 0.0 && o.radius.is_finite()) {
+            return Err(FlowError::InvalidParameter {
+                what: format!("obstacle {k}"),
+                message: format!("radius must be > 0 and finite, got {}", o.radius),
+            });
+        }
+        if !(o.body > 0.0 && o.body <= o.radius) {
+            return Err(FlowError::InvalidParameter {
+                what: format!("obstacle {k}"),
+                message: format!("body must be in (0, radius = {}], got {}", o.radius, o.body),
+            });
+        }
+        for (j, p) in spec.obstacles.iter().enumerate().take(k) {
+            let d = (o.center - p.center).norm();
+            if d <= o.radius + p.radius {
+                return Err(FlowError::Overlap {
+                    first: j,
+                    second: k,
+                    distance: d,
+                    radii: o.radius + p.radius,
+                });
+            }
+        }
+        for (i, s) in spec.free.sinks.iter().enumerate() {
+            let d = (s.at - o.center).norm();
+            if d <= o.radius {
+                return Err(FlowError::SinkInsideObstacle {
+                    sink: i,
+                    obstacle: k,
+                    distance: d,
+                    radius: o.radius,
+                });
+            }
+        }
+    }
+    if let Method::Thresholded { influence } = spec.method {
+        if !(influence > 0.0 && influence.is_finite()) {
+            return Err(FlowError::InvalidParameter {
+                what: "thresholded method".into(),
+                message: format!("influence must be > 0, got {influence}"),
+            });
+        }
+    }
+    if let Some(e) = spec.escape {
+        if !(e.gain.is_finite() && e.omega.is_finite()) {
+            return Err(FlowError::InvalidParameter {
+                what: "escape".into(),
+                message: "gain and omega must be finite".into(),
+            });
+        }
+    }
+    Ok(())
+}
