@@ -1,1 +1,114 @@
-fn main(){}
+//! The `swarmflow` command-line tool (SCENARIO.md, "Commands").
+//!
+//! Exit codes: 0 success, 1 a failure while running, 2 bad input or usage.
+
+mod commands;
+mod failure;
+
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Coordinated motion control of robot swarms in potential flows.
+#[derive(Parser, Debug)]
+#[command(name = "swarmflow", version, about, long_about = None, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// A scenario and its overrides.
+#[derive(Args, Debug, Clone)]
+pub struct ScenarioArgs {
+    /// A scenario file, or a built-in scenario name (see `swarmflow list`).
+    pub scenario: String,
+    /// Override one value: a dotted key and a TOML value (repeatable),
+    /// e.g. `--set swarm.connectivity=random --set sim.seed=7`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// List the built-in scenarios.
+    List,
+    /// Validate a scenario and print a one-line summary.
+    Check(ScenarioArgs),
+    /// Print the flow (velocity, potential, stream function) at points.
+    Probe {
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        /// A point `X,Y` (repeatable).
+        #[arg(long = "at", value_name = "X,Y", required = true, allow_hyphen_values = true)]
+        at: Vec<String>,
+        /// The time (matters with the escape vortex).
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+        time: f64,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Print every stagnation point in the flow domain within the plot region.
+    Stagnation {
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        /// The time (matters with the escape vortex).
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+        time: f64,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Draw a scenario's flow, or a run directory's flow and trajectories.
+    Plot {
+        /// A scenario file, a built-in name, or a run directory.
+        input: String,
+        /// Override one value of the scenario (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// The output file, `.svg` or `.png`.
+        #[arg(long)]
+        out: PathBuf,
+        /// The time at which to draw the streamlines.
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+        time: f64,
+    },
+    /// Run a scenario and write trajectory.csv, metrics.json, scenario.toml and plot.svg.
+    Run(commands::run::RunArgs),
+    /// Reproduce the paper's figures (1-4, 7-11) with a summary of its claims.
+    Paper(commands::paper::PaperArgs),
+    /// Measure agent-steps per second at constant density for growing swarms.
+    Bench(commands::bench::BenchArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            let code = match e.kind() {
+                ErrorKind::DisplayHelp | ErrorKind::DisplayVersion => 0,
+                _ => 2,
+            };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    let result = match cli.command {
+        Command::List => commands::check::list(),
+        Command::Check(s) => commands::check::check(&s),
+        Command::Probe { scenario, at, time, json } => commands::probe::probe(&scenario, &at, time, json),
+        Command::Stagnation { scenario, time, json } => commands::probe::stagnation(&scenario, time, json),
+        Command::Plot { input, set, out, time } => commands::plot::plot(&input, &set, &out, time),
+        Command::Run(args) => commands::run::run(&args),
+        Command::Paper(args) => commands::paper::paper(&args),
+        Command::Bench(args) => commands::bench::bench(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => {
+            eprintln!("error: {}", f.message());
+            ExitCode::from(f.code())
+        }
+    }
+}

@@ -1,1 +1,62 @@
+//! Plots of swarmflow fields and runs: SVG written with f64 coordinates
+//! (smooth streamlines, no pixel rounding), and PNG rendered from that SVG
+//! with resvg and an embedded DejaVu Sans, so text renders on any machine.
+//!
+//! A [`Scene`] says what to draw; [`svg`] draws it; [`png`] rasterises.
+#![warn(missing_docs)]
 
+mod streamlines;
+mod svg;
+
+pub use streamlines::{Streamline, trace_streamlines};
+pub use svg::{svg, RunLayer, Scene};
+
+/// Why a plot could not be made.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PlotError {
+    /// The SVG could not be parsed back (a bug).
+    #[error("could not parse the generated SVG: {0}")]
+    Svg(String),
+    /// The image size is invalid.
+    #[error("invalid image size {0} x {1}")]
+    Size(u32, u32),
+    /// PNG encoding failed.
+    #[error("could not encode PNG: {0}")]
+    Png(String),
+}
+
+static FONT: &[u8] = include_bytes!("../fonts/DejaVuSans.ttf");
+
+/// Renders an SVG document to PNG bytes at `scale` times its size.
+pub fn png(svg_text: &str, scale: f32) -> Result<Vec<u8>, PlotError> {
+    let mut opt = resvg::usvg::Options::default();
+    opt.fontdb_mut().load_font_data(FONT.to_vec());
+    opt.font_family = "DejaVu Sans".into();
+    let tree = resvg::usvg::Tree::from_str(svg_text, &opt).map_err(|e| PlotError::Svg(e.to_string()))?;
+    let size = tree.size();
+    let (w, h) = ((size.width() * scale).ceil() as u32, (size.height() * scale).ceil() as u32);
+    let mut pixmap = resvg::tiny_skia::Pixmap::new(w, h).ok_or(PlotError::Size(w, h))?;
+    pixmap.fill(resvg::tiny_skia::Color::WHITE);
+    resvg::render(&tree, resvg::tiny_skia::Transform::from_scale(scale, scale), &mut pixmap.as_mut());
+    pixmap.encode_png().map_err(|e| PlotError::Png(e.to_string()))
+}
+
+/// Renders an SVG document to raw RGB pixels (for animations).
+pub fn rgb(svg_text: &str, scale: f32) -> Result<(u32, u32, Vec<u8>), PlotError> {
+    let mut opt = resvg::usvg::Options::default();
+    opt.fontdb_mut().load_font_data(FONT.to_vec());
+    opt.font_family = "DejaVu Sans".into();
+    let tree = resvg::usvg::Tree::from_str(svg_text, &opt).map_err(|e| PlotError::Svg(e.to_string()))?;
+    let size = tree.size();
+    let (w, h) = ((size.width() * scale).ceil() as u32, (size.height() * scale).ceil() as u32);
+    let mut pixmap = resvg::tiny_skia::Pixmap::new(w, h).ok_or(PlotError::Size(w, h))?;
+    pixmap.fill(resvg::tiny_skia::Color::WHITE);
+    resvg::render(&tree, resvg::tiny_skia::Transform::from_scale(scale, scale), &mut pixmap.as_mut());
+    let data = pixmap.data();
+    let mut out = Vec::with_capacity((w * h * 3) as usize);
+    for px in data.chunks_exact(4) {
+        out.extend_from_slice(&px[..3]);
+    }
+    Ok((w, h, out))
+}

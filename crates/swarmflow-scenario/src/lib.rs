@@ -1,1 +1,249 @@
+//! Scenario files for swarmflow (SCENARIO.md): TOML parsed into a tree that
+//! remembers lines, `--set` overrides applied to it, then walked into a
+//! validated [`Scenario`] (parse, then build). Built-in scenarios (the
+//! paper's figures) are embedded and found by name (`paper/fig10`).
+#![warn(missing_docs)]
 
+pub mod builtin;
+mod error;
+pub mod output;
+mod resolved;
+mod scenario;
+pub mod tree;
+
+pub use error::ScenarioError;
+pub use scenario::{AgentsSpec, FlowSpec, MAX_AGENTS, ObstacleSpec, Origins, Scenario, SimSpec, Starts, UniformSpec};
+pub use tree::Origin;
+
+use swarmflow::FlowError;
+use swarmflow::flow::{Field, FieldSpec, FreeStream, Obstacle, Uniform};
+use swarmflow::geometry::Region;
+use swarmflow::sim::{CounterRng, Goal, SimConfig};
+use swarmflow::swarm::Repellent;
+use swarmflow::Complex64;
+
+/// The most draws spent placing one random start outside the obstacles.
+pub const MAX_START_DRAWS: u64 = 100_000;
+
+/// Reads a scenario: a file path, or the name of a built-in scenario
+/// (`paper/fig07`) when no such file exists. `overrides` are `KEY=VALUE`
+/// strings applied before validation.
+pub fn load(path: &str, overrides: &[String]) -> Result<Scenario, ScenarioError> {
+    let fail = |message: String| ScenarioError {
+        file: path.to_string(),
+        origin: Origin::Default,
+        key: None,
+        message,
+    };
+    let text = match std::fs::read(path) {
+        Ok(bytes) => match String::from_utf8(bytes) {
+            Ok(t) => t,
+            Err(e) => {
+                return Err(fail(format!(
+                    "not a text file: invalid UTF-8 at byte {}; a scenario is a TOML text file",
+                    e.utf8_error().valid_up_to()
+                )));
+            }
+        },
+        Err(e) => match builtin::get(path) {
+            Some(text) => text.to_string(),
+            None if std::path::Path::new(path).is_dir() => {
+                return Err(fail("is a directory, not a scenario file".into()));
+            }
+            None => {
+                return Err(fail(format!(
+                    "cannot read: {e} (and it is not a built-in scenario; `swarmflow list` shows those)"
+                )));
+            }
+        },
+    };
+    parse(&text, path, overrides)
+}
+
+/// Parses scenario text; `file` names it in errors.
+pub fn parse(text: &str, file: &str, overrides: &[String]) -> Result<Scenario, ScenarioError> {
+    let mut doc = tree::parse_document(text).map_err(|e| ScenarioError {
+        file: file.to_string(),
+        origin: e.line.map_or(Origin::Default, Origin::Line),
+        key: None,
+        message: format!("not valid TOML: {}", e.message),
+    })?;
+    for o in overrides {
+        tree::apply_override(&mut doc, o).map_err(|message| ScenarioError {
+            file: file.to_string(),
+            origin: Origin::Default,
+            key: None,
+            message,
+        })?;
+    }
+    scenario::from_tree(&doc, file)
+}
+
+impl Scenario {
+    fn error(&self, origin: Option<&Origin>, key: &str, message: String) -> ScenarioError {
+        ScenarioError {
+            file: self.source.clone(),
+            origin: origin.cloned().unwrap_or(Origin::Default),
+            key: (!key.is_empty()).then(|| key.to_string()),
+            message,
+        }
+    }
+
+    /// The uniform flow in code units (radians).
+    pub fn uniform(&self) -> Option<Uniform> {
+        self.flow.uniform.map(|u| Uniform {
+            speed: u.speed,
+            angle: u.angle_degrees.to_radians(),
+        })
+    }
+
+    /// The obstacles.
+    pub fn obstacle_list(&self) -> Vec<Obstacle> {
+        self.obstacles.iter().map(|o| o.obstacle).collect()
+    }
+
+    /// The repellents, one slot per obstacle.
+    pub fn repellents(&self) -> Vec<Option<Repellent>> {
+        self.obstacles.iter().map(|o| o.repel).collect()
+    }
+
+    /// The spec of the flow field.
+    pub fn field_spec(&self) -> FieldSpec {
+        FieldSpec {
+            free: FreeStream {
+                uniform: self.uniform(),
+                sinks: self.flow.sinks.clone(),
+            },
+            obstacles: self.obstacle_list(),
+            method: self.flow.method,
+            escape: self.flow.escape,
+        }
+    }
+
+    /// Builds the flow field (the exact method's solve happens here).
+    pub fn field(&self) -> Result<Field, ScenarioError> {
+        Field::build(self.field_spec()).map_err(|e| {
+            let (origin, key) = match &e {
+                FlowError::Overlap { second, .. } => (self.origins.obstacles.get(*second), format!("obstacles[{second}]")),
+                FlowError::SinkInsideObstacle { obstacle, .. } => {
+                    (self.origins.obstacles.get(*obstacle), format!("obstacles[{obstacle}]"))
+                }
+                _ => (self.origins.method.as_ref(), "flow.method".to_string()),
+            };
+            self.error(origin, &key, e.to_string())
+        })
+    }
+
+    /// The agents' starting positions: as given, or drawn uniformly in the
+    /// box from the seed, a draw inside a flow cylinder drawn again.
+    pub fn starts(&self) -> Result<Vec<Complex64>, ScenarioError> {
+        let Some(agents) = &self.agents else {
+            return Err(self.error(None, "agents", "missing: this command needs an [agents] table".into()));
+        };
+        match &agents.starts {
+            Starts::Positions(p) => Ok(p.clone()),
+            Starts::Random { count, min, max } => {
+                let rng = CounterRng::new(self.sim.map_or(0, |s| s.seed));
+                let obstacles = self.obstacle_list();
+                let mut out = Vec::with_capacity(*count);
+                for i in 0..*count {
+                    let mut placed = None;
+                    for attempt in 0..MAX_START_DRAWS {
+                        let (u, v) = rng.start_draw(i, attempt);
+                        let z = Complex64::new(min.re + u * (max.re - min.re), min.im + v * (max.im - min.im));
+                        if !obstacles.iter().any(|o| (z - o.center).norm() <= o.radius) {
+                            placed = Some(z);
+                            break;
+                        }
+                    }
+                    match placed {
+                        Some(z) => out.push(z),
+                        None => {
+                            return Err(self.error(
+                                self.origins.agents.as_ref(),
+                                "agents.random",
+                                format!("could not place agent {i} outside the obstacles in {MAX_START_DRAWS} draws: the box is (nearly) covered by obstacles"),
+                            ));
+                        }
+                    }
+                }
+                Ok(out)
+            }
+        }
+    }
+
+    /// The goal line in code form.
+    pub fn goal(&self) -> Option<Goal> {
+        self.goal.map(|x| Goal {
+            x,
+            direction: self.uniform().map_or(Complex64::new(1.0, 0.0), |u| u.direction()),
+        })
+    }
+
+    /// The run's numbers; `speed_scale` sets the default stuck speed.
+    pub fn sim_config(&self, speed_scale: f64) -> Result<SimConfig, ScenarioError> {
+        let Some(s) = self.sim else {
+            return Err(self.error(None, "sim", "missing: this command needs a [sim] table with `dt` and `duration`".into()));
+        };
+        Ok(SimConfig {
+            dt: s.dt,
+            steps: swarmflow::sim::step_count(s.duration, s.dt) as u64,
+            integrator: s.integrator,
+            seed: s.seed,
+            record_every: s.record_every,
+            stuck_speed: s.stuck_speed.unwrap_or(1e-3 * speed_scale),
+            stuck_window: swarmflow::sim::step_count(s.stuck_window, s.dt) as u64,
+            agent_radius: self.agents.as_ref().map_or(0.0, |a| a.radius),
+        })
+    }
+
+    /// The plot region: `[plot] region`, or a box around every obstacle,
+    /// sink, goal line and agent start with a margin of a quarter of the
+    /// larger side (at least twice the largest radius, and at least 1).
+    pub fn region(&self) -> Region {
+        if let Some(r) = self.plot_region {
+            return r;
+        }
+        let mut lo = Complex64::new(f64::INFINITY, f64::INFINITY);
+        let mut hi = Complex64::new(f64::NEG_INFINITY, f64::NEG_INFINITY);
+        let mut add = |z: Complex64, r: f64| {
+            lo.re = lo.re.min(z.re - r);
+            lo.im = lo.im.min(z.im - r);
+            hi.re = hi.re.max(z.re + r);
+            hi.im = hi.im.max(z.im + r);
+        };
+        let mut max_radius: f64 = 0.0;
+        for o in &self.obstacles {
+            add(o.obstacle.center, o.obstacle.radius);
+            max_radius = max_radius.max(o.obstacle.radius);
+        }
+        for s in &self.flow.sinks {
+            add(s.at, 0.0);
+        }
+        if let Some(a) = &self.agents {
+            match &a.starts {
+                Starts::Positions(p) => p.iter().for_each(|&z| add(z, 0.0)),
+                Starts::Random { min, max, .. } => {
+                    add(*min, 0.0);
+                    add(*max, 0.0);
+                }
+            }
+        }
+        if let Some(g) = self.goal() {
+            add(g.direction * g.x, 0.0);
+        }
+        if !lo.re.is_finite() {
+            lo = Complex64::new(0.0, 0.0);
+            hi = lo;
+        }
+        let extent = (hi.re - lo.re).max(hi.im - lo.im);
+        let pad = (0.25 * extent).max(2.0 * max_radius).max(1.0);
+        Region::new(lo - Complex64::new(pad, pad), hi + Complex64::new(pad, pad))
+    }
+
+    /// The resolved scenario as TOML: every default filled in, so a run can
+    /// be repeated from it alone. `stuck_speed` is the absolute value used.
+    pub fn to_resolved_toml(&self, stuck_speed: Option<f64>) -> String {
+        resolved::write(self, stuck_speed)
+    }
+}

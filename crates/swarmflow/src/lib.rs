@@ -8,6 +8,8 @@
 pub mod error;
 pub mod flow;
 pub mod geometry;
+pub mod sim;
+pub mod swarm;
 
 pub use error::FlowError;
 pub use num_complex::Complex64;

@@ -1,0 +1,55 @@
+//! `swarmflow list` and `swarmflow check`.
+
+use crate::failure::Result;
+use crate::ScenarioArgs;
+use swarmflow::swarm::Connectivity;
+use swarmflow_scenario::{builtin, Starts};
+
+pub fn list() -> Result {
+    for (name, what, _) in builtin::SCENARIOS {
+        println!("{name:<20} {what}");
+    }
+    Ok(())
+}
+
+pub fn check(args: &ScenarioArgs) -> Result {
+    let s = swarmflow_scenario::load(&args.scenario, &args.set)?;
+    let field = s.field()?;
+    if s.agents.is_some() {
+        s.starts()?;
+    }
+    let mut parts = vec![format!("{} obstacle{}", s.obstacles.len(), if s.obstacles.len() == 1 { "" } else { "s" })];
+    if !s.flow.sinks.is_empty() {
+        parts.push(format!("{} sink{}", s.flow.sinks.len(), if s.flow.sinks.len() == 1 { "" } else { "s" }));
+    }
+    parts.push(format!("method {}", s.flow.method.name()));
+    if let Some(r) = field.exact_report() {
+        parts.push(format!("{} Laurent terms, boundary residual {:.1e}", r.total_terms, r.residual));
+    }
+    if s.flow.escape.is_some() {
+        parts.push("escape vortex".into());
+    }
+    if let Some(a) = &s.agents {
+        let n = match &a.starts {
+            Starts::Positions(p) => p.len(),
+            Starts::Random { count, .. } => *count,
+        };
+        parts.push(format!("{n} agent{}", if n == 1 { "" } else { "s" }));
+    }
+    match &s.swarm {
+        Some(w) => parts.push(format!(
+            "swarm {}",
+            match w.connectivity {
+                Connectivity::All => "all-connected",
+                Connectivity::LineOfSight => "line-of-sight",
+                Connectivity::Random => "random",
+            }
+        )),
+        None => parts.push("no swarm".into()),
+    }
+    if let Some(sim) = s.sim {
+        parts.push(format!("{} steps of dt {}", swarmflow::sim::step_count(sim.duration, sim.dt), sim.dt));
+    }
+    println!("ok: {}: {}", s.name, parts.join(", "));
+    Ok(())
+}

@@ -1,0 +1,8 @@
+//! One module per command.
+
+pub mod bench;
+pub mod check;
+pub mod paper;
+pub mod plot;
+pub mod probe;
+pub mod run;

@@ -1,0 +1,77 @@
+//! `swarmflow probe` and `swarmflow stagnation`.
+
+use crate::failure::{Failure, Result};
+use crate::ScenarioArgs;
+use serde_json::{json, Value};
+use swarmflow::flow::stagnation;
+use swarmflow::Complex64;
+
+/// Parses `X,Y`.
+pub fn parse_point(s: &str) -> std::result::Result<Complex64, Failure> {
+    let bad = || Failure::Input(format!("--at {s}: expected X,Y with two finite numbers, e.g. --at -3,0.5"));
+    let (x, y) = s.split_once(',').ok_or_else(bad)?;
+    let x: f64 = x.trim().parse().map_err(|_| bad())?;
+    let y: f64 = y.trim().parse().map_err(|_| bad())?;
+    if !(x.is_finite() && y.is_finite()) {
+        return Err(bad());
+    }
+    Ok(Complex64::new(x, y))
+}
+
+fn finite(v: f64) -> Value {
+    if v.is_finite() { json!(v) } else { Value::Null }
+}
+
+fn check_time(time: f64) -> Result {
+    if time.is_finite() {
+        Ok(())
+    } else {
+        Err(Failure::Input(format!("--time {time}: must be a finite number")))
+    }
+}
+
+pub fn probe(args: &ScenarioArgs, at: &[String], time: f64, as_json: bool) -> Result {
+    check_time(time)?;
+    let points = at.iter().map(|s| parse_point(s)).collect::<std::result::Result<Vec<_>, _>>()?;
+    let s = swarmflow_scenario::load(&args.scenario, &args.set)?;
+    let field = s.field()?;
+    let rows: Vec<Value> = points
+        .iter()
+        .map(|&z| {
+            let v = field.velocity(z, time);
+            let w = field.w(z, time);
+            let (u, vv) = if v.re.is_finite() && v.im.is_finite() { (finite(v.re), finite(v.im)) } else { (Value::Null, Value::Null) };
+            json!({"x": z.re, "y": z.im, "u": u, "v": vv, "psi": finite(w.im), "phi": finite(w.re)})
+        })
+        .collect();
+    if as_json {
+        println!("{}", json!({"time": time, "points": rows}));
+    } else {
+        println!("{:>12} {:>12} {:>14} {:>14} {:>14} {:>14}", "x", "y", "u", "v", "psi", "phi");
+        let show = |v: &Value| v.as_f64().map_or("null".to_string(), |f| format!("{f:.8}"));
+        for r in &rows {
+            println!("{:>12} {:>12} {:>14} {:>14} {:>14} {:>14}", show(&r["x"]), show(&r["y"]), show(&r["u"]), show(&r["v"]), show(&r["psi"]), show(&r["phi"]));
+        }
+    }
+    Ok(())
+}
+
+pub fn stagnation(args: &ScenarioArgs, time: f64, as_json: bool) -> Result {
+    check_time(time)?;
+    let s = swarmflow_scenario::load(&args.scenario, &args.set)?;
+    let field = s.field()?;
+    let pts = stagnation::find(&field, time, s.region());
+    if as_json {
+        let rows: Vec<Value> = pts.iter().map(|p| json!({"x": p.z.re, "y": p.z.im, "on_boundary": p.on_boundary.is_some()})).collect();
+        println!("{}", json!({"time": time, "points": rows}));
+    } else {
+        println!("{} stagnation point{} at t = {time}:", pts.len(), if pts.len() == 1 { "" } else { "s" });
+        for p in &pts {
+            match p.on_boundary {
+                Some(k) => println!("  ({:.10}, {:.10})  on obstacle {k}", p.z.re, p.z.im),
+                None => println!("  ({:.10}, {:.10})", p.z.re, p.z.im),
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,276 @@
+//! The SVG writer: axes, streamlines, obstacles, sinks, stagnation points,
+//! goal line, and a run's trajectories, snapshots and events.
+
+use crate::streamlines::trace_streamlines;
+use std::fmt::Write;
+use swarmflow::flow::Field;
+use swarmflow::geometry::Region;
+use swarmflow::sim::Goal;
+use swarmflow::Complex64;
+
+/// A run drawn over the field.
+#[derive(Debug, Clone, Default)]
+pub struct RunLayer {
+    /// One path per agent (recorded frames).
+    pub paths: Vec<Vec<Complex64>>,
+    /// `(time, positions)` of the frames to mark as snapshots.
+    pub snapshots: Vec<(f64, Vec<Complex64>)>,
+    /// `(agent, where)` of each agent's first collision with a body.
+    pub collisions: Vec<(usize, Complex64)>,
+    /// `(agent, where)` of agents stuck at the end.
+    pub stuck: Vec<(usize, Complex64)>,
+}
+
+/// What to draw.
+#[derive(Debug, Clone)]
+pub struct Scene<'a> {
+    /// The flow field (streamlines, obstacles, sinks).
+    pub field: &'a Field,
+    /// The time at which to draw the streamlines.
+    pub time: f64,
+    /// The visible region.
+    pub region: Region,
+    /// A title.
+    pub title: String,
+    /// Stagnation points to mark.
+    pub stagnation: Vec<Complex64>,
+    /// A goal line to draw.
+    pub goal: Option<Goal>,
+    /// A run to draw over the field.
+    pub run: Option<RunLayer>,
+    /// Streamlines across the larger side.
+    pub density: usize,
+    /// Width of the plot area in px.
+    pub width: f64,
+}
+
+impl<'a> Scene<'a> {
+    /// A scene of `field` over `region` with the defaults.
+    pub fn new(field: &'a Field, region: Region, title: impl Into<String>) -> Self {
+        Scene {
+            field,
+            time: 0.0,
+            region,
+            title: title.into(),
+            stagnation: Vec::new(),
+            goal: None,
+            run: None,
+            density: 34,
+            width: 720.0,
+        }
+    }
+}
+
+/// The tab10 palette: one colour per agent, cycling.
+pub const PALETTE: [&str; 10] = [
+    "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf",
+];
+
+const LEFT: f64 = 64.0;
+const RIGHT: f64 = 24.0;
+const TOP: f64 = 40.0;
+const BOTTOM: f64 = 52.0;
+
+struct Map {
+    region: Region,
+    scale: f64,
+    height: f64,
+}
+
+impl Map {
+    fn x(&self, x: f64) -> f64 {
+        LEFT + (x - self.region.min.re) * self.scale
+    }
+    fn y(&self, y: f64) -> f64 {
+        TOP + self.height - (y - self.region.min.im) * self.scale
+    }
+    fn p(&self, z: Complex64) -> (f64, f64) {
+        (self.x(z.re), self.y(z.im))
+    }
+}
+
+fn nice_step(span: f64, target: usize) -> f64 {
+    let raw = span / target as f64;
+    let mag = 10f64.powf(raw.log10().floor());
+    let norm = raw / mag;
+    let nice = if norm < 1.5 {
+        1.0
+    } else if norm < 3.5 {
+        2.0
+    } else if norm < 7.5 {
+        5.0
+    } else {
+        10.0
+    };
+    nice * mag
+}
+
+fn fmt_tick(v: f64, step: f64) -> String {
+    let decimals = (-step.log10().floor()).max(0.0) as usize;
+    let s = format!("{v:.decimals$}");
+    if s == "-0" { "0".into() } else { s }
+}
+
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
+fn path_d(map: &Map, pts: &[Complex64]) -> String {
+    let mut d = String::with_capacity(pts.len() * 16);
+    for (i, &z) in pts.iter().enumerate() {
+        let (x, y) = map.p(z);
+        let _ = write!(d, "{}{:.3} {:.3}", if i == 0 { "M" } else { " L" }, x, y);
+    }
+    d
+}
+
+/// Draws `scene` as an SVG document.
+pub fn svg(scene: &Scene) -> String {
+    let r = scene.region;
+    let scale = scene.width / r.width();
+    let height = r.height() * scale;
+    let map = Map { region: r, scale, height };
+    let (w, h) = (LEFT + scene.width + RIGHT, TOP + height + BOTTOM);
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{h:.0}" viewBox="0 0 {w:.3} {h:.3}" font-family="DejaVu Sans, sans-serif">"#
+    );
+    let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    let _ = writeln!(s, r#"<defs><clipPath id="plot"><rect x="{LEFT}" y="{TOP}" width="{:.3}" height="{height:.3}"/></clipPath></defs>"#, scene.width);
+    let _ = writeln!(s, r#"<text x="{:.1}" y="24" font-size="15" text-anchor="middle">{}</text>"#, LEFT + scene.width / 2.0, escape(&scene.title));
+    let _ = writeln!(s, r#"<g clip-path="url(#plot)">"#);
+    // Streamlines.
+    let lines = trace_streamlines(scene.field, scene.time, r, scene.density);
+    let _ = writeln!(s, r##"<g fill="none" stroke="#7fa7d9" stroke-width="0.9" stroke-linejoin="round" stroke-linecap="round">"##);
+    for l in &lines {
+        let _ = writeln!(s, r#"<path d="{}"/>"#, path_d(&map, &l.points));
+    }
+    let _ = writeln!(s, "</g>");
+    // Arrowheads at the middle of the longer lines.
+    let _ = writeln!(s, r##"<g fill="#7fa7d9">"##);
+    for l in lines.iter().filter(|l| l.points.len() > 40) {
+        let m = l.points.len() / 2;
+        let (a, b) = (l.points[m - 1], l.points[m + 1]);
+        let d = b - a;
+        if d.norm() == 0.0 {
+            continue;
+        }
+        let dir = Complex64::new(d.re, -d.im) / d.norm(); // screen coordinates flip y
+        let (x, y) = map.p(l.points[m]);
+        let tip = Complex64::new(x, y) + dir * 4.0;
+        let n = Complex64::new(-dir.im, dir.re);
+        let b1 = Complex64::new(x, y) - dir * 3.0 + n * 3.0;
+        let b2 = Complex64::new(x, y) - dir * 3.0 - n * 3.0;
+        let _ = writeln!(s, r#"<path d="M{:.2} {:.2} L{:.2} {:.2} L{:.2} {:.2} Z"/>"#, tip.re, tip.im, b1.re, b1.im, b2.re, b2.im);
+    }
+    let _ = writeln!(s, "</g>");
+    // Goal line.
+    if let Some(g) = scene.goal {
+        let d = g.direction;
+        let n = Complex64::new(-d.im, d.re);
+        let p = d * g.x;
+        let reach = r.diagonal() * 2.0;
+        let (x1, y1) = map.p(p - n * reach);
+        let (x2, y2) = map.p(p + n * reach);
+        let _ = writeln!(s, r##"<line x1="{x1:.3}" y1="{y1:.3}" x2="{x2:.3}" y2="{y2:.3}" stroke="#2ca02c" stroke-width="1.5" stroke-dasharray="6 4"/>"##);
+    }
+    // Obstacles: flow cylinder (dashed) and body (filled).
+    for o in scene.field.obstacles() {
+        let (cx, cy) = map.p(o.center);
+        let _ = writeln!(s, r##"<circle cx="{cx:.3}" cy="{cy:.3}" r="{:.3}" fill="#d9d9d9" stroke="#404040" stroke-width="1.2"/>"##, o.body * scale);
+        if o.body < o.radius {
+            let _ = writeln!(s, r##"<circle cx="{cx:.3}" cy="{cy:.3}" r="{:.3}" fill="none" stroke="#404040" stroke-width="0.9" stroke-dasharray="4 3"/>"##, o.radius * scale);
+        }
+    }
+    // Sinks.
+    for k in &scene.field.free_stream().sinks {
+        let (x, y) = map.p(k.at);
+        let _ = writeln!(s, r##"<circle cx="{x:.3}" cy="{y:.3}" r="4.5" fill="#000"/><circle cx="{x:.3}" cy="{y:.3}" r="8" fill="none" stroke="#000" stroke-width="1"/>"##);
+        if k.capture > 0.0 {
+            let _ = writeln!(s, r##"<circle cx="{x:.3}" cy="{y:.3}" r="{:.3}" fill="none" stroke="#000" stroke-width="0.7" stroke-dasharray="2 2"/>"##, k.capture * scale);
+        }
+    }
+    // The run.
+    if let Some(run) = &scene.run {
+        for (i, p) in run.paths.iter().enumerate() {
+            let _ = writeln!(s, r#"<path d="{}" fill="none" stroke="{}" stroke-width="1.6" stroke-linejoin="round"/>"#, path_d(&map, p), PALETTE[i % 10]);
+        }
+        for (k, (_, pts)) in run.snapshots.iter().enumerate() {
+            let last = k + 1 == run.snapshots.len();
+            for (i, &z) in pts.iter().enumerate() {
+                let (x, y) = map.p(z);
+                let fill = if last { PALETTE[i % 10] } else { "white" };
+                let _ = writeln!(s, r#"<circle cx="{x:.3}" cy="{y:.3}" r="3.6" fill="{fill}" stroke="{}" stroke-width="1.3"/>"#, PALETTE[i % 10]);
+            }
+        }
+        for &(_, z) in &run.collisions {
+            let (x, y) = map.p(z);
+            let _ = writeln!(s, r##"<path d="M{:.2} {:.2} L{:.2} {:.2} M{:.2} {:.2} L{:.2} {:.2}" stroke="#d00" stroke-width="2.4"/>"##, x - 6.0, y - 6.0, x + 6.0, y + 6.0, x - 6.0, y + 6.0, x + 6.0, y - 6.0);
+        }
+        for &(_, z) in &run.stuck {
+            let (x, y) = map.p(z);
+            let _ = writeln!(s, r##"<rect x="{:.2}" y="{:.2}" width="12" height="12" fill="none" stroke="#000" stroke-width="1.6"/>"##, x - 6.0, y - 6.0);
+        }
+    }
+    // Stagnation points.
+    for &z in &scene.stagnation {
+        let (x, y) = map.p(z);
+        let _ = writeln!(s, r##"<path d="M{:.2} {:.2} L{:.2} {:.2} L{:.2} {:.2} L{:.2} {:.2} Z" fill="#ff7f0e" stroke="#7a3b00" stroke-width="0.8"/>"##, x, y - 5.5, x + 5.5, y, x, y + 5.5, x - 5.5, y);
+    }
+    let _ = writeln!(s, "</g>");
+    // Frame and ticks.
+    let _ = writeln!(s, r##"<rect x="{LEFT}" y="{TOP}" width="{:.3}" height="{height:.3}" fill="none" stroke="#000" stroke-width="1"/>"##, scene.width);
+    let _ = writeln!(s, r##"<g font-size="12" fill="#000">"##);
+    let step = nice_step(r.width().max(r.height()), 8);
+    let mut v = (r.min.re / step).ceil() * step;
+    while v <= r.max.re + 1e-9 * step {
+        let x = map.x(v);
+        let _ = writeln!(s, r##"<line x1="{x:.3}" y1="{:.3}" x2="{x:.3}" y2="{:.3}" stroke="#000"/><text x="{x:.3}" y="{:.3}" text-anchor="middle">{}</text>"##, TOP + height, TOP + height + 5.0, TOP + height + 19.0, fmt_tick(v, step));
+        v += step;
+    }
+    let mut v = (r.min.im / step).ceil() * step;
+    while v <= r.max.im + 1e-9 * step {
+        let y = map.y(v);
+        let _ = writeln!(s, r##"<line x1="{:.3}" y1="{y:.3}" x2="{LEFT}" y2="{y:.3}" stroke="#000"/><text x="{:.3}" y="{:.3}" text-anchor="end">{}</text>"##, LEFT - 5.0, LEFT - 8.0, y + 4.0, fmt_tick(v, step));
+        v += step;
+    }
+    let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}" text-anchor="middle" font-size="13">x</text>"#, LEFT + scene.width / 2.0, TOP + height + 40.0);
+    let _ = writeln!(s, r#"<text x="18" y="{:.1}" text-anchor="middle" font-size="13" transform="rotate(-90 18 {:.1})">y</text>"#, TOP + height / 2.0, TOP + height / 2.0);
+    let _ = writeln!(s, "</g>");
+    // Legend.
+    let mut items: Vec<String> = Vec::new();
+    if let Some(run) = &scene.run {
+        let n = run.paths.len();
+        let shown = n.min(10);
+        for i in 0..shown {
+            items.push(format!(r#"<line x1="0" y1="0" x2="16" y2="0" stroke="{}" stroke-width="2"/><text x="20" y="4">agent {i}</text>"#, PALETTE[i]));
+        }
+        if n > shown {
+            items.push(format!(r#"<text x="0" y="4">... {n} agents in all</text>"#));
+        }
+        if !run.collisions.is_empty() {
+            items.push(r##"<path d="M2 -5 L12 5 M2 5 L12 -5" stroke="#d00" stroke-width="2.2"/><text x="20" y="4">collision</text>"##.to_string());
+        }
+        if !run.stuck.is_empty() {
+            items.push(r##"<rect x="2" y="-5" width="10" height="10" fill="none" stroke="#000" stroke-width="1.5"/><text x="20" y="4">stuck</text>"##.to_string());
+        }
+    }
+    if !scene.stagnation.is_empty() {
+        items.push(r##"<path d="M7 -5 L12 0 L7 5 L2 0 Z" fill="#ff7f0e" stroke="#7a3b00" stroke-width="0.8"/><text x="20" y="4">stagnation point</text>"##.to_string());
+    }
+    if !items.is_empty() {
+        let lh = 17.0;
+        let bw = 150.0;
+        let bh = lh * items.len() as f64 + 8.0;
+        let x0 = LEFT + scene.width - bw - 8.0;
+        let y0 = TOP + 8.0;
+        let _ = writeln!(s, r##"<g font-size="11"><rect x="{x0:.1}" y="{y0:.1}" width="{bw}" height="{bh:.1}" fill="white" fill-opacity="0.85" stroke="#888"/>"##);
+        for (k, it) in items.iter().enumerate() {
+            let _ = writeln!(s, r#"<g transform="translate({:.1} {:.1})">{it}</g>"#, x0 + 8.0, y0 + 12.0 + lh * k as f64);
+        }
+        let _ = writeln!(s, "</g>");
+    }
+    s.push_str("</svg>\n");
+    s
+}

@@ -1,0 +1,133 @@
+//! The resolved scenario: every default written out.
+
+use crate::scenario::{Scenario, Starts};
+use swarmflow::flow::Method;
+use swarmflow::sim::Integrator;
+use swarmflow::swarm::{Connectivity, View};
+use swarmflow::Complex64;
+use toml::{Table, Value};
+
+fn point(z: Complex64) -> Value {
+    Value::Array(vec![Value::Float(z.re), Value::Float(z.im)])
+}
+
+fn table(entries: Vec<(&str, Value)>) -> Value {
+    let mut t = Table::new();
+    for (k, v) in entries {
+        t.insert(k.to_string(), v);
+    }
+    Value::Table(t)
+}
+
+pub(crate) fn write(s: &Scenario, stuck_speed: Option<f64>) -> String {
+    let mut doc = Table::new();
+    doc.insert("name".into(), Value::String(s.name.clone()));
+    if let Some(d) = &s.description {
+        doc.insert("description".into(), Value::String(d.clone()));
+    }
+    let mut flow = Table::new();
+    if let Some(u) = s.flow.uniform {
+        flow.insert("uniform".into(), table(vec![("speed", Value::Float(u.speed)), ("angle", Value::Float(u.angle_degrees))]));
+    }
+    if !s.flow.sinks.is_empty() {
+        flow.insert(
+            "sinks".into(),
+            Value::Array(
+                s.flow
+                    .sinks
+                    .iter()
+                    .map(|k| table(vec![("at", point(k.at)), ("strength", Value::Float(k.strength)), ("capture", Value::Float(k.capture))]))
+                    .collect(),
+            ),
+        );
+    }
+    flow.insert("method".into(), Value::String(s.flow.method.name().into()));
+    let influence = match s.flow.method {
+        Method::Thresholded { influence } => influence,
+        _ => s.flow.influence,
+    };
+    flow.insert("influence".into(), Value::Float(influence));
+    if let Some(e) = s.flow.escape {
+        flow.insert("escape".into(), table(vec![("gain", Value::Float(e.gain)), ("omega", Value::Float(e.omega))]));
+    }
+    doc.insert("flow".into(), Value::Table(flow));
+    if !s.obstacles.is_empty() {
+        let obs = s
+            .obstacles
+            .iter()
+            .map(|o| {
+                let mut t = vec![
+                    ("center", point(o.obstacle.center)),
+                    ("radius", Value::Float(o.obstacle.radius)),
+                    ("body", Value::Float(o.obstacle.body)),
+                    ("circulation", Value::Float(o.obstacle.circulation)),
+                ];
+                if let Some(r) = o.repel {
+                    t.push(("repel", table(vec![("strength", Value::Float(r.strength)), ("width", Value::Float(r.width)), ("reach", Value::Float(r.reach))])));
+                }
+                table(t)
+            })
+            .collect();
+        doc.insert("obstacles".into(), Value::Array(obs));
+    }
+    if let Some(w) = &s.swarm {
+        let mut t = vec![
+            ("attraction", Value::Float(w.interaction.attraction)),
+            ("repulsion", Value::Float(w.interaction.repulsion)),
+            ("spread", Value::Float(w.interaction.spread)),
+        ];
+        if w.sensor_range.is_finite() {
+            t.push(("sensor_range", Value::Float(w.sensor_range)));
+        }
+        t.push(("view", Value::String(match w.view { View::Front => "front", View::All => "all" }.into())));
+        t.push((
+            "connectivity",
+            Value::String(
+                match w.connectivity {
+                    Connectivity::All => "all",
+                    Connectivity::LineOfSight => "line-of-sight",
+                    Connectivity::Random => "random",
+                }
+                .into(),
+            ),
+        ));
+        if let Some(d) = w.switching {
+            t.push(("switching", table(vec![("distance", Value::Float(d))])));
+        }
+        doc.insert("swarm".into(), table(t));
+    }
+    if let Some(a) = &s.agents {
+        let mut t = Vec::new();
+        match &a.starts {
+            Starts::Positions(p) => t.push(("positions", Value::Array(p.iter().map(|&z| point(z)).collect()))),
+            Starts::Random { count, min, max } => t.push((
+                "random",
+                table(vec![("count", Value::Integer(*count as i64)), ("min", point(*min)), ("max", point(*max))]),
+            )),
+        }
+        t.push(("radius", Value::Float(a.radius)));
+        doc.insert("agents".into(), table(t));
+    }
+    if let Some(x) = s.goal {
+        doc.insert("goal".into(), table(vec![("x", Value::Float(x))]));
+    }
+    let r = s.region();
+    doc.insert("plot".into(), table(vec![("region", table(vec![("min", point(r.min)), ("max", point(r.max))]))]));
+    if let Some(sim) = s.sim {
+        let mut t = vec![
+            ("dt", Value::Float(sim.dt)),
+            ("duration", Value::Float(sim.duration)),
+            ("integrator", Value::String(match sim.integrator { Integrator::Euler => "euler", Integrator::Rk4 => "rk4" }.into())),
+            ("seed", Value::Integer(sim.seed as i64)),
+            ("record_every", Value::Integer(sim.record_every as i64)),
+        ];
+        if let Some(v) = sim.stuck_speed.or(stuck_speed) {
+            t.push(("stuck_speed", Value::Float(v)));
+        }
+        t.push(("stuck_window", Value::Float(sim.stuck_window)));
+        doc.insert("sim".into(), table(t));
+    }
+    let mut text = String::from("# Resolved by swarmflow: every default filled in.\n");
+    text.push_str(&toml::to_string(&Value::Table(doc)).unwrap_or_default());
+    text
+}

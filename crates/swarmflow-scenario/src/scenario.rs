@@ -1,0 +1,644 @@
+//! The scenario schema (SCENARIO.md): a TOML tree walked into plain,
+//! validated data. Every check names the file, line and key.
+
+use crate::error::ScenarioError;
+use crate::tree::{Node, Origin, Value};
+use swarmflow::flow::{Escape, Method, Obstacle, Sink};
+use swarmflow::geometry::Region;
+use swarmflow::sim::Integrator;
+use swarmflow::swarm::{Connectivity, Interaction, Repellent, SwarmLaws, View};
+use swarmflow::Complex64;
+
+/// The most agents a scenario may ask for: beyond this the state alone
+/// would not fit in this kind of machine's memory, and the run is refused
+/// before anything is allocated.
+pub const MAX_AGENTS: i64 = 50_000_000;
+/// The most steps a run may take.
+pub const MAX_STEPS: f64 = 1e9;
+
+/// The `[flow]` table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FlowSpec {
+    /// `uniform = { speed, angle }`, angle in degrees.
+    pub uniform: Option<UniformSpec>,
+    /// The goals.
+    pub sinks: Vec<Sink>,
+    /// The multi-obstacle method.
+    pub method: Method,
+    /// `influence` (kept for the resolved file even when not thresholded).
+    pub influence: f64,
+    /// The escape vortex.
+    pub escape: Option<Escape>,
+}
+
+/// A uniform flow as the file gives it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UniformSpec {
+    /// Speed `U > 0`.
+    pub speed: f64,
+    /// Angle in degrees.
+    pub angle_degrees: f64,
+}
+
+/// One `[[obstacles]]` entry.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObstacleSpec {
+    /// The obstacle.
+    pub obstacle: Obstacle,
+    /// Its repellent profile.
+    pub repel: Option<Repellent>,
+}
+
+/// How agents start.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Starts {
+    /// Given positions.
+    Positions(Vec<Complex64>),
+    /// Uniform in a box, from the seed.
+    Random {
+        /// How many.
+        count: usize,
+        /// Lower-left corner.
+        min: Complex64,
+        /// Upper-right corner.
+        max: Complex64,
+    },
+}
+
+/// The `[agents]` table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AgentsSpec {
+    /// Starts.
+    pub starts: Starts,
+    /// Radius for agent-agent collisions.
+    pub radius: f64,
+}
+
+/// The `[sim]` table.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimSpec {
+    /// Time step.
+    pub dt: f64,
+    /// Duration.
+    pub duration: f64,
+    /// Integrator.
+    pub integrator: Integrator,
+    /// Seed.
+    pub seed: u64,
+    /// Frame interval in steps.
+    pub record_every: u64,
+    /// Stuck speed, absolute (`None`: `1e-3` of the speed scale).
+    pub stuck_speed: Option<f64>,
+    /// Stuck window in seconds.
+    pub stuck_window: f64,
+}
+
+/// A validated scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    /// Where it came from (file path or built-in name), for messages.
+    pub source: String,
+    /// `name`.
+    pub name: String,
+    /// `description`.
+    pub description: Option<String>,
+    /// `[flow]`.
+    pub flow: FlowSpec,
+    /// `[[obstacles]]`.
+    pub obstacles: Vec<ObstacleSpec>,
+    /// `[swarm]` (absent: pure streamlines).
+    pub swarm: Option<SwarmLaws>,
+    /// `[agents]`.
+    pub agents: Option<AgentsSpec>,
+    /// `[goal] x`.
+    pub goal: Option<f64>,
+    /// `[plot] region`.
+    pub plot_region: Option<Region>,
+    /// `[sim]`.
+    pub sim: Option<SimSpec>,
+    /// Origins of things checked after parsing (for later errors).
+    pub origins: Origins,
+}
+
+/// Where the parts of a scenario were written, for errors found later.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Origins {
+    /// The `method` key (or the `[flow]` table).
+    pub method: Option<Origin>,
+    /// Each obstacle's table.
+    pub obstacles: Vec<Origin>,
+    /// The `[agents]` table.
+    pub agents: Option<Origin>,
+    /// The `[sim]` table.
+    pub sim: Option<Origin>,
+}
+
+pub(crate) struct Walker<'a> {
+    pub file: &'a str,
+}
+
+/// A table being read: its entries, its dotted path, and its origin.
+struct Table<'n> {
+    entries: &'n [(String, Node)],
+    path: String,
+    origin: &'n Origin,
+}
+
+impl<'a> Walker<'a> {
+    fn err(&self, origin: &Origin, key: &str, message: impl Into<String>) -> ScenarioError {
+        ScenarioError {
+            file: self.file.to_string(),
+            origin: origin.clone(),
+            key: (!key.is_empty()).then(|| key.to_string()),
+            message: message.into(),
+        }
+    }
+
+    fn table<'n>(&self, node: &'n Node, path: &str) -> Result<Table<'n>, ScenarioError> {
+        match &node.value {
+            Value::Table(entries) => Ok(Table {
+                entries,
+                path: path.to_string(),
+                origin: &node.origin,
+            }),
+            v => Err(self.err(&node.origin, path, format!("expected a table, got {}", v.type_name()))),
+        }
+    }
+
+    fn check_keys(&self, t: &Table, allowed: &[&str]) -> Result<(), ScenarioError> {
+        for (k, n) in t.entries {
+            if !allowed.contains(&k.as_str()) {
+                let key = join(&t.path, k);
+                return Err(self.err(
+                    &n.origin,
+                    &key,
+                    format!("unknown key `{k}`; allowed here: {}", allowed.join(", ")),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn number(&self, n: &Node, key: &str) -> Result<f64, ScenarioError> {
+        match &n.value {
+            Value::Int(i) => Ok(*i as f64),
+            Value::Float(f) if f.is_finite() => Ok(*f),
+            Value::Float(f) => Err(self.err(&n.origin, key, format!("must be a finite number, got {f}"))),
+            v => Err(self.err(&n.origin, key, format!("expected a number, got {}", v.type_name()))),
+        }
+    }
+
+    fn integer(&self, n: &Node, key: &str) -> Result<i64, ScenarioError> {
+        match &n.value {
+            Value::Int(i) => Ok(*i),
+            Value::Float(f) if f.is_infinite() => Err(self.err(&n.origin, key, "integer out of range")),
+            v => Err(self.err(&n.origin, key, format!("expected an integer, got {}", v.type_name()))),
+        }
+    }
+
+    fn string<'n>(&self, n: &'n Node, key: &str) -> Result<&'n str, ScenarioError> {
+        match &n.value {
+            Value::Str(s) => Ok(s),
+            v => Err(self.err(&n.origin, key, format!("expected a string, got {}", v.type_name()))),
+        }
+    }
+
+    fn point(&self, n: &Node, key: &str) -> Result<Complex64, ScenarioError> {
+        match &n.value {
+            Value::Array(items) if items.len() == 2 => Ok(Complex64::new(
+                self.number(&items[0], &format!("{key}[0]"))?,
+                self.number(&items[1], &format!("{key}[1]"))?,
+            )),
+            Value::Array(items) => Err(self.err(
+                &n.origin,
+                key,
+                format!("expected a point [x, y], got an array of {} elements", items.len()),
+            )),
+            v => Err(self.err(&n.origin, key, format!("expected a point [x, y], got {}", v.type_name()))),
+        }
+    }
+
+    fn choice<'n>(&self, n: &'n Node, key: &str, allowed: &[&str]) -> Result<&'n str, ScenarioError> {
+        let s = self.string(n, key)?;
+        if allowed.contains(&s) {
+            Ok(s)
+        } else {
+            let list: Vec<String> = allowed.iter().map(|a| format!("\"{a}\"")).collect();
+            Err(self.err(&n.origin, key, format!("`{s}` is not one of {}", list.join(", "))))
+        }
+    }
+
+    fn positive(&self, n: &Node, key: &str) -> Result<f64, ScenarioError> {
+        let v = self.number(n, key)?;
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            Err(self.err(&n.origin, key, format!("must be > 0, got {v}")))
+        }
+    }
+
+    fn non_negative(&self, n: &Node, key: &str) -> Result<f64, ScenarioError> {
+        let v = self.number(n, key)?;
+        if v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(self.err(&n.origin, key, format!("must be >= 0, got {v}")))
+        }
+    }
+}
+
+impl<'n> Table<'n> {
+    fn get(&self, key: &str) -> Option<&'n Node> {
+        self.entries.iter().find(|(k, _)| k == key).map(|(_, n)| n)
+    }
+    fn key(&self, key: &str) -> String {
+        join(&self.path, key)
+    }
+}
+
+fn join(path: &str, key: &str) -> String {
+    if path.is_empty() { key.to_string() } else { format!("{path}.{key}") }
+}
+
+const TOP_KEYS: &[&str] = &["name", "description", "flow", "obstacles", "swarm", "agents", "goal", "plot", "sim"];
+
+/// Walks a document tree into a validated scenario.
+pub fn from_tree(doc: &Node, file: &str) -> Result<Scenario, ScenarioError> {
+    let w = Walker { file };
+    let top = w.table(doc, "")?;
+    if top.entries.is_empty() {
+        return Err(w.err(
+            &Origin::Line(1),
+            "",
+            "the scenario is empty: it needs at least `name = \"...\"` and a [flow] table",
+        ));
+    }
+    w.check_keys(&top, TOP_KEYS)?;
+    let name = match top.get("name") {
+        Some(n) => {
+            let s = w.string(n, "name")?;
+            if s.trim().is_empty() {
+                return Err(w.err(&n.origin, "name", "must not be empty"));
+            }
+            s.to_string()
+        }
+        None => return Err(w.err(&Origin::Line(1), "name", "missing: every scenario needs `name = \"...\"`")),
+    };
+    let description = top.get("description").map(|n| w.string(n, "description").map(str::to_string)).transpose()?;
+    let mut origins = Origins::default();
+    let flow_node = top
+        .get("flow")
+        .ok_or_else(|| w.err(&Origin::Line(1), "flow", "missing: every scenario needs a [flow] table with a uniform flow or sinks"))?;
+    let flow = read_flow(&w, flow_node, &mut origins)?;
+    let obstacles = match top.get("obstacles") {
+        None => Vec::new(),
+        Some(n) => read_obstacles(&w, n, &flow, &mut origins)?,
+    };
+    let swarm = top.get("swarm").map(|n| read_swarm(&w, n)).transpose()?;
+    let agents = top.get("agents").map(|n| read_agents(&w, n, &obstacles, &mut origins)).transpose()?;
+    let goal = match top.get("goal") {
+        None => None,
+        Some(n) => {
+            let t = w.table(n, "goal")?;
+            w.check_keys(&t, &["x"])?;
+            let x = t.get("x").ok_or_else(|| w.err(t.origin, "goal.x", "missing: the goal line needs `x`"))?;
+            Some(w.number(x, "goal.x")?)
+        }
+    };
+    let plot_region = match top.get("plot") {
+        None => None,
+        Some(n) => {
+            let t = w.table(n, "plot")?;
+            w.check_keys(&t, &["region"])?;
+            t.get("region").map(|r| read_box(&w, r, "plot.region")).transpose()?
+        }
+    };
+    let sim = match top.get("sim") {
+        None => None,
+        Some(n) => {
+            origins.sim = Some(n.origin.clone());
+            Some(read_sim(&w, n)?)
+        }
+    };
+    if agents.is_some() && sim.is_none() {
+        let o = origins.agents.clone().unwrap_or(Origin::Line(1));
+        return Err(w.err(&o, "sim", "missing: a scenario with [agents] needs a [sim] table with `dt` and `duration`"));
+    }
+    Ok(Scenario {
+        source: file.to_string(),
+        name,
+        description,
+        flow,
+        obstacles,
+        swarm,
+        agents,
+        goal,
+        plot_region,
+        sim,
+        origins,
+    })
+}
+
+fn read_box(w: &Walker, n: &Node, key: &str) -> Result<Region, ScenarioError> {
+    let t = w.table(n, key)?;
+    w.check_keys(&t, &["min", "max"])?;
+    let min = t.get("min").ok_or_else(|| w.err(t.origin, &t.key("min"), "missing"))?;
+    let max = t.get("max").ok_or_else(|| w.err(t.origin, &t.key("max"), "missing"))?;
+    let (lo, hi) = (w.point(min, &t.key("min"))?, w.point(max, &t.key("max"))?);
+    if !(lo.re < hi.re && lo.im < hi.im) {
+        return Err(w.err(&max.origin, key, format!("`min` must be below and left of `max`: got min = [{}, {}], max = [{}, {}]", lo.re, lo.im, hi.re, hi.im)));
+    }
+    Ok(Region::new(lo, hi))
+}
+
+fn read_flow(w: &Walker, n: &Node, origins: &mut Origins) -> Result<FlowSpec, ScenarioError> {
+    let t = w.table(n, "flow")?;
+    w.check_keys(&t, &["uniform", "sinks", "method", "influence", "escape"])?;
+    let uniform = match t.get("uniform") {
+        None => None,
+        Some(u) => {
+            let ut = w.table(u, "flow.uniform")?;
+            w.check_keys(&ut, &["speed", "angle"])?;
+            let speed = ut.get("speed").ok_or_else(|| w.err(ut.origin, "flow.uniform.speed", "missing"))?;
+            let speed = w.positive(speed, "flow.uniform.speed")?;
+            let angle = ut.get("angle").map(|a| w.number(a, "flow.uniform.angle")).transpose()?.unwrap_or(0.0);
+            Some(UniformSpec { speed, angle_degrees: angle })
+        }
+    };
+    let mut sinks = Vec::new();
+    if let Some(s) = t.get("sinks") {
+        let Value::Array(items) = &s.value else {
+            return Err(w.err(&s.origin, "flow.sinks", format!("expected an array of sinks, got {}", s.value.type_name())));
+        };
+        for (i, item) in items.iter().enumerate() {
+            let key = format!("flow.sinks[{i}]");
+            let st = w.table(item, &key)?;
+            w.check_keys(&st, &["at", "strength", "capture"])?;
+            let at = st.get("at").ok_or_else(|| w.err(st.origin, &st.key("at"), "missing: the sink's position [x, y]"))?;
+            let strength = st.get("strength").ok_or_else(|| w.err(st.origin, &st.key("strength"), "missing"))?;
+            sinks.push(Sink {
+                at: w.point(at, &st.key("at"))?,
+                strength: w.positive(strength, &st.key("strength"))?,
+                capture: st.get("capture").map(|c| w.non_negative(c, &st.key("capture"))).transpose()?.unwrap_or(0.0),
+            });
+        }
+    }
+    if uniform.is_none() && sinks.is_empty() {
+        return Err(w.err(&n.origin, "flow", "needs a uniform flow (`uniform = { speed = ... }`) or at least one sink"));
+    }
+    let influence = t.get("influence").map(|i| w.positive(i, "flow.influence")).transpose()?.unwrap_or(3.0);
+    let method = match t.get("method") {
+        None => {
+            origins.method = Some(n.origin.clone());
+            Method::Exact
+        }
+        Some(m) => {
+            origins.method = Some(m.origin.clone());
+            match w.choice(m, "flow.method", &["exact", "thresholded", "superposed"])? {
+                "exact" => Method::Exact,
+                "thresholded" => Method::Thresholded { influence },
+                _ => Method::Superposed,
+            }
+        }
+    };
+    let escape = match t.get("escape") {
+        None => None,
+        Some(e) => {
+            let et = w.table(e, "flow.escape")?;
+            w.check_keys(&et, &["gain", "omega"])?;
+            Some(Escape {
+                gain: et.get("gain").map(|g| w.number(g, "flow.escape.gain")).transpose()?.unwrap_or(1.5),
+                omega: et.get("omega").map(|g| w.positive(g, "flow.escape.omega")).transpose()?.unwrap_or(1.0),
+            })
+        }
+    };
+    Ok(FlowSpec {
+        uniform,
+        sinks,
+        method,
+        influence,
+        escape,
+    })
+}
+
+fn read_obstacles(w: &Walker, n: &Node, flow: &FlowSpec, origins: &mut Origins) -> Result<Vec<ObstacleSpec>, ScenarioError> {
+    let Value::Array(items) = &n.value else {
+        return Err(w.err(&n.origin, "obstacles", format!("expected an array of tables ([[obstacles]]), got {}", n.value.type_name())));
+    };
+    let mut out: Vec<ObstacleSpec> = Vec::new();
+    for (k, item) in items.iter().enumerate() {
+        let key = format!("obstacles[{k}]");
+        let t = w.table(item, &key)?;
+        w.check_keys(&t, &["center", "radius", "body", "circulation", "repel"])?;
+        let center = t.get("center").ok_or_else(|| w.err(t.origin, &t.key("center"), "missing: the obstacle's centre [x, y]"))?;
+        let center = w.point(center, &t.key("center"))?;
+        let radius = t.get("radius").ok_or_else(|| w.err(t.origin, &t.key("radius"), "missing: the flow cylinder's radius"))?;
+        let radius = w.positive(radius, &t.key("radius"))?;
+        let body = match t.get("body") {
+            None => radius,
+            Some(b) => {
+                let v = w.positive(b, &t.key("body"))?;
+                if v > radius {
+                    return Err(w.err(&b.origin, &t.key("body"), format!("the body ({v}) must not be larger than the flow cylinder (radius = {radius})")));
+                }
+                v
+            }
+        };
+        let circulation = t.get("circulation").map(|c| w.number(c, &t.key("circulation"))).transpose()?.unwrap_or(0.0);
+        let repel = match t.get("repel") {
+            None => None,
+            Some(r) => {
+                let rk = t.key("repel");
+                let rt = w.table(r, &rk)?;
+                w.check_keys(&rt, &["strength", "width", "reach"])?;
+                let strength = rt.get("strength").ok_or_else(|| w.err(rt.origin, &rt.key("strength"), "missing: A"))?;
+                let width = rt.get("width").ok_or_else(|| w.err(rt.origin, &rt.key("width"), "missing: l"))?;
+                Some(Repellent {
+                    strength: w.non_negative(strength, &rt.key("strength"))?,
+                    width: w.positive(width, &rt.key("width"))?,
+                    reach: rt.get("reach").map(|m| w.positive(m, &rt.key("reach"))).transpose()?.unwrap_or(1.5),
+                })
+            }
+        };
+        let obstacle = Obstacle {
+            center,
+            radius,
+            body,
+            circulation,
+        };
+        for (j, p) in out.iter().enumerate() {
+            let d = (p.obstacle.center - center).norm();
+            if d <= p.obstacle.radius + radius {
+                return Err(w.err(
+                    t.origin,
+                    &key,
+                    format!(
+                        "overlaps obstacles[{j}]: centres {d} apart, radii {} + {radius}; obstacles must not overlap or touch",
+                        p.obstacle.radius
+                    ),
+                ));
+            }
+        }
+        for (i, s) in flow.sinks.iter().enumerate() {
+            let d = (s.at - center).norm();
+            if d <= radius {
+                return Err(w.err(
+                    t.origin,
+                    &key,
+                    format!("flow.sinks[{i}] at [{}, {}] lies inside this obstacle (radius {radius}); every sink must be outside every obstacle", s.at.re, s.at.im),
+                ));
+            }
+        }
+        origins.obstacles.push(t.origin.clone());
+        out.push(ObstacleSpec { obstacle, repel });
+    }
+    Ok(out)
+}
+
+fn read_swarm(w: &Walker, n: &Node) -> Result<SwarmLaws, ScenarioError> {
+    let t = w.table(n, "swarm")?;
+    w.check_keys(&t, &["attraction", "repulsion", "spread", "sensor_range", "view", "connectivity", "switching"])?;
+    let d = Interaction::default();
+    let interaction = Interaction {
+        attraction: t.get("attraction").map(|v| w.positive(v, "swarm.attraction")).transpose()?.unwrap_or(d.attraction),
+        repulsion: t.get("repulsion").map(|v| w.non_negative(v, "swarm.repulsion")).transpose()?.unwrap_or(d.repulsion),
+        spread: t.get("spread").map(|v| w.positive(v, "swarm.spread")).transpose()?.unwrap_or(d.spread),
+    };
+    let sensor_range = t.get("sensor_range").map(|v| w.positive(v, "swarm.sensor_range")).transpose()?.unwrap_or(f64::INFINITY);
+    let view = match t.get("view") {
+        None => View::Front,
+        Some(v) => match w.choice(v, "swarm.view", &["front", "all"])? {
+            "front" => View::Front,
+            _ => View::All,
+        },
+    };
+    let connectivity = match t.get("connectivity") {
+        None => Connectivity::All,
+        Some(v) => match w.choice(v, "swarm.connectivity", &["all", "line-of-sight", "random"])? {
+            "all" => Connectivity::All,
+            "line-of-sight" => Connectivity::LineOfSight,
+            _ => Connectivity::Random,
+        },
+    };
+    let switching = match t.get("switching") {
+        None => None,
+        Some(s) => {
+            let st = w.table(s, "swarm.switching")?;
+            w.check_keys(&st, &["distance"])?;
+            let d = st.get("distance").ok_or_else(|| w.err(st.origin, "swarm.switching.distance", "missing"))?;
+            Some(w.positive(d, "swarm.switching.distance")?)
+        }
+    };
+    Ok(SwarmLaws {
+        interaction,
+        sensor_range,
+        view,
+        connectivity,
+        switching,
+    })
+}
+
+fn read_agents(w: &Walker, n: &Node, _obstacles: &[ObstacleSpec], origins: &mut Origins) -> Result<AgentsSpec, ScenarioError> {
+    let t = w.table(n, "agents")?;
+    origins.agents = Some(n.origin.clone());
+    w.check_keys(&t, &["positions", "random", "radius"])?;
+    let starts = match (t.get("positions"), t.get("random")) {
+        (Some(_), Some(r)) => return Err(w.err(&r.origin, "agents", "give exactly one of `positions` and `random`, not both")),
+        (None, None) => return Err(w.err(&n.origin, "agents", "needs `positions = [[x, y], ...]` or `random = { count, min, max }`")),
+        (Some(p), None) => {
+            let Value::Array(items) = &p.value else {
+                return Err(w.err(&p.origin, "agents.positions", format!("expected an array of points [[x, y], ...], got {}", p.value.type_name())));
+            };
+            if items.is_empty() {
+                return Err(w.err(&p.origin, "agents.positions", "must list at least one agent"));
+            }
+            if items.len() as i64 > MAX_AGENTS {
+                return Err(w.err(&p.origin, "agents.positions", format!("too many agents (at most {MAX_AGENTS})")));
+            }
+            let pts = items
+                .iter()
+                .enumerate()
+                .map(|(i, it)| w.point(it, &format!("agents.positions[{i}]")))
+                .collect::<Result<Vec<_>, _>>()?;
+            Starts::Positions(pts)
+        }
+        (None, Some(r)) => {
+            let rt = w.table(r, "agents.random")?;
+            w.check_keys(&rt, &["count", "min", "max"])?;
+            let c = rt.get("count").ok_or_else(|| w.err(rt.origin, "agents.random.count", "missing"))?;
+            let count = w.integer(c, "agents.random.count")?;
+            if count < 1 {
+                return Err(w.err(&c.origin, "agents.random.count", format!("must be at least 1, got {count}")));
+            }
+            if count > MAX_AGENTS {
+                return Err(w.err(
+                    &c.origin,
+                    "agents.random.count",
+                    format!("{count} agents would not fit in memory (at most {MAX_AGENTS}, about 100 bytes each)"),
+                ));
+            }
+            let bx = read_box(w, r, "agents.random")?;
+            Starts::Random {
+                count: count as usize,
+                min: bx.min,
+                max: bx.max,
+            }
+        }
+    };
+    let radius = t.get("radius").map(|v| w.non_negative(v, "agents.radius")).transpose()?.unwrap_or(0.0);
+    Ok(AgentsSpec { starts, radius })
+}
+
+fn read_sim(w: &Walker, n: &Node) -> Result<SimSpec, ScenarioError> {
+    let t = w.table(n, "sim")?;
+    w.check_keys(&t, &["dt", "duration", "integrator", "seed", "record_every", "stuck_speed", "stuck_window"])?;
+    let dt = t.get("dt").ok_or_else(|| w.err(t.origin, "sim.dt", "missing: the time step"))?;
+    let dt_v = w.positive(dt, "sim.dt")?;
+    let du = t.get("duration").ok_or_else(|| w.err(t.origin, "sim.duration", "missing: how long to simulate, in seconds"))?;
+    let duration = w.positive(du, "sim.duration")?;
+    let steps = swarmflow::sim::step_count(duration, dt_v);
+    if !(steps <= MAX_STEPS) {
+        return Err(w.err(&dt.origin, "sim.dt", format!("duration / dt gives {steps:e} steps, more than the {MAX_STEPS:e} allowed")));
+    }
+    if steps < 1.0 {
+        return Err(w.err(&du.origin, "sim.duration", "gives no whole step: make it at least dt"));
+    }
+    let integrator = match t.get("integrator") {
+        None => Integrator::Euler,
+        Some(v) => match w.choice(v, "sim.integrator", &["euler", "rk4"])? {
+            "euler" => Integrator::Euler,
+            _ => Integrator::Rk4,
+        },
+    };
+    let seed = match t.get("seed") {
+        None => 0,
+        Some(s) => {
+            let v = w.integer(s, "sim.seed")?;
+            if v < 0 {
+                return Err(w.err(&s.origin, "sim.seed", format!("must be >= 0, got {v}")));
+            }
+            v as u64
+        }
+    };
+    let record_every = match t.get("record_every") {
+        None => 1,
+        Some(s) => {
+            let v = w.integer(s, "sim.record_every")?;
+            if v < 1 {
+                return Err(w.err(&s.origin, "sim.record_every", format!("must be at least 1, got {v}")));
+            }
+            v as u64
+        }
+    };
+    let stuck_speed = t.get("stuck_speed").map(|v| w.non_negative(v, "sim.stuck_speed")).transpose()?;
+    let stuck_window = t.get("stuck_window").map(|v| w.positive(v, "sim.stuck_window")).transpose()?.unwrap_or(1.0);
+    Ok(SimSpec {
+        dt: dt_v,
+        duration,
+        integrator,
+        seed,
+        record_every,
+        stuck_speed,
+        stuck_window,
+    })
+}

@@ -1,0 +1,57 @@
+//! What a run needs besides the world: time step, length, integrator, seed.
+
+use num_complex::Complex64;
+
+/// The time integrator (MODEL.md section 6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Integrator {
+    /// Synchronous forward Euler: `x(t + dt) = x(t) + dt v(t)`.
+    #[default]
+    Euler,
+    /// Classical fourth-order Runge-Kutta; the random partner and the
+    /// switching state are fixed for the whole step.
+    Rk4,
+}
+
+/// A goal line: an agent has arrived once `Re(x e^{-i alpha}) >= x_goal`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Goal {
+    /// The line's offset `X` along the flow direction.
+    pub x: f64,
+    /// `e^{i alpha}`, alpha of the uniform flow (1 without one).
+    pub direction: Complex64,
+}
+
+impl Goal {
+    /// Whether `z` is past the line.
+    #[inline]
+    pub fn reached(&self, z: Complex64) -> bool {
+        (z * self.direction.conj()).re >= self.x
+    }
+}
+
+/// The numbers of a run (MODEL.md sections 6, 7 and 9).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimConfig {
+    /// Time step, `> 0`.
+    pub dt: f64,
+    /// Number of whole steps, `ceil(duration / dt - 1e-9)`.
+    pub steps: u64,
+    /// The integrator.
+    pub integrator: Integrator,
+    /// Seed of the random stream.
+    pub seed: u64,
+    /// Record a frame every this many steps (and the last step).
+    pub record_every: u64,
+    /// Absolute speed below which an agent counts as still.
+    pub stuck_speed: f64,
+    /// The stuck window in steps, `ceil(stuck_window / dt - 1e-9)`.
+    pub stuck_window: u64,
+    /// Agents' radius for agent-agent collisions (0: none counted).
+    pub agent_radius: f64,
+}
+
+/// `ceil(duration / dt - 1e-9)`: the number of whole steps of MODEL.md section 9.
+pub fn step_count(duration: f64, dt: f64) -> f64 {
+    (duration / dt - 1e-9).ceil().max(0.0)
+}
