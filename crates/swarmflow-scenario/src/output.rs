@@ -22,3 +22,98 @@ pub fn temp_path(path: &Path) -> PathBuf {
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     path.with_file_name(format!(".{name}.partial"))
 }
+
+use swarmflow::sim::{Frame, Metrics};
+
+/// Streams `trajectory.csv` (`t,agent,x,y,vx,vy`) to a temporary file; the
+/// file takes its real name only in [`TrajectoryCsv::finish`].
+pub struct TrajectoryCsv {
+    path: PathBuf,
+    tmp: PathBuf,
+    out: std::io::BufWriter<std::fs::File>,
+    line: String,
+    frames: u64,
+}
+
+impl TrajectoryCsv {
+    /// Starts `path` (written as a temporary file until finished).
+    pub fn create(path: &Path) -> std::io::Result<Self> {
+        let tmp = temp_path(path);
+        let mut out = std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(&tmp)?);
+        out.write_all(b"t,agent,x,y,vx,vy\n")?;
+        Ok(TrajectoryCsv {
+            path: path.to_path_buf(),
+            tmp,
+            out,
+            line: String::with_capacity(128),
+            frames: 0,
+        })
+    }
+
+    /// Appends one frame, every agent in order.
+    pub fn write_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
+        use std::fmt::Write as _;
+        let t = frame.time;
+        for i in 0..frame.x.len() {
+            self.line.clear();
+            let _ = writeln!(self.line, "{t},{i},{},{},{},{}", frame.x[i], frame.y[i], frame.vx[i], frame.vy[i]);
+            self.out.write_all(self.line.as_bytes())?;
+        }
+        self.frames += 1;
+        Ok(())
+    }
+
+    /// Frames written so far.
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+
+    /// Flushes and gives the file its real name.
+    pub fn finish(mut self) -> std::io::Result<()> {
+        self.out.flush()?;
+        self.out.get_ref().sync_all().ok();
+        std::fs::rename(&self.tmp, &self.path)
+    }
+
+    /// Drops the temporary file.
+    pub fn abandon(self) {
+        let tmp = self.tmp.clone();
+        drop(self);
+        std::fs::remove_file(tmp).ok();
+    }
+}
+
+fn num(v: f64) -> serde_json::Value {
+    if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null }
+}
+
+fn opt(v: Option<f64>) -> serde_json::Value {
+    v.map_or(serde_json::Value::Null, num)
+}
+
+/// `metrics.json` as SCENARIO.md gives it, plus `agents_stuck` and
+/// `first_collisions` (which agent, when and where).
+pub fn metrics_json(scenario: &str, m: &Metrics, dt: f64, wall_seconds: f64) -> serde_json::Value {
+    serde_json::json!({
+        "scenario": scenario,
+        "complete": m.complete,
+        "agents": m.agents,
+        "steps": m.steps,
+        "time": num(m.time),
+        "collisions": { "agent_obstacle": m.agents_collided.len(), "agent_agent": m.agent_agent_collisions },
+        "agents_collided": m.agents_collided,
+        "min_clearance": opt(m.min_clearance),
+        "min_agent_distance": opt(m.min_agent_distance),
+        "arrived": m.arrived,
+        "arrived_fraction": num(m.arrived_fraction()),
+        "arrival_time_mean": opt(m.arrival_time_mean),
+        "stuck": m.stuck_agents.len(),
+        "agents_stuck": m.stuck_agents,
+        "max_swarm_radius": num(m.max_swarm_radius),
+        "final_swarm_radius": num(m.final_swarm_radius),
+        "final_components": m.final_components,
+        "path_length_mean": num(m.path_length_mean),
+        "first_collisions": m.first_collisions.iter().map(|&(a, s, x, y)| serde_json::json!({"agent": a, "t": s as f64 * dt, "x": x, "y": y})).collect::<Vec<_>>(),
+        "wall_seconds": num(wall_seconds),
+    })
+}

@@ -310,7 +310,13 @@ pub fn from_tree(doc: &Node, file: &str) -> Result<Scenario, ScenarioError> {
         Some(n) => {
             let t = w.table(n, "plot")?;
             w.check_keys(&t, &["region"])?;
-            t.get("region").map(|r| read_box(&w, r, "plot.region")).transpose()?
+            match t.get("region") {
+                None => None,
+                Some(r) => {
+                    w.check_keys(&w.table(r, "plot.region")?, &["min", "max"])?;
+                    Some(read_box(&w, r, "plot.region")?)
+                }
+            }
         }
     };
     let sim = match top.get("sim") {
@@ -341,7 +347,6 @@ pub fn from_tree(doc: &Node, file: &str) -> Result<Scenario, ScenarioError> {
 
 fn read_box(w: &Walker, n: &Node, key: &str) -> Result<Region, ScenarioError> {
     let t = w.table(n, key)?;
-    w.check_keys(&t, &["min", "max"])?;
     let min = t.get("min").ok_or_else(|| w.err(t.origin, &t.key("min"), "missing"))?;
     let max = t.get("max").ok_or_else(|| w.err(t.origin, &t.key("max"), "missing"))?;
     let (lo, hi) = (w.point(min, &t.key("min"))?, w.point(max, &t.key("max"))?);

@@ -59,3 +59,30 @@ pub enum FlowError {
         gap: f64,
     },
 }
+
+/// Why a simulation stopped with an error.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[non_exhaustive]
+pub enum SimError {
+    /// The configuration is unusable.
+    #[error("invalid simulation: {0}")]
+    InvalidConfig(String),
+    /// A velocity or position became NaN or infinite.
+    #[error("agent {agent} got a non-finite velocity at step {step} (t = {time}, RK stage {stage}) at ({x}, {y}): {cause}")]
+    NonFinite {
+        /// The first agent (lowest index) affected.
+        agent: usize,
+        /// The step.
+        step: u64,
+        /// Its time.
+        time: f64,
+        /// Where the agent was.
+        x: f64,
+        /// Where the agent was.
+        y: f64,
+        /// The integrator stage (1 for Euler).
+        stage: usize,
+        /// The likely cause.
+        cause: String,
+    },
+}

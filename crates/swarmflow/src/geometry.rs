@@ -47,3 +47,128 @@ pub fn segment_point_distance(p: Complex64, q: Complex64, c: Complex64) -> f64 {
     };
     (p + d * t - c).norm()
 }
+
+/// A static uniform grid over disks: for a point, the disks whose (grown)
+/// disk may contain it. With few disks it simply lists them all.
+///
+/// Used to cull obstacles: each agent looks only at the obstacles whose
+/// influence (repellent reach, thresholding band, line-of-sight reach)
+/// can touch it, so a field of thousands of obstacles costs per agent what
+/// a handful costs.
+#[derive(Debug, Clone)]
+pub struct DiskIndex {
+    min: Complex64,
+    inv_cell: f64,
+    nx: usize,
+    ny: usize,
+    start: Vec<u32>,
+    items: Vec<u32>,
+    all: Vec<u32>,
+    grid: bool,
+}
+
+/// Below this many disks the index lists them all.
+const INDEX_MIN_DISKS: usize = 12;
+
+impl DiskIndex {
+    /// An index over disks `(centre, radius)`.
+    pub fn new(disks: &[(Complex64, f64)]) -> Self {
+        let all: Vec<u32> = (0..disks.len() as u32).collect();
+        let finite = disks.iter().all(|(c, r)| c.re.is_finite() && c.im.is_finite() && r.is_finite());
+        if disks.len() < INDEX_MIN_DISKS || !finite {
+            return DiskIndex {
+                min: Complex64::new(0.0, 0.0),
+                inv_cell: 0.0,
+                nx: 0,
+                ny: 0,
+                start: Vec::new(),
+                items: Vec::new(),
+                all,
+                grid: false,
+            };
+        }
+        let mut lo = Complex64::new(f64::INFINITY, f64::INFINITY);
+        let mut hi = Complex64::new(f64::NEG_INFINITY, f64::NEG_INFINITY);
+        let mut radii: Vec<f64> = Vec::with_capacity(disks.len());
+        for &(c, r) in disks {
+            lo.re = lo.re.min(c.re - r);
+            lo.im = lo.im.min(c.im - r);
+            hi.re = hi.re.max(c.re + r);
+            hi.im = hi.im.max(c.im + r);
+            radii.push(r);
+        }
+        radii.sort_by(f64::total_cmp);
+        let (w, h) = ((hi.re - lo.re).max(1e-300), (hi.im - lo.im).max(1e-300));
+        let mut cell = (2.0 * radii[radii.len() / 2]).max(1e-300);
+        // Keep the grid at most a few cells per disk.
+        let max_cells = 4 * disks.len() + 64;
+        while ((w / cell).ceil() + 1.0) * ((h / cell).ceil() + 1.0) > max_cells as f64 {
+            cell *= 1.5;
+        }
+        let nx = (w / cell).ceil() as usize + 1;
+        let ny = (h / cell).ceil() as usize + 1;
+        let inv_cell = 1.0 / cell;
+        let span = |c: Complex64, r: f64| {
+            let i0 = (((c.re - r - lo.re) * inv_cell).floor().max(0.0) as usize).min(nx - 1);
+            let i1 = (((c.re + r - lo.re) * inv_cell).floor().max(0.0) as usize).min(nx - 1);
+            let j0 = (((c.im - r - lo.im) * inv_cell).floor().max(0.0) as usize).min(ny - 1);
+            let j1 = (((c.im + r - lo.im) * inv_cell).floor().max(0.0) as usize).min(ny - 1);
+            (i0, i1, j0, j1)
+        };
+        let mut count = vec![0u32; nx * ny + 1];
+        for &(c, r) in disks {
+            let (i0, i1, j0, j1) = span(c, r);
+            for j in j0..=j1 {
+                for i in i0..=i1 {
+                    count[j * nx + i + 1] += 1;
+                }
+            }
+        }
+        for k in 1..count.len() {
+            count[k] += count[k - 1];
+        }
+        let start = count.clone();
+        let mut fill = count;
+        let mut items = vec![0u32; *start.last().unwrap() as usize];
+        for (d, &(c, r)) in disks.iter().enumerate() {
+            let (i0, i1, j0, j1) = span(c, r);
+            for j in j0..=j1 {
+                for i in i0..=i1 {
+                    let slot = &mut fill[j * nx + i];
+                    items[*slot as usize] = d as u32;
+                    *slot += 1;
+                }
+            }
+        }
+        DiskIndex {
+            min: lo,
+            inv_cell,
+            nx,
+            ny,
+            start,
+            items,
+            all,
+            grid: true,
+        }
+    }
+
+    /// The disks that may contain `z` (a superset, in increasing order).
+    #[inline]
+    pub fn near(&self, z: Complex64) -> &[u32] {
+        if !self.grid {
+            return &self.all;
+        }
+        let fi = (z.re - self.min.re) * self.inv_cell;
+        let fj = (z.im - self.min.im) * self.inv_cell;
+        if !(fi >= 0.0 && fj >= 0.0) || fi >= self.nx as f64 || fj >= self.ny as f64 {
+            return &[];
+        }
+        let c = fj as usize * self.nx + fi as usize;
+        &self.items[self.start[c] as usize..self.start[c + 1] as usize]
+    }
+
+    /// Whether the index culls (a grid) or lists every disk.
+    pub fn is_grid(&self) -> bool {
+        self.grid
+    }
+}

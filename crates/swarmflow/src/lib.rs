@@ -11,5 +11,5 @@ pub mod geometry;
 pub mod sim;
 pub mod swarm;
 
-pub use error::FlowError;
+pub use error::{FlowError, SimError};
 pub use num_complex::Complex64;

@@ -1,5 +1,6 @@
 //! One module per command.
 
+pub mod animate;
 pub mod bench;
 pub mod check;
 pub mod paper;

@@ -1,14 +1,300 @@
-//! `swarmflow run`.
-use crate::failure::{Failure, Result};
-use std::path::Path;
+//! `swarmflow run`: a scenario from start to end, and its outputs.
 
+use crate::failure::{io, Failure, Result};
+use crate::ScenarioArgs;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+use swarmflow::flow::{speed_scale_at, Field};
+use swarmflow::sim::{Frame, Metrics, Simulation, StopReason, World};
+use swarmflow::Complex64;
+use swarmflow_plot::RunLayer;
+use swarmflow_scenario::output::{metrics_json, write_atomic, TrajectoryCsv};
+use swarmflow_scenario::Scenario;
+
+/// Arguments of `swarmflow run`.
 #[derive(clap::Args, Debug)]
-pub struct RunArgs {}
-
-pub fn run(_a: &RunArgs) -> Result {
-    Err(Failure::Run("not yet".into()))
+pub struct RunArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// The output directory (created if needed).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Worker threads (default: every core). Results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+    /// Also write an animation of the run (`.gif`, or `.mp4` through ffmpeg).
+    #[arg(long, value_name = "FILE")]
+    pub animate: Option<PathBuf>,
 }
 
-pub fn plot_run_dir(_dir: &Path, _set: &[String], _out: &Path, _time: f64) -> Result {
-    Err(Failure::Run("not yet".into()))
+/// The most agents whose paths are kept in memory for the plot.
+const PLOT_AGENTS: usize = 400;
+/// The most points kept per path for the plot.
+const PLOT_POINTS: usize = 1500;
+
+/// What a run leaves for plots and summaries.
+pub struct RunResult {
+    pub metrics: Metrics,
+    pub layer: RunLayer,
+    pub frames_kept: Vec<(f64, Vec<Complex64>)>,
+    pub wall_seconds: f64,
+    pub interrupted: bool,
+    pub stuck_speed: f64,
+}
+
+/// Runs the simulation of `s` over `field`, streaming frames to `csv` if
+/// given; `stop` ends it early.
+pub fn simulate(s: &Scenario, field: &Field, mut csv: Option<&mut TrajectoryCsv>, stop: Option<&AtomicBool>, progress: bool) -> Result<RunResult> {
+    let starts = s.starts()?;
+    let scale = speed_scale_at(field, &starts);
+    let config = s.sim_config(scale)?;
+    let obstacles = s.obstacle_list();
+    let repellents = s.repellents();
+    let world = World {
+        flow: field,
+        obstacles: &obstacles,
+        repellents: &repellents,
+        sinks: &field.free_stream().sinks,
+        swarm: s.swarm,
+        goal: s.goal(),
+    };
+    let sim = Simulation::new(world, config, &starts).map_err(|e| Failure::Input(format!("{}: {e}", s.source)))?;
+    let bar = progress.then(|| {
+        let b = ProgressBar::new(config.steps);
+        b.set_style(ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} steps ({eta} left)").unwrap_or_else(|_| ProgressStyle::default_bar()));
+        b
+    });
+    let n = starts.len();
+    let kept = n.min(PLOT_AGENTS);
+    let stride = (config.steps / config.record_every / PLOT_POINTS as u64).max(1);
+    let mut frames_kept: Vec<(f64, Vec<Complex64>)> = Vec::new();
+    let mut write_error: Option<std::io::Error> = None;
+    let mut recorded = 0u64;
+    let started = Instant::now();
+    let mut observer = |f: &Frame| {
+        if f.step % config.record_every == 0 || f.last {
+            if let Some(c) = csv.as_deref_mut() {
+                if let Err(e) = c.write_frame(f) {
+                    write_error = Some(e);
+                    return ControlFlow::Break(());
+                }
+            }
+            if recorded % stride == 0 || f.last {
+                frames_kept.push((f.time, (0..kept).map(|i| Complex64::new(f.x[i], f.y[i])).collect()));
+            }
+            recorded += 1;
+        }
+        if let Some(b) = &bar {
+            if f.step % 64 == 0 {
+                b.set_position(f.step);
+            }
+        }
+        if stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+            return ControlFlow::Break(());
+        }
+        ControlFlow::Continue(())
+    };
+    let outcome = sim.run(&mut observer).map_err(|e| Failure::Run(format!("{}: {e}", s.source)))?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    if let Some(e) = write_error {
+        return Err(Failure::Run(format!("cannot write trajectory.csv: {e}")));
+    }
+    let wall_seconds = started.elapsed().as_secs_f64();
+    let layer = layer_from(&frames_kept, &outcome.metrics, config.dt);
+    Ok(RunResult {
+        interrupted: outcome.stop == StopReason::Interrupted,
+        metrics: outcome.metrics,
+        layer,
+        frames_kept,
+        wall_seconds,
+        stuck_speed: config.stuck_speed,
+    })
+}
+
+/// Paths, four snapshots, collisions and stuck agents for the plot.
+pub fn layer_from(frames: &[(f64, Vec<Complex64>)], m: &Metrics, _dt: f64) -> RunLayer {
+    let kept = frames.first().map_or(0, |f| f.1.len());
+    let paths: Vec<Vec<Complex64>> = (0..kept).map(|i| frames.iter().map(|f| f.1[i]).collect()).collect();
+    let mut snapshots = Vec::new();
+    if !frames.is_empty() {
+        let last = frames.len() - 1;
+        let mut idx: Vec<usize> = vec![0, last / 3, 2 * last / 3, last];
+        idx.dedup();
+        for k in idx {
+            snapshots.push(frames[k].clone());
+        }
+    }
+    let last = frames.last();
+    RunLayer {
+        paths,
+        snapshots,
+        collisions: m.first_collisions.iter().filter(|c| c.0 < kept).map(|&(a, _, x, y)| (a, Complex64::new(x, y))).collect(),
+        stuck: m.stuck_agents.iter().filter(|&&a| a < kept).filter_map(|&a| last.map(|f| (a, f.1[a]))).collect(),
+    }
+}
+
+/// Creates the output directory.
+pub fn make_dir(dir: &Path) -> Result {
+    if dir.exists() && !dir.is_dir() {
+        return Err(Failure::Input(format!("--out {}: exists and is not a directory", dir.display())));
+    }
+    std::fs::create_dir_all(dir).map_err(|e| io(dir, e))
+}
+
+pub fn run(args: &RunArgs) -> Result {
+    if let Some(a) = &args.animate {
+        super::animate::check_target(a)?;
+    }
+    let s = swarmflow_scenario::load(&args.scenario.scenario, &args.scenario.set)?;
+    if s.agents.is_none() {
+        return Err(Failure::Input(format!("{}: agents: missing: `run` needs an [agents] table (and [sim])", s.source)));
+    }
+    let field = s.field()?;
+    s.starts()?;
+    make_dir(&args.out)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        // A second Ctrl-C while the outputs are written is ignored; if the
+        // handler cannot be installed, Ctrl-C simply kills the run.
+        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
+    }
+    let pool = match args.threads {
+        Some(0) => return Err(Failure::Input("--threads 0: need at least 1 thread".into())),
+        Some(t) => Some(rayon::ThreadPoolBuilder::new().num_threads(t).build().map_err(|e| Failure::Run(e.to_string()))?),
+        None => None,
+    };
+    let traj_path = args.out.join("trajectory.csv");
+    let mut csv = TrajectoryCsv::create(&traj_path).map_err(|e| io(&traj_path, e))?;
+    let progress = !args.quiet && std::io::stderr().is_terminal();
+    let result = match &pool {
+        Some(p) => p.install(|| simulate(&s, &field, Some(&mut csv), Some(&stop), progress)),
+        None => simulate(&s, &field, Some(&mut csv), Some(&stop), progress),
+    };
+    let result = match result {
+        Ok(r) => r,
+        Err(e) => {
+            csv.abandon();
+            return Err(e);
+        }
+    };
+    csv.finish().map_err(|e| io(&traj_path, e))?;
+    write_outputs(&s, &field, &result, &args.out)?;
+    if let Some(a) = &args.animate {
+        super::animate::animate(&s, &field, &result, a)?;
+    }
+    if result.interrupted {
+        return Err(Failure::Run(format!(
+            "interrupted at step {} of {}: wrote what was computed to {} (metrics.json says \"complete\": false)",
+            result.metrics.steps,
+            s.sim.map_or(0, |sim| swarmflow::sim::step_count(sim.duration, sim.dt) as u64),
+            args.out.display()
+        )));
+    }
+    if !args.quiet {
+        let m = &result.metrics;
+        eprintln!(
+            "{}: {} agents, {} steps in {:.2} s: {} collided with obstacles, {} arrived, {} stuck; wrote {}",
+            s.name,
+            m.agents,
+            m.steps,
+            result.wall_seconds,
+            m.agents_collided.len(),
+            m.arrived,
+            m.stuck_agents.len(),
+            args.out.display()
+        );
+    }
+    Ok(())
+}
+
+/// Writes `scenario.toml`, `plot.svg` and, last, `metrics.json`.
+pub fn write_outputs(s: &Scenario, field: &Field, r: &RunResult, dir: &Path) -> Result {
+    let resolved = s.to_resolved_toml(Some(r.stuck_speed));
+    let p = dir.join("scenario.toml");
+    write_atomic(&p, resolved.as_bytes()).map_err(|e| io(&p, e))?;
+    let svg = super::plot::flow_svg(s, field, 0.0, Some(r.layer.clone()));
+    let p = dir.join("plot.svg");
+    write_atomic(&p, svg.as_bytes()).map_err(|e| io(&p, e))?;
+    let dt = s.sim.map_or(1.0, |x| x.dt);
+    let json = metrics_json(&s.name, &r.metrics, dt, r.wall_seconds);
+    let p = dir.join("metrics.json");
+    let text = serde_json::to_string_pretty(&json).unwrap_or_default() + "\n";
+    write_atomic(&p, text.as_bytes()).map_err(|e| io(&p, e))
+}
+
+/// `swarmflow plot RUN_DIR`: the flow and the recorded trajectories.
+pub fn plot_run_dir(dir: &Path, set: &[String], out: &Path, time: f64) -> Result {
+    let scen = dir.join("scenario.toml");
+    let traj = dir.join("trajectory.csv");
+    if !scen.is_file() || !traj.is_file() {
+        return Err(Failure::Input(format!("{}: not a run directory (needs scenario.toml and trajectory.csv from `swarmflow run`)", dir.display())));
+    }
+    let s = swarmflow_scenario::load(&scen.to_string_lossy(), set)?;
+    let field = s.field()?;
+    let frames = read_trajectory(&traj)?;
+    let metrics: Option<serde_json::Value> = std::fs::read_to_string(dir.join("metrics.json")).ok().and_then(|t| serde_json::from_str(&t).ok());
+    let list = |key: &str| -> Vec<usize> {
+        metrics.as_ref().and_then(|m| m[key].as_array().map(|a| a.iter().filter_map(|v| v.as_u64().map(|x| x as usize)).collect())).unwrap_or_default()
+    };
+    let firsts: Vec<(usize, u64, f64, f64)> = metrics
+        .as_ref()
+        .and_then(|m| m["first_collisions"].as_array().cloned())
+        .unwrap_or_default()
+        .iter()
+        .filter_map(|c| Some((c["agent"].as_u64()? as usize, 0, c["x"].as_f64()?, c["y"].as_f64()?)))
+        .collect();
+    let m = Metrics {
+        agents: 0,
+        steps: 0,
+        time: 0.0,
+        complete: true,
+        agents_collided: list("agents_collided"),
+        agent_agent_collisions: 0,
+        min_clearance: None,
+        min_agent_distance: None,
+        arrived: 0,
+        arrival_time_mean: None,
+        stuck_agents: list("agents_stuck"),
+        max_swarm_radius: 0.0,
+        final_swarm_radius: 0.0,
+        final_components: 0,
+        path_length_mean: 0.0,
+        first_collisions: firsts,
+        arrival_steps: Vec::new(),
+    };
+    let layer = layer_from(&frames, &m, 1.0);
+    super::plot::write_figure(&super::plot::flow_svg(&s, &field, time, Some(layer)), out)
+}
+
+/// Reads `trajectory.csv` back into frames (the first agents, thinned).
+fn read_trajectory(path: &Path) -> Result<Vec<(f64, Vec<Complex64>)>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Failure::Input(format!("{}: cannot read: {e}", path.display())))?;
+    let mut frames: Vec<(f64, Vec<Complex64>)> = Vec::new();
+    let bad = |line: usize| Failure::Input(format!("{}:{line}: not a trajectory row `t,agent,x,y,vx,vy`", path.display()));
+    for (k, line) in text.lines().enumerate().skip(1) {
+        let mut it = line.split(',');
+        let (Some(t), Some(a), Some(x), Some(y)) = (it.next(), it.next(), it.next(), it.next()) else { return Err(bad(k + 1)) };
+        let (Ok(t), Ok(a), Ok(x), Ok(y)) = (t.parse::<f64>(), a.parse::<usize>(), x.parse::<f64>(), y.parse::<f64>()) else { return Err(bad(k + 1)) };
+        if a == 0 {
+            frames.push((t, Vec::new()));
+        }
+        let Some(f) = frames.last_mut() else { return Err(bad(k + 1)) };
+        if a < PLOT_AGENTS {
+            f.1.push(Complex64::new(x, y));
+        }
+    }
+    let stride = (frames.len() / PLOT_POINTS).max(1);
+    let last = frames.len().saturating_sub(1);
+    Ok(frames.into_iter().enumerate().filter(|(i, _)| i % stride == 0 || *i == last).map(|(_, f)| f).collect())
 }

@@ -20,6 +20,7 @@ pub use exact::{ExactReport, TOLERANCE as EXACT_TOLERANCE};
 pub use obstacle::Obstacle;
 
 use crate::error::FlowError;
+use crate::geometry::DiskIndex;
 use circle_theorem::{image_d2w, image_dw, image_w};
 use num_complex::Complex64;
 
@@ -109,6 +110,8 @@ pub struct Field {
     escape_amplitude: Vec<f64>,
     exact: Option<exact::Corrections>,
     speed_scale: Option<f64>,
+    /// For `thresholded`: the obstacles whose band `2 R_k` may reach a point.
+    threshold_index: Option<DiskIndex>,
 }
 
 /// The value of a term's weight in the thresholded method, `s(r)`.
@@ -147,12 +150,19 @@ impl Field {
                 })
                 .collect(),
         };
+        let threshold_index = match spec.method {
+            Method::Thresholded { influence } => Some(DiskIndex::new(
+                &spec.obstacles.iter().map(|o| (o.center, 2.0 * influence * o.radius)).collect::<Vec<_>>(),
+            )),
+            _ => None,
+        };
         let mut field = Field {
             spec,
             a2,
             escape_amplitude,
             exact: None,
             speed_scale,
+            threshold_index,
         };
         if matches!(field.spec.method, Method::Exact) && field.spec.obstacles.len() > 1 {
             field.exact = Some(exact::solve(&field)?);
@@ -224,7 +234,10 @@ impl Field {
         let mut d = f.dw(z);
         match self.spec.method {
             Method::Thresholded { influence } => {
-                for (k, o) in self.spec.obstacles.iter().enumerate() {
+                let near = self.threshold_index.as_ref().map_or(&[][..], |i| i.near(z));
+                for &k in near {
+                    let k = k as usize;
+                    let o = &self.spec.obstacles[k];
                     let r = (z - o.center).norm();
                     let s = threshold_weight(r, influence * o.radius);
                     if s > 0.0 {

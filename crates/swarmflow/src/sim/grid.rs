@@ -1,0 +1,156 @@
+//! The neighbour grid: a uniform grid rebuilt every step (cell = sensor
+//! range), filled by a counting sort, with the agents' positions copied in
+//! cell order so that the candidates of a cell are contiguous in memory.
+//! A query visits the 3 x 3 cells around an agent: every agent within one
+//! cell size is found, in O(1) per agent at constant density.
+
+/// The grid. Reused between steps: building it allocates only when the
+/// swarm grows.
+#[derive(Debug, Clone, Default)]
+pub struct NeighborGrid {
+    cell: f64,
+    inv_cell: f64,
+    min_x: f64,
+    min_y: f64,
+    nx: usize,
+    ny: usize,
+    /// `start[c]..start[c + 1]` indexes the agents of cell `c`.
+    start: Vec<u32>,
+    /// Agent index of each slot, in cell order.
+    pub(crate) index: Vec<u32>,
+    /// Positions in cell order.
+    pub(crate) xs: Vec<f64>,
+    /// Positions in cell order.
+    pub(crate) ys: Vec<f64>,
+    cell_of: Vec<u32>,
+    fill: Vec<u32>,
+}
+
+impl NeighborGrid {
+    /// Rebuilds the grid over `xs, ys` with cells of at least `cell` (an
+    /// infinite `cell` makes one cell holding every agent).
+    pub fn build(&mut self, xs: &[f64], ys: &[f64], cell: f64) {
+        let n = xs.len();
+        let (mut lx, mut ly, mut hx, mut hy) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+        for (&x, &y) in xs.iter().zip(ys) {
+            lx = lx.min(x);
+            ly = ly.min(y);
+            hx = hx.max(x);
+            hy = hy.max(y);
+        }
+        let (w, h) = ((hx - lx).max(0.0), (hy - ly).max(0.0));
+        let mut c = cell;
+        let max_cells = (2 * n + 16) as f64;
+        if !(c.is_finite() && c > 0.0) || !(w.is_finite() && h.is_finite()) {
+            c = f64::INFINITY;
+        } else {
+            // Bound memory for sparse, spread-out swarms: larger cells are
+            // still correct, only slower.
+            while ((w / c).floor() + 1.0) * ((h / c).floor() + 1.0) > max_cells {
+                c *= 2.0;
+            }
+        }
+        let (nx, ny) = if c.is_finite() { ((w / c).floor() as usize + 1, (h / c).floor() as usize + 1) } else { (1, 1) };
+        self.cell = c;
+        self.inv_cell = if c.is_finite() { 1.0 / c } else { 0.0 };
+        self.min_x = if lx.is_finite() { lx } else { 0.0 };
+        self.min_y = if ly.is_finite() { ly } else { 0.0 };
+        self.nx = nx;
+        self.ny = ny;
+        self.start.clear();
+        self.start.resize(nx * ny + 1, 0);
+        self.cell_of.resize(n, 0);
+        for i in 0..n {
+            let cidx = self.cell_index(xs[i], ys[i]);
+            self.cell_of[i] = cidx as u32;
+            self.start[cidx + 1] += 1;
+        }
+        for k in 1..self.start.len() {
+            self.start[k] += self.start[k - 1];
+        }
+        self.index.resize(n, 0);
+        self.xs.resize(n, 0.0);
+        self.ys.resize(n, 0.0);
+        // Scatter in index order: each cell lists its agents in increasing index.
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.start[..nx * ny]);
+        for i in 0..n {
+            let c = self.cell_of[i] as usize;
+            let slot = self.fill[c] as usize;
+            self.fill[c] += 1;
+            self.index[slot] = i as u32;
+            self.xs[slot] = xs[i];
+            self.ys[slot] = ys[i];
+        }
+    }
+
+    #[inline]
+    fn cell_coords(&self, x: f64, y: f64) -> (usize, usize) {
+        let fi = ((x - self.min_x) * self.inv_cell).max(0.0);
+        let fj = ((y - self.min_y) * self.inv_cell).max(0.0);
+        let i = if fi.is_finite() { (fi as usize).min(self.nx - 1) } else { 0 };
+        let j = if fj.is_finite() { (fj as usize).min(self.ny - 1) } else { 0 };
+        (i, j)
+    }
+
+    #[inline]
+    fn cell_index(&self, x: f64, y: f64) -> usize {
+        let (i, j) = self.cell_coords(x, y);
+        j * self.nx + i
+    }
+
+    /// The cell size in use (at least the one asked for).
+    pub fn cell(&self) -> f64 {
+        self.cell
+    }
+
+    /// Calls `f(j, xj, yj)` for every agent in the 3 x 3 cells around
+    /// `(x, y)`: every agent within one cell size, and some farther.
+    #[inline]
+    pub fn for_each_candidate(&self, x: f64, y: f64, mut f: impl FnMut(u32, f64, f64)) {
+        let (i, j) = self.cell_coords(x, y);
+        let j0 = j.saturating_sub(1);
+        let j1 = (j + 1).min(self.ny - 1);
+        let i0 = i.saturating_sub(1);
+        let i1 = (i + 1).min(self.nx - 1);
+        for cj in j0..=j1 {
+            // Cells i0..=i1 of a row are contiguous.
+            let a = self.start[cj * self.nx + i0] as usize;
+            let b = self.start[cj * self.nx + i1 + 1] as usize;
+            for k in a..b {
+                f(self.index[k], self.xs[k], self.ys[k]);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn finds_every_pair_within_the_cell_size() {
+        let n = 500;
+        let mut s = 12345u64;
+        let mut r = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let xs: Vec<f64> = (0..n).map(|_| 20.0 * r()).collect();
+        let ys: Vec<f64> = (0..n).map(|_| 10.0 * r()).collect();
+        let mut g = NeighborGrid::default();
+        for &cell in &[0.7, 3.0, f64::INFINITY] {
+            g.build(&xs, &ys, cell);
+            for i in 0..n {
+                let mut found = vec![false; n];
+                g.for_each_candidate(xs[i], ys[i], |j, _, _| found[j as usize] = true);
+                for j in 0..n {
+                    let d = ((xs[i] - xs[j]).powi(2) + (ys[i] - ys[j]).powi(2)).sqrt();
+                    if d <= cell {
+                        assert!(found[j], "pair {i} {j} at {d} missed with cell {cell}");
+                    }
+                }
+            }
+        }
+    }
+}
