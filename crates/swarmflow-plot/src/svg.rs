@@ -67,7 +67,8 @@ pub const PALETTE: [&str; 10] = [
 ];
 
 const LEFT: f64 = 64.0;
-const RIGHT: f64 = 24.0;
+const RIGHT_PLAIN: f64 = 24.0;
+const RIGHT_LEGEND: f64 = 170.0;
 const TOP: f64 = 40.0;
 const BOTTOM: f64 = 52.0;
 
@@ -130,7 +131,9 @@ pub fn svg(scene: &Scene) -> String {
     let scale = scene.width / r.width();
     let height = r.height() * scale;
     let map = Map { region: r, scale, height };
-    let (w, h) = (LEFT + scene.width + RIGHT, TOP + height + BOTTOM);
+    let has_legend = scene.run.is_some() || !scene.stagnation.is_empty();
+    let right = if has_legend { RIGHT_LEGEND } else { RIGHT_PLAIN };
+    let (w, h) = (LEFT + scene.width + right, TOP + height + BOTTOM);
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -263,8 +266,8 @@ pub fn svg(scene: &Scene) -> String {
         let lh = 17.0;
         let bw = 150.0;
         let bh = lh * items.len() as f64 + 8.0;
-        let x0 = LEFT + scene.width - bw - 8.0;
-        let y0 = TOP + 8.0;
+        let x0 = LEFT + scene.width + 10.0;
+        let y0 = TOP;
         let _ = writeln!(s, r##"<g font-size="11"><rect x="{x0:.1}" y="{y0:.1}" width="{bw}" height="{bh:.1}" fill="white" fill-opacity="0.85" stroke="#888"/>"##);
         for (k, it) in items.iter().enumerate() {
             let _ = writeln!(s, r#"<g transform="translate({:.1} {:.1})">{it}</g>"#, x0 + 8.0, y0 + 12.0 + lh * k as f64);
