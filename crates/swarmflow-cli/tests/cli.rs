@@ -1,0 +1,290 @@
+//! Drives the real `swarmflow` binary in temporary directories: every
+//! command, every exit code, the JSON shapes, a corpus of malformed
+//! scenarios, determinism across thread counts, and an interrupted run.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_swarmflow"))
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("the binary runs")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn json(o: &Output) -> Value {
+    serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("not JSON ({e}): {}", stdout(o)))
+}
+
+fn corpus() -> Vec<(PathBuf, String, bool)> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/malformed");
+    let mut out: Vec<(PathBuf, String, bool)> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .map(|p| {
+            let bytes = std::fs::read(&p).unwrap();
+            let first = String::from_utf8_lossy(&bytes).lines().next().unwrap_or("").to_string();
+            let expect = first.strip_prefix("# expect: ").unwrap_or_else(|| panic!("{} lacks '# expect:'", p.display())).to_string();
+            // `# only: check run` limits a file to the commands that place agents.
+            let only = String::from_utf8_lossy(&bytes).lines().nth(1).is_some_and(|l| l.starts_with("# only: check run"));
+            (p, expect, only)
+        })
+        .collect();
+    out.sort();
+    out
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn every_malformed_scenario_is_refused_cleanly() {
+    let files = corpus();
+    assert!(files.len() >= 25, "the corpus has {} files", files.len());
+    for (path, expect, only_agents) in files {
+        let p = path.to_str().unwrap();
+        let mut cmds = vec![vec!["check", p]];
+        if !only_agents {
+            cmds.push(vec!["stagnation", p, "--json"]);
+            cmds.push(vec!["probe", p, "--at", "5,5", "--json"]);
+        }
+        for cmd in cmds {
+            let o = run(&cmd);
+            let err = stderr(&o);
+            assert_eq!(o.status.code(), Some(2), "{cmd:?}: {err}");
+            assert!(err.starts_with("error: "), "{cmd:?}: {err}");
+            assert!(err.contains(&expect), "{cmd:?}: expected {expect:?} in {err}");
+            assert!(err.contains(path.file_name().unwrap().to_str().unwrap()), "{cmd:?}: the file is not named: {err}");
+            assert!(!err.contains("panicked"), "{cmd:?}: {err}");
+            assert!(o.stdout.is_empty(), "{cmd:?}: wrote to stdout on error");
+        }
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("o");
+        let o = run(&["run", p, "--out", out.to_str().unwrap(), "-q"]);
+        assert_eq!(o.status.code(), Some(2), "run {p}: {}", stderr(&o));
+        assert!(!out.join("metrics.json").exists(), "run {p} left a metrics.json");
+    }
+}
+
+#[test]
+fn errors_name_the_line_and_key() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = write(tmp.path(), "s.toml", "name = \"x\"\n[flow]\nuniform = { speed = 1.0 }\n\n[[obstacles]]\ncenter = [0.0, 0.0]\nradius = -2.0\n");
+    let o = run(&["check", p.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(e.contains("s.toml:7: obstacles[0].radius: must be > 0"), "{e}");
+}
+
+#[test]
+fn missing_file_and_usage_errors_exit_2() {
+    for args in [vec!["check", "/no/such/file.toml"], vec!["frobnicate"], vec![], vec!["probe", "paper/fig01a"], vec!["probe", "paper/fig01a", "--at", "x,y"], vec!["plot", "paper/fig01a", "--out", "a.pdf"], vec!["check", "paper/fig01a", "--set", "nokey"], vec!["check", "paper/fig01a", "--set", "flow.uniform.speed=-1"], vec!["run", "paper/fig01a", "--out", "/tmp/x"]] {
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(args.is_empty() || stderr(&o).contains("error"), "{args:?}");
+    }
+    let o = run(&["check", "paper/fig01a", "--set", "flow.uniform.speed=-1"]);
+    assert!(stderr(&o).contains("--set flow.uniform.speed=-1"), "{}", stderr(&o));
+    assert_eq!(run(&["--help"]).status.code(), Some(0));
+    assert_eq!(run(&["--version"]).status.code(), Some(0));
+}
+
+#[test]
+fn list_and_check_every_builtin() {
+    let o = run(&["list"]);
+    assert_eq!(o.status.code(), Some(0));
+    let names: Vec<String> = stdout(&o).lines().map(|l| l.split_whitespace().next().unwrap().to_string()).collect();
+    assert!(names.len() >= 14, "{names:?}");
+    for n in names {
+        let o = run(&["check", &n]);
+        assert_eq!(o.status.code(), Some(0), "{n}: {}", stderr(&o));
+        assert!(stdout(&o).starts_with("ok: "), "{n}");
+    }
+}
+
+/// Probe against paper eqs. 6-7 (with the sign of v mended, see the flow tests).
+#[test]
+fn probe_json_matches_the_single_cylinder() {
+    let o = run(&["probe", "paper/fig01a", "--at", "-3,1.5", "--at", "0.5,-2.5", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    assert_eq!(v["time"], 0.0);
+    let pts = v["points"].as_array().unwrap();
+    assert_eq!(pts.len(), 2);
+    for p in pts {
+        let (x, y) = (p["x"].as_f64().unwrap(), p["y"].as_f64().unwrap());
+        let (a2, r2) = (4.0, x * x + y * y);
+        let u = 1.0 - a2 / (r2 * r2) * (x * x - y * y);
+        let vv = -a2 / (r2 * r2) * 2.0 * x * y;
+        let psi = y * (1.0 - a2 / r2);
+        assert!((p["u"].as_f64().unwrap() - u).abs() < 1e-12);
+        assert!((p["v"].as_f64().unwrap() - vv).abs() < 1e-12);
+        assert!((p["psi"].as_f64().unwrap() - psi).abs() < 1e-12);
+        assert!(p["phi"].is_number());
+    }
+}
+
+#[test]
+fn stagnation_json_shape_and_eq9() {
+    let o = run(&["stagnation", "paper/fig04a", "--json"]);
+    assert_eq!(o.status.code(), Some(0));
+    let v = json(&o);
+    let pts = v["points"].as_array().unwrap();
+    assert_eq!(pts.len(), 2);
+    for p in pts {
+        assert_eq!(p["on_boundary"], true);
+        assert!((p["y"].as_f64().unwrap() + 0.5).abs() < 1e-12);
+        assert!((p["x"].as_f64().unwrap().abs() - 0.75f64.sqrt()).abs() < 1e-12);
+    }
+    let o = run(&["stagnation", "paper/fig04c", "--json", "--time", "2.5"]);
+    let v = json(&o);
+    assert_eq!(v["time"], 2.5);
+    assert_eq!(v["points"][0]["on_boundary"], false);
+    // Human-readable output too.
+    let o = run(&["stagnation", "paper/fig02"]);
+    assert_eq!(o.status.code(), Some(0));
+    assert!(stdout(&o).contains("stagnation point"));
+}
+
+#[test]
+fn plot_writes_svg_and_png() {
+    let tmp = tempfile::tempdir().unwrap();
+    let svg = tmp.path().join("f.svg");
+    let png = tmp.path().join("sub/f.png");
+    assert_eq!(run(&["plot", "paper/fig02", "--out", svg.to_str().unwrap()]).status.code(), Some(0));
+    assert_eq!(run(&["plot", "paper/fig04b", "--out", png.to_str().unwrap()]).status.code(), Some(0));
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"));
+    assert!(text.matches("<path").count() > 20, "too few streamlines");
+    assert_eq!(&std::fs::read(&png).unwrap()[..8], b"\x89PNG\r\n\x1a\n");
+}
+
+fn run_dir(scenario: &str, extra: &[&str]) -> (tempfile::TempDir, PathBuf, Output) {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let mut args = vec!["run", scenario, "--out", out.to_str().unwrap(), "-q"];
+    args.extend_from_slice(extra);
+    let o = run(&args);
+    (tmp, out, o)
+}
+
+#[test]
+fn run_writes_every_output_and_repeats_from_the_resolved_scenario() {
+    let (_t, out, o) = run_dir("paper/fig10", &[]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    for f in ["trajectory.csv", "metrics.json", "scenario.toml", "plot.svg"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("t,agent,x,y,vx,vy"));
+    // 6000 steps, every 10th, plus the last: 601 frames of 15 agents.
+    assert_eq!(csv.lines().count(), 1 + 601 * 15);
+    let m: Value = serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    for k in ["scenario", "complete", "agents", "steps", "time", "collisions", "agents_collided", "min_clearance", "min_agent_distance", "arrived", "arrived_fraction", "arrival_time_mean", "stuck", "max_swarm_radius", "final_swarm_radius", "final_components", "path_length_mean", "wall_seconds"] {
+        assert!(m.get(k).is_some(), "metrics.json lacks {k}");
+    }
+    assert_eq!(m["complete"], true);
+    assert_eq!(m["agents"], 15);
+    assert_eq!(m["steps"], 6000);
+    assert!(m["collisions"]["agent_obstacle"].is_u64() && m["collisions"]["agent_agent"].is_u64());
+    // The resolved scenario alone repeats the run byte for byte.
+    let resolved = out.join("scenario.toml");
+    let (_t2, out2, o2) = run_dir(resolved.to_str().unwrap(), &[]);
+    assert_eq!(o2.status.code(), Some(0), "{}", stderr(&o2));
+    assert_eq!(std::fs::read(out2.join("trajectory.csv")).unwrap(), csv.as_bytes());
+    // And a run directory can be plotted.
+    let png = out.join("again.png");
+    assert_eq!(run(&["plot", out.to_str().unwrap(), "--out", png.to_str().unwrap()]).status.code(), Some(0));
+}
+
+#[test]
+fn trajectories_do_not_depend_on_the_thread_count() {
+    for s in ["paper/fig11", "paper/fig09"] {
+        let (_a, one, o1) = run_dir(s, &["--threads", "1", "--set", "sim.duration=1.0"]);
+        let (_b, four, o4) = run_dir(s, &["--threads", "4", "--set", "sim.duration=1.0"]);
+        assert_eq!(o1.status.code(), Some(0), "{}", stderr(&o1));
+        assert_eq!(o4.status.code(), Some(0));
+        assert_eq!(std::fs::read(one.join("trajectory.csv")).unwrap(), std::fs::read(four.join("trajectory.csv")).unwrap(), "{s}");
+    }
+}
+
+#[test]
+fn overrides_change_the_run() {
+    let (_a, a, _) = run_dir("paper/fig11", &["--set", "sim.duration=0.05"]);
+    let (_b, b, _) = run_dir("paper/fig11", &["--set", "sim.duration=0.05", "--set", "sim.seed=7"]);
+    let first = |p: &Path| std::fs::read_to_string(p.join("trajectory.csv")).unwrap().lines().nth(1).unwrap().to_string();
+    assert_ne!(first(&a), first(&b), "the seed must move the random starts");
+    let resolved = std::fs::read_to_string(b.join("scenario.toml")).unwrap();
+    assert!(resolved.contains("seed = 7"), "{resolved}");
+}
+
+#[test]
+fn a_singular_start_fails_with_exit_1_and_names_the_agent() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = write(tmp.path(), "sing.toml", "name = \"s\"\n[flow]\nsinks = [ { at = [0.0, 0.0], strength = 1.0 } ]\n[agents]\npositions = [[1.0, 0.0], [0.0, 0.0]]\n[sim]\ndt = 0.1\nduration = 1.0\n");
+    let out = tmp.path().join("o");
+    let o = run(&["run", p.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("agent 1") && e.contains("singularity"), "{e}");
+    assert!(!out.join("metrics.json").exists());
+    assert!(!out.join("trajectory.csv").exists());
+}
+
+#[test]
+fn an_interrupted_run_writes_what_it_has() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("o");
+    let mut child = bin()
+        .args(["run", "paper/fig10", "--out", out.to_str().unwrap(), "-q", "--threads", "1", "--set", "sim.duration=100000", "--set", "sim.record_every=1000"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(status.success());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("interrupted"), "{}", stderr(&o));
+    let m: Value = serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(m["complete"], false);
+    assert!(m["steps"].as_u64().unwrap() > 0);
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    assert!(csv.starts_with("t,agent,x,y,vx,vy\n"));
+    assert!(!csv.is_empty() && csv.ends_with('\n'));
+}
+
+#[test]
+fn paper_reproduces_every_figure() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("paper");
+    let o = run(&["paper", "--out", out.to_str().unwrap(), "--no-png"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let figs = s["figures"].as_array().unwrap();
+    let names: Vec<&str> = figs.iter().map(|f| f["figure"].as_str().unwrap()).collect();
+    assert_eq!(names, ["1", "2", "3", "4", "7", "8", "9", "10", "11"]);
+    for f in figs {
+        assert!(f["scenario"].as_str().unwrap().starts_with("paper/fig"));
+        assert!(f["claim"].is_string() && f["holds"].is_boolean() && f["metrics"].is_object());
+        for file in f["files"].as_array().unwrap() {
+            assert!(out.join(file.as_str().unwrap()).is_file(), "{file}");
+        }
+    }
+    assert!(std::fs::read_to_string(out.join("summary.md")).unwrap().contains("| 7 |"));
+}
