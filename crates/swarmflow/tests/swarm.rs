@@ -1,0 +1,287 @@
+//! The swarm and the simulation against what is known of them:
+//! Gazi-Passino's equilibria and bounds, streamlines as paths, eq. 13's
+//! frequencies, determinism across thread counts, and a golden run.
+
+use proptest::prelude::*;
+use swarmflow::flow::{Field, FieldSpec, FlowField, FreeStream, Method, Obstacle, Sink, Uniform};
+use swarmflow::sim::{CounterRng, Frame, Goal, Integrator, NoObserver, Outcome, SimConfig, Simulation, World};
+use swarmflow::swarm::{random_partner, Connectivity, Interaction, Repellent, SwarmLaws, View};
+use swarmflow::Complex64;
+
+/// The flow switched off: an open-trait flow of our own.
+struct Still;
+
+impl FlowField for Still {
+    fn velocity(&self, _: Complex64, _: f64) -> Complex64 {
+        Complex64::new(0.0, 0.0)
+    }
+}
+
+fn c(x: f64, y: f64) -> Complex64 {
+    Complex64::new(x, y)
+}
+
+fn config(dt: f64, steps: u64) -> SimConfig {
+    SimConfig {
+        dt,
+        steps,
+        integrator: Integrator::Euler,
+        seed: 3,
+        record_every: 1,
+        stuck_speed: 1e-3,
+        stuck_window: 10,
+        agent_radius: 0.0,
+    }
+}
+
+fn all_to_all() -> SwarmLaws {
+    SwarmLaws {
+        interaction: Interaction { attraction: 1.0, repulsion: 20.0, spread: 0.2 },
+        sensor_range: f64::INFINITY,
+        view: View::All,
+        connectivity: Connectivity::All,
+        switching: None,
+    }
+}
+
+fn run<F: FlowField>(flow: &F, obstacles: &[Obstacle], swarm: Option<SwarmLaws>, cfg: SimConfig, starts: &[Complex64]) -> Outcome {
+    let repellents = vec![None; obstacles.len()];
+    let world = World { flow, obstacles, repellents: &repellents, sinks: &[], swarm, goal: None };
+    Simulation::new(world, cfg, starts).unwrap().run(&mut NoObserver).unwrap()
+}
+
+fn scatter(n: usize, seed: u64, side: f64) -> Vec<Complex64> {
+    let r = CounterRng::new(seed);
+    (0..n).map(|i| {
+        let (u, v) = r.start_draw(i, 0);
+        c(side * (u - 0.5), side * (v - 0.5))
+    }).collect()
+}
+
+fn mean(x: &[f64]) -> f64 {
+    x.iter().sum::<f64>() / x.len() as f64
+}
+
+#[test]
+fn gazi_passino_centre_does_not_move() {
+    let starts = scatter(12, 1, 6.0);
+    let c0 = starts.iter().sum::<Complex64>() / 12.0;
+    let out = run(&Still, &[], Some(all_to_all()), config(0.005, 4000), &starts);
+    let (mx, my) = (mean(&out.x), mean(&out.y));
+    assert!((mx - c0.re).abs() < 1e-12 && (my - c0.im).abs() < 1e-12, "centre moved to ({mx}, {my}) from {c0}");
+}
+
+#[test]
+fn two_agents_settle_at_the_equilibrium_distance() {
+    let law = all_to_all();
+    let d = law.interaction.equilibrium_distance().unwrap();
+    assert!((d - (0.2f64 * 20f64.ln()).sqrt()).abs() < 1e-15);
+    for start in [c(0.1, 0.0), c(3.0, -2.0)] {
+        let out = run(&Still, &[], Some(law), config(0.005, 20000), &[c(0.0, 0.0), start]);
+        let dist = ((out.x[0] - out.x[1]).powi(2) + (out.y[0] - out.y[1]).powi(2)).sqrt();
+        assert!((dist - d).abs() < 1e-9, "settled at {dist}, expected {d}");
+    }
+}
+
+#[test]
+fn every_agent_ends_within_the_gazi_passino_bound() {
+    let law = all_to_all();
+    let bound = law.interaction.swarm_radius_bound();
+    let starts = scatter(20, 9, 12.0);
+    let out = run(&Still, &[], Some(law), config(0.002, 20000), &starts);
+    let (mx, my) = (mean(&out.x), mean(&out.y));
+    for i in 0..20 {
+        let r = ((out.x[i] - mx).powi(2) + (out.y[i] - my).powi(2)).sqrt();
+        assert!(r <= bound, "agent {i} at {r} from the centre, bound {bound}");
+    }
+    assert!(out.metrics.final_swarm_radius <= bound);
+}
+
+fn uniform_field(obstacles: Vec<Obstacle>, angle: f64) -> Field {
+    Field::build(FieldSpec {
+        free: FreeStream { uniform: Some(Uniform { speed: 2.0, angle }), sinks: vec![] },
+        obstacles,
+        method: Method::Exact,
+        escape: None,
+    })
+    .unwrap()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(12))]
+    /// A lone agent follows a streamline: psi constant along its path (RK4),
+    /// and it never enters an obstacle.
+    #[test]
+    fn a_lone_agent_keeps_its_stream_function(y0 in -1.5f64..1.5, angle in -0.3f64..0.3) {
+        let obstacles = vec![Obstacle::new(c(0.0, 0.0), 1.0), Obstacle::new(c(3.5, 1.2), 0.8)];
+        let field = uniform_field(obstacles.clone(), angle);
+        let start = c(-5.0, y0 + 0.013);
+        let psi0 = field.w(start, 0.0).im;
+        let mut worst: f64 = 0.0;
+        let mut inside = false;
+        let mut obs = |f: &Frame| {
+            let z = c(f.x[0], f.y[0]);
+            worst = worst.max((field.w(z, 0.0).im - psi0).abs());
+            inside |= !field.in_domain(z);
+            std::ops::ControlFlow::Continue(())
+        };
+        let mut cfg = config(0.002, 5000);
+        cfg.integrator = Integrator::Rk4;
+        let repellents = vec![None; 2];
+        let world = World { flow: &field, obstacles: &obstacles, repellents: &repellents, sinks: &[], swarm: None, goal: None };
+        let out = Simulation::new(world, cfg, &[start]).unwrap().run(&mut obs).unwrap();
+        prop_assert!(worst < 1e-6, "psi drifted by {worst}");
+        prop_assert!(!inside);
+        prop_assert!(out.metrics.agents_collided.is_empty());
+    }
+}
+
+/// Eq. 13's frequencies, drawn from the counter-based stream, by a
+/// chi-squared test (3 degrees of freedom, p = 0.001 critical value 16.27).
+#[test]
+fn random_partner_frequencies_match_eq13() {
+    let d = [1.0, 2.0, 3.0, 4.0];
+    let total: f64 = d.iter().map(|x| 1.0 / x).sum();
+    let n = 200_000u64;
+    let rng = CounterRng::new(11);
+    let mut counts = [0u64; 4];
+    for step in 0..n {
+        counts[random_partner::choose(&d, rng.partner_draw(7, step)).unwrap()] += 1;
+    }
+    let chi2: f64 = (0..4)
+        .map(|m| {
+            let e = n as f64 * (1.0 / d[m]) / total;
+            (counts[m] as f64 - e).powi(2) / e
+        })
+        .sum();
+    assert!(chi2 < 16.27, "chi2 = {chi2}, counts {counts:?}");
+}
+
+/// The simulation draws partners by eq. 13 too: one agent with three
+/// neighbours at known distances, counted over many steps of a frozen world.
+#[test]
+fn the_simulation_follows_one_partner_per_step() {
+    // Flow off, attraction only, neighbours far apart so each pick is
+    // visible in the sign and size of the velocity.
+    let law = SwarmLaws {
+        interaction: Interaction { attraction: 1.0, repulsion: 0.0, spread: 1.0 },
+        connectivity: Connectivity::Random,
+        ..all_to_all()
+    };
+    let starts = [c(0.0, 0.0), c(1.0, 0.0), c(0.0, 2.0), c(-4.0, 0.0)];
+    let mut counts = [0u64; 3];
+    let mut obs = |f: &Frame| {
+        let v = c(f.vx[0], f.vy[0]);
+        let k = if (v - c(1.0, 0.0)).norm() < 1e-6 { 0 } else if (v - c(0.0, 2.0)).norm() < 1e-6 { 1 } else if (v - c(-4.0, 0.0)).norm() < 1e-6 { 2 } else { panic!("velocity {v} is no single partner") };
+        counts[k] += 1;
+        std::ops::ControlFlow::Continue(())
+    };
+    // dt tiny so the agents barely move: the distances stay 1, 2, 4.
+    let world = World { flow: &Still, obstacles: &[], repellents: &[], sinks: &[], swarm: Some(law), goal: None };
+    Simulation::new(world, config(1e-12, 30000), &starts).unwrap().run(&mut obs).unwrap();
+    let n: u64 = counts.iter().sum();
+    let w = [1.0, 0.5, 0.25];
+    let chi2: f64 = (0..3).map(|m| {
+        let e = n as f64 * w[m] / 1.75;
+        (counts[m] as f64 - e).powi(2) / e
+    }).sum();
+    assert!(chi2 < 13.82, "chi2 = {chi2}, counts {counts:?}");
+}
+
+fn big_world_run(threads: usize) -> Outcome {
+    let obstacles: Vec<Obstacle> = (0..20).map(|k| Obstacle::new(c(-30.0 + 12.0 * (k % 6) as f64, -20.0 + 13.0 * (k / 6) as f64), 2.0)).collect();
+    let field = Field::build(FieldSpec {
+        free: FreeStream { uniform: Some(Uniform { speed: 3.0, angle: 0.1 }), sinks: vec![] },
+        obstacles: obstacles.clone(),
+        method: Method::Thresholded { influence: 3.0 },
+        escape: None,
+    })
+    .unwrap();
+    let starts: Vec<Complex64> = scatter(5000, 4, 80.0).into_iter().filter(|z| field.in_domain(*z)).collect();
+    let repellents = vec![Some(Repellent { strength: 20.0, width: 2.0, reach: 1.5 }); obstacles.len()];
+    let law = SwarmLaws { sensor_range: 3.0, view: View::Front, connectivity: Connectivity::Random, ..all_to_all() };
+    let world = World { flow: &field, obstacles: &obstacles, repellents: &repellents, sinks: &[], swarm: Some(law), goal: None };
+    let mut cfg = config(0.01, 40);
+    cfg.agent_radius = 0.05;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| Simulation::new(world, cfg, &starts).unwrap().run(&mut NoObserver).unwrap())
+}
+
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    let a = big_world_run(1);
+    let b = big_world_run(4);
+    assert!(a.x.len() > 4000);
+    assert_eq!(a.x.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), b.x.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+    assert_eq!(a.y.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), b.y.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+    assert_eq!(a.metrics, b.metrics);
+}
+
+/// FNV-1a over the bits of the final state: a fixed-seed run must never
+/// change silently. If a deliberate change of the model moves it, update
+/// `golden_digest.txt` and say why in the commit.
+#[test]
+fn golden_digest_of_a_fixed_seed_run() {
+    let out = big_world_run(2);
+    let mut h: u64 = 0xcbf29ce484222325;
+    for v in out.x.iter().chain(&out.y) {
+        for b in v.to_bits().to_le_bytes() {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x100000001b3);
+        }
+    }
+    let got = format!("{h:016x}");
+    assert_eq!(got, include_str!("golden_digest.txt").trim(), "the fixed-seed run changed");
+}
+
+#[test]
+fn a_captured_agent_freezes_but_stays_a_neighbour() {
+    let sink = Sink { at: c(5.0, 0.0), strength: 3.0, capture: 0.5 };
+    let field = Field::build(FieldSpec { free: FreeStream { uniform: None, sinks: vec![sink] }, obstacles: vec![], method: Method::Exact, escape: None }).unwrap();
+    let world = World { flow: &field, obstacles: &[], repellents: &[], sinks: &[sink], swarm: None, goal: None };
+    let out = Simulation::new(world, config(0.01, 2000), &[c(0.0, 0.0), c(5.2, 0.0)]).unwrap().run(&mut NoObserver).unwrap();
+    assert_eq!(out.metrics.arrived, 2);
+    // Agent 1 starts inside the capture radius: arrived at t = 0, never moved.
+    assert_eq!(out.metrics.arrival_steps[1], Some(0));
+    assert_eq!((out.x[1], out.y[1]), (5.2, 0.0));
+    // Agent 0 stops within the capture radius.
+    assert!(((out.x[0] - 5.0).powi(2) + out.y[0].powi(2)).sqrt() <= 0.5);
+    assert!(out.metrics.stuck_agents.is_empty(), "arrived agents are never stuck");
+}
+
+#[test]
+fn a_goal_line_counts_but_does_not_stop() {
+    let field = uniform_field(vec![], 0.0);
+    let goal = Goal { x: 1.0, direction: c(1.0, 0.0) };
+    let world = World { flow: &field, obstacles: &[], repellents: &[], sinks: &[], swarm: None, goal: Some(goal) };
+    let out = Simulation::new(world, config(0.01, 100), &[c(0.0, 0.0)]).unwrap().run(&mut NoObserver).unwrap();
+    assert_eq!(out.metrics.arrived, 1);
+    // 2 units/s from x = 0: past x = 1 at step 50 (t = 0.5).
+    assert_eq!(out.metrics.arrival_steps[0], Some(50));
+    assert!((out.x[0] - 2.0).abs() < 1e-12, "kept moving to {}", out.x[0]);
+    assert!((out.metrics.path_length_mean - 2.0).abs() < 1e-12);
+}
+
+#[test]
+fn a_still_agent_is_stuck_after_the_window() {
+    let out = run(&Still, &[], None, config(0.1, 20), &[c(0.0, 0.0)]);
+    assert_eq!(out.metrics.stuck_agents, vec![0]);
+    // Shorter than the window: nobody is stuck.
+    let out = run(&Still, &[], None, config(0.1, 9), &[c(0.0, 0.0)]);
+    assert!(out.metrics.stuck_agents.is_empty());
+    assert_eq!(out.metrics.min_agent_distance, None);
+    assert_eq!(out.metrics.min_clearance, None);
+}
+
+#[test]
+fn a_blow_up_is_caught_and_named() {
+    // Attraction with dt far too large: the distance grows fivefold a step
+    // until it overflows; the chokepoint names the agent and suggests dt.
+    let law = SwarmLaws { interaction: Interaction { attraction: 1.0, repulsion: 0.0, spread: 1.0 }, ..all_to_all() };
+    let world = World { flow: &Still, obstacles: &[], repellents: &[], sinks: &[], swarm: Some(law), goal: None };
+    let err = match Simulation::new(world, config(3.0, 2000), &[c(0.0, 0.0), c(1.0, 0.0)]).unwrap().run(&mut NoObserver) {
+        Err(e) => e.to_string(),
+        Ok(o) => panic!("no error; ended at {:?}", (o.x, o.y)),
+    };
+    assert!(err.contains("agent 0") && err.contains("dt"), "{err}");
+}
