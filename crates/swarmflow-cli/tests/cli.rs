@@ -35,9 +35,15 @@ fn corpus() -> Vec<(PathBuf, String, bool)> {
         .map(|p| {
             let bytes = std::fs::read(&p).unwrap();
             let first = String::from_utf8_lossy(&bytes).lines().next().unwrap_or("").to_string();
-            let expect = first.strip_prefix("# expect: ").unwrap_or_else(|| panic!("{} lacks '# expect:'", p.display())).to_string();
+            let expect = first
+                .strip_prefix("# expect: ")
+                .unwrap_or_else(|| panic!("{} lacks '# expect:'", p.display()))
+                .to_string();
             // `# only: check run` limits a file to the commands that place agents.
-            let only = String::from_utf8_lossy(&bytes).lines().nth(1).is_some_and(|l| l.starts_with("# only: check run"));
+            let only = String::from_utf8_lossy(&bytes)
+                .lines()
+                .nth(1)
+                .is_some_and(|l| l.starts_with("# only: check run"));
             (p, expect, only)
         })
         .collect();
@@ -68,7 +74,10 @@ fn every_malformed_scenario_is_refused_cleanly() {
             assert_eq!(o.status.code(), Some(2), "{cmd:?}: {err}");
             assert!(err.starts_with("error: "), "{cmd:?}: {err}");
             assert!(err.contains(&expect), "{cmd:?}: expected {expect:?} in {err}");
-            assert!(err.contains(path.file_name().unwrap().to_str().unwrap()), "{cmd:?}: the file is not named: {err}");
+            assert!(
+                err.contains(path.file_name().unwrap().to_str().unwrap()),
+                "{cmd:?}: the file is not named: {err}"
+            );
             assert!(!err.contains("panicked"), "{cmd:?}: {err}");
             assert!(o.stdout.is_empty(), "{cmd:?}: wrote to stdout on error");
         }
@@ -83,7 +92,11 @@ fn every_malformed_scenario_is_refused_cleanly() {
 #[test]
 fn errors_name_the_line_and_key() {
     let tmp = tempfile::tempdir().unwrap();
-    let p = write(tmp.path(), "s.toml", "name = \"x\"\n[flow]\nuniform = { speed = 1.0 }\n\n[[obstacles]]\ncenter = [0.0, 0.0]\nradius = -2.0\n");
+    let p = write(
+        tmp.path(),
+        "s.toml",
+        "name = \"x\"\n[flow]\nuniform = { speed = 1.0 }\n\n[[obstacles]]\ncenter = [0.0, 0.0]\nradius = -2.0\n",
+    );
     let o = run(&["check", p.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     let e = stderr(&o);
@@ -92,7 +105,17 @@ fn errors_name_the_line_and_key() {
 
 #[test]
 fn missing_file_and_usage_errors_exit_2() {
-    for args in [vec!["check", "/no/such/file.toml"], vec!["frobnicate"], vec![], vec!["probe", "paper/fig01a"], vec!["probe", "paper/fig01a", "--at", "x,y"], vec!["plot", "paper/fig01a", "--out", "a.pdf"], vec!["check", "paper/fig01a", "--set", "nokey"], vec!["check", "paper/fig01a", "--set", "flow.uniform.speed=-1"], vec!["run", "paper/fig01a", "--out", "/tmp/x"]] {
+    for args in [
+        vec!["check", "/no/such/file.toml"],
+        vec!["frobnicate"],
+        vec![],
+        vec!["probe", "paper/fig01a"],
+        vec!["probe", "paper/fig01a", "--at", "x,y"],
+        vec!["plot", "paper/fig01a", "--out", "a.pdf"],
+        vec!["check", "paper/fig01a", "--set", "nokey"],
+        vec!["check", "paper/fig01a", "--set", "flow.uniform.speed=-1"],
+        vec!["run", "paper/fig01a", "--out", "/tmp/x"],
+    ] {
         let o = run(&args);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
         assert!(args.is_empty() || stderr(&o).contains("error"), "{args:?}");
@@ -107,7 +130,10 @@ fn missing_file_and_usage_errors_exit_2() {
 fn list_and_check_every_builtin() {
     let o = run(&["list"]);
     assert_eq!(o.status.code(), Some(0));
-    let names: Vec<String> = stdout(&o).lines().map(|l| l.split_whitespace().next().unwrap().to_string()).collect();
+    let names: Vec<String> = stdout(&o)
+        .lines()
+        .map(|l| l.split_whitespace().next().unwrap().to_string())
+        .collect();
     assert!(names.len() >= 14, "{names:?}");
     for n in names {
         let o = run(&["check", &n]);
@@ -166,7 +192,10 @@ fn plot_writes_svg_and_png() {
     let svg = tmp.path().join("f.svg");
     let png = tmp.path().join("sub/f.png");
     assert_eq!(run(&["plot", "paper/fig02", "--out", svg.to_str().unwrap()]).status.code(), Some(0));
-    assert_eq!(run(&["plot", "paper/fig04b", "--out", png.to_str().unwrap()]).status.code(), Some(0));
+    assert_eq!(
+        run(&["plot", "paper/fig04b", "--out", png.to_str().unwrap()]).status.code(),
+        Some(0)
+    );
     let text = std::fs::read_to_string(&svg).unwrap();
     assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"));
     assert!(text.matches("<path").count() > 20, "too few streamlines");
@@ -195,7 +224,26 @@ fn run_writes_every_output_and_repeats_from_the_resolved_scenario() {
     // 6000 steps, every 10th, plus the last: 601 frames of 15 agents.
     assert_eq!(csv.lines().count(), 1 + 601 * 15);
     let m: Value = serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
-    for k in ["scenario", "complete", "agents", "steps", "time", "collisions", "agents_collided", "min_clearance", "min_agent_distance", "arrived", "arrived_fraction", "arrival_time_mean", "stuck", "max_swarm_radius", "final_swarm_radius", "final_components", "path_length_mean", "wall_seconds"] {
+    for k in [
+        "scenario",
+        "complete",
+        "agents",
+        "steps",
+        "time",
+        "collisions",
+        "agents_collided",
+        "min_clearance",
+        "min_agent_distance",
+        "arrived",
+        "arrived_fraction",
+        "arrival_time_mean",
+        "stuck",
+        "max_swarm_radius",
+        "final_swarm_radius",
+        "final_components",
+        "path_length_mean",
+        "wall_seconds",
+    ] {
         assert!(m.get(k).is_some(), "metrics.json lacks {k}");
     }
     assert_eq!(m["complete"], true);
@@ -209,7 +257,10 @@ fn run_writes_every_output_and_repeats_from_the_resolved_scenario() {
     assert_eq!(std::fs::read(out2.join("trajectory.csv")).unwrap(), csv.as_bytes());
     // And a run directory can be plotted.
     let png = out.join("again.png");
-    assert_eq!(run(&["plot", out.to_str().unwrap(), "--out", png.to_str().unwrap()]).status.code(), Some(0));
+    assert_eq!(
+        run(&["plot", out.to_str().unwrap(), "--out", png.to_str().unwrap()]).status.code(),
+        Some(0)
+    );
 }
 
 #[test]
@@ -219,7 +270,11 @@ fn trajectories_do_not_depend_on_the_thread_count() {
         let (_b, four, o4) = run_dir(s, &["--threads", "4", "--set", "sim.duration=1.0"]);
         assert_eq!(o1.status.code(), Some(0), "{}", stderr(&o1));
         assert_eq!(o4.status.code(), Some(0));
-        assert_eq!(std::fs::read(one.join("trajectory.csv")).unwrap(), std::fs::read(four.join("trajectory.csv")).unwrap(), "{s}");
+        assert_eq!(
+            std::fs::read(one.join("trajectory.csv")).unwrap(),
+            std::fs::read(four.join("trajectory.csv")).unwrap(),
+            "{s}"
+        );
     }
 }
 
@@ -227,7 +282,14 @@ fn trajectories_do_not_depend_on_the_thread_count() {
 fn overrides_change_the_run() {
     let (_a, a, _) = run_dir("paper/fig11", &["--set", "sim.duration=0.05"]);
     let (_b, b, _) = run_dir("paper/fig11", &["--set", "sim.duration=0.05", "--set", "sim.seed=7"]);
-    let first = |p: &Path| std::fs::read_to_string(p.join("trajectory.csv")).unwrap().lines().nth(1).unwrap().to_string();
+    let first = |p: &Path| {
+        std::fs::read_to_string(p.join("trajectory.csv"))
+            .unwrap()
+            .lines()
+            .nth(1)
+            .unwrap()
+            .to_string()
+    };
     assert_ne!(first(&a), first(&b), "the seed must move the random starts");
     let resolved = std::fs::read_to_string(b.join("scenario.toml")).unwrap();
     assert!(resolved.contains("seed = 7"), "{resolved}");
@@ -236,7 +298,11 @@ fn overrides_change_the_run() {
 #[test]
 fn a_singular_start_fails_with_exit_1_and_names_the_agent() {
     let tmp = tempfile::tempdir().unwrap();
-    let p = write(tmp.path(), "sing.toml", "name = \"s\"\n[flow]\nsinks = [ { at = [0.0, 0.0], strength = 1.0 } ]\n[agents]\npositions = [[1.0, 0.0], [0.0, 0.0]]\n[sim]\ndt = 0.1\nduration = 1.0\n");
+    let p = write(
+        tmp.path(),
+        "sing.toml",
+        "name = \"s\"\n[flow]\nsinks = [ { at = [0.0, 0.0], strength = 1.0 } ]\n[agents]\npositions = [[1.0, 0.0], [0.0, 0.0]]\n[sim]\ndt = 0.1\nduration = 1.0\n",
+    );
     let out = tmp.path().join("o");
     let o = run(&["run", p.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
@@ -250,8 +316,20 @@ fn a_singular_start_fails_with_exit_1_and_names_the_agent() {
 fn an_interrupted_run_writes_what_it_has() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("o");
-    let mut child = bin()
-        .args(["run", "paper/fig10", "--out", out.to_str().unwrap(), "-q", "--threads", "1", "--set", "sim.duration=100000", "--set", "sim.record_every=1000"])
+    let child = bin()
+        .args([
+            "run",
+            "paper/fig10",
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+            "--threads",
+            "1",
+            "--set",
+            "sim.duration=100000",
+            "--set",
+            "sim.record_every=1000",
+        ])
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();

@@ -9,7 +9,7 @@ mod streamlines;
 mod svg;
 
 pub use streamlines::{Streamline, trace_streamlines};
-pub use svg::{svg, RunLayer, Scene};
+pub use svg::{RunLayer, Scene, svg};
 
 /// Why a plot could not be made.
 #[derive(Debug, thiserror::Error)]

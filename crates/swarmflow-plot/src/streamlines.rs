@@ -3,9 +3,9 @@
 //! density", 1997). Tracing, not contouring, so the branch cuts of `psi`
 //! (sinks, vortices) never show.
 
+use swarmflow::Complex64;
 use swarmflow::flow::Field;
 use swarmflow::geometry::Region;
-use swarmflow::Complex64;
 
 /// One traced streamline, in flow order.
 #[derive(Debug, Clone)]
@@ -26,7 +26,7 @@ impl Occupancy {
     fn index(&self, z: Complex64) -> Option<(usize, usize)> {
         let i = ((z.re - self.min.re) / self.cell).floor();
         let j = ((z.im - self.min.im) / self.cell).floor();
-        (i >= 0.0 && j >= 0.0 && (i as usize) < self.nx && (j as usize) < self.ny).then(|| (i as usize, j as usize))
+        (i >= 0.0 && j >= 0.0 && (i as usize) < self.nx && (j as usize) < self.ny).then_some((i as usize, j as usize))
     }
     fn taken_by_other(&self, z: Complex64, me: u32) -> bool {
         let Some((i, j)) = self.index(z) else { return false };
@@ -145,7 +145,10 @@ fn trace(field: &Field, t: f64, region: Region, start: Complex64, h: f64, occ: &
     let mut out = Vec::new();
     let mut z = start;
     let margin = region.diagonal() * 0.02;
-    let grown = Region::new(region.min - Complex64::new(margin, margin), region.max + Complex64::new(margin, margin));
+    let grown = Region::new(
+        region.min - Complex64::new(margin, margin),
+        region.max + Complex64::new(margin, margin),
+    );
     for _ in 0..20_000 {
         let Some(k1) = direction(field, z, t) else { break };
         let Some(k2) = direction(field, z + k1 * (h * 0.5), t) else { break };

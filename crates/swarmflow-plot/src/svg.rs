@@ -3,10 +3,10 @@
 
 use crate::streamlines::trace_streamlines;
 use std::fmt::Write;
+use swarmflow::Complex64;
 use swarmflow::flow::Field;
 use swarmflow::geometry::Region;
 use swarmflow::sim::Goal;
-use swarmflow::Complex64;
 
 /// A run drawn over the field.
 #[derive(Debug, Clone, Default)]
@@ -140,12 +140,24 @@ pub fn svg(scene: &Scene) -> String {
         r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{h:.0}" viewBox="0 0 {w:.3} {h:.3}" font-family="DejaVu Sans, sans-serif">"#
     );
     let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
-    let _ = writeln!(s, r#"<defs><clipPath id="plot"><rect x="{LEFT}" y="{TOP}" width="{:.3}" height="{height:.3}"/></clipPath></defs>"#, scene.width);
-    let _ = writeln!(s, r#"<text x="{:.1}" y="24" font-size="15" text-anchor="middle">{}</text>"#, LEFT + scene.width / 2.0, escape(&scene.title));
+    let _ = writeln!(
+        s,
+        r#"<defs><clipPath id="plot"><rect x="{LEFT}" y="{TOP}" width="{:.3}" height="{height:.3}"/></clipPath></defs>"#,
+        scene.width
+    );
+    let _ = writeln!(
+        s,
+        r#"<text x="{:.1}" y="24" font-size="15" text-anchor="middle">{}</text>"#,
+        LEFT + scene.width / 2.0,
+        escape(&scene.title)
+    );
     let _ = writeln!(s, r#"<g clip-path="url(#plot)">"#);
     // Streamlines.
     let lines = trace_streamlines(scene.field, scene.time, r, scene.density);
-    let _ = writeln!(s, r##"<g fill="none" stroke="#7fa7d9" stroke-width="0.9" stroke-linejoin="round" stroke-linecap="round">"##);
+    let _ = writeln!(
+        s,
+        r##"<g fill="none" stroke="#7fa7d9" stroke-width="0.9" stroke-linejoin="round" stroke-linecap="round">"##
+    );
     for l in &lines {
         let _ = writeln!(s, r#"<path d="{}"/>"#, path_d(&map, &l.points));
     }
@@ -165,7 +177,11 @@ pub fn svg(scene: &Scene) -> String {
         let n = Complex64::new(-dir.im, dir.re);
         let b1 = Complex64::new(x, y) - dir * 3.0 + n * 3.0;
         let b2 = Complex64::new(x, y) - dir * 3.0 - n * 3.0;
-        let _ = writeln!(s, r#"<path d="M{:.2} {:.2} L{:.2} {:.2} L{:.2} {:.2} Z"/>"#, tip.re, tip.im, b1.re, b1.im, b2.re, b2.im);
+        let _ = writeln!(
+            s,
+            r#"<path d="M{:.2} {:.2} L{:.2} {:.2} L{:.2} {:.2} Z"/>"#,
+            tip.re, tip.im, b1.re, b1.im, b2.re, b2.im
+        );
     }
     let _ = writeln!(s, "</g>");
     // Goal line.
@@ -176,70 +192,152 @@ pub fn svg(scene: &Scene) -> String {
         let reach = r.diagonal() * 2.0;
         let (x1, y1) = map.p(p - n * reach);
         let (x2, y2) = map.p(p + n * reach);
-        let _ = writeln!(s, r##"<line x1="{x1:.3}" y1="{y1:.3}" x2="{x2:.3}" y2="{y2:.3}" stroke="#2ca02c" stroke-width="1.5" stroke-dasharray="6 4"/>"##);
+        let _ = writeln!(
+            s,
+            r##"<line x1="{x1:.3}" y1="{y1:.3}" x2="{x2:.3}" y2="{y2:.3}" stroke="#2ca02c" stroke-width="1.5" stroke-dasharray="6 4"/>"##
+        );
     }
     // Obstacles: flow cylinder (dashed) and body (filled).
     for o in scene.field.obstacles() {
         let (cx, cy) = map.p(o.center);
-        let _ = writeln!(s, r##"<circle cx="{cx:.3}" cy="{cy:.3}" r="{:.3}" fill="#d9d9d9" stroke="#404040" stroke-width="1.2"/>"##, o.body * scale);
+        let _ = writeln!(
+            s,
+            r##"<circle cx="{cx:.3}" cy="{cy:.3}" r="{:.3}" fill="#d9d9d9" stroke="#404040" stroke-width="1.2"/>"##,
+            o.body * scale
+        );
         if o.body < o.radius {
-            let _ = writeln!(s, r##"<circle cx="{cx:.3}" cy="{cy:.3}" r="{:.3}" fill="none" stroke="#404040" stroke-width="0.9" stroke-dasharray="4 3"/>"##, o.radius * scale);
+            let _ = writeln!(
+                s,
+                r##"<circle cx="{cx:.3}" cy="{cy:.3}" r="{:.3}" fill="none" stroke="#404040" stroke-width="0.9" stroke-dasharray="4 3"/>"##,
+                o.radius * scale
+            );
         }
     }
     // Sinks.
     for k in &scene.field.free_stream().sinks {
         let (x, y) = map.p(k.at);
-        let _ = writeln!(s, r##"<circle cx="{x:.3}" cy="{y:.3}" r="4.5" fill="#000"/><circle cx="{x:.3}" cy="{y:.3}" r="8" fill="none" stroke="#000" stroke-width="1"/>"##);
+        let _ = writeln!(
+            s,
+            r##"<circle cx="{x:.3}" cy="{y:.3}" r="4.5" fill="#000"/><circle cx="{x:.3}" cy="{y:.3}" r="8" fill="none" stroke="#000" stroke-width="1"/>"##
+        );
         if k.capture > 0.0 {
-            let _ = writeln!(s, r##"<circle cx="{x:.3}" cy="{y:.3}" r="{:.3}" fill="none" stroke="#000" stroke-width="0.7" stroke-dasharray="2 2"/>"##, k.capture * scale);
+            let _ = writeln!(
+                s,
+                r##"<circle cx="{x:.3}" cy="{y:.3}" r="{:.3}" fill="none" stroke="#000" stroke-width="0.7" stroke-dasharray="2 2"/>"##,
+                k.capture * scale
+            );
         }
     }
     // The run.
     if let Some(run) = &scene.run {
         for (i, p) in run.paths.iter().enumerate() {
-            let _ = writeln!(s, r#"<path d="{}" fill="none" stroke="{}" stroke-width="1.6" stroke-linejoin="round"/>"#, path_d(&map, p), PALETTE[i % 10]);
+            let _ = writeln!(
+                s,
+                r#"<path d="{}" fill="none" stroke="{}" stroke-width="1.6" stroke-linejoin="round"/>"#,
+                path_d(&map, p),
+                PALETTE[i % 10]
+            );
         }
         for (k, (_, pts)) in run.snapshots.iter().enumerate() {
             let last = k + 1 == run.snapshots.len();
             for (i, &z) in pts.iter().enumerate() {
                 let (x, y) = map.p(z);
                 let fill = if last { PALETTE[i % 10] } else { "white" };
-                let _ = writeln!(s, r#"<circle cx="{x:.3}" cy="{y:.3}" r="3.6" fill="{fill}" stroke="{}" stroke-width="1.3"/>"#, PALETTE[i % 10]);
+                let _ = writeln!(
+                    s,
+                    r#"<circle cx="{x:.3}" cy="{y:.3}" r="3.6" fill="{fill}" stroke="{}" stroke-width="1.3"/>"#,
+                    PALETTE[i % 10]
+                );
             }
         }
         for &(_, z) in &run.collisions {
             let (x, y) = map.p(z);
-            let _ = writeln!(s, r##"<path d="M{:.2} {:.2} L{:.2} {:.2} M{:.2} {:.2} L{:.2} {:.2}" stroke="#d00" stroke-width="2.4"/>"##, x - 6.0, y - 6.0, x + 6.0, y + 6.0, x - 6.0, y + 6.0, x + 6.0, y - 6.0);
+            let _ = writeln!(
+                s,
+                r##"<path d="M{:.2} {:.2} L{:.2} {:.2} M{:.2} {:.2} L{:.2} {:.2}" stroke="#d00" stroke-width="2.4"/>"##,
+                x - 6.0,
+                y - 6.0,
+                x + 6.0,
+                y + 6.0,
+                x - 6.0,
+                y + 6.0,
+                x + 6.0,
+                y - 6.0
+            );
         }
         for &(_, z) in &run.stuck {
             let (x, y) = map.p(z);
-            let _ = writeln!(s, r##"<rect x="{:.2}" y="{:.2}" width="12" height="12" fill="none" stroke="#000" stroke-width="1.6"/>"##, x - 6.0, y - 6.0);
+            let _ = writeln!(
+                s,
+                r##"<rect x="{:.2}" y="{:.2}" width="12" height="12" fill="none" stroke="#000" stroke-width="1.6"/>"##,
+                x - 6.0,
+                y - 6.0
+            );
         }
     }
     // Stagnation points.
     for &z in &scene.stagnation {
         let (x, y) = map.p(z);
-        let _ = writeln!(s, r##"<path d="M{:.2} {:.2} L{:.2} {:.2} L{:.2} {:.2} L{:.2} {:.2} Z" fill="#ff7f0e" stroke="#7a3b00" stroke-width="0.8"/>"##, x, y - 5.5, x + 5.5, y, x, y + 5.5, x - 5.5, y);
+        let _ = writeln!(
+            s,
+            r##"<path d="M{:.2} {:.2} L{:.2} {:.2} L{:.2} {:.2} L{:.2} {:.2} Z" fill="#ff7f0e" stroke="#7a3b00" stroke-width="0.8"/>"##,
+            x,
+            y - 5.5,
+            x + 5.5,
+            y,
+            x,
+            y + 5.5,
+            x - 5.5,
+            y
+        );
     }
     let _ = writeln!(s, "</g>");
     // Frame and ticks.
-    let _ = writeln!(s, r##"<rect x="{LEFT}" y="{TOP}" width="{:.3}" height="{height:.3}" fill="none" stroke="#000" stroke-width="1"/>"##, scene.width);
+    let _ = writeln!(
+        s,
+        r##"<rect x="{LEFT}" y="{TOP}" width="{:.3}" height="{height:.3}" fill="none" stroke="#000" stroke-width="1"/>"##,
+        scene.width
+    );
     let _ = writeln!(s, r##"<g font-size="12" fill="#000">"##);
     let step = nice_step(r.width().max(r.height()), 8);
     let mut v = (r.min.re / step).ceil() * step;
     while v <= r.max.re + 1e-9 * step {
         let x = map.x(v);
-        let _ = writeln!(s, r##"<line x1="{x:.3}" y1="{:.3}" x2="{x:.3}" y2="{:.3}" stroke="#000"/><text x="{x:.3}" y="{:.3}" text-anchor="middle">{}</text>"##, TOP + height, TOP + height + 5.0, TOP + height + 19.0, fmt_tick(v, step));
+        let _ = writeln!(
+            s,
+            r##"<line x1="{x:.3}" y1="{:.3}" x2="{x:.3}" y2="{:.3}" stroke="#000"/><text x="{x:.3}" y="{:.3}" text-anchor="middle">{}</text>"##,
+            TOP + height,
+            TOP + height + 5.0,
+            TOP + height + 19.0,
+            fmt_tick(v, step)
+        );
         v += step;
     }
     let mut v = (r.min.im / step).ceil() * step;
     while v <= r.max.im + 1e-9 * step {
         let y = map.y(v);
-        let _ = writeln!(s, r##"<line x1="{:.3}" y1="{y:.3}" x2="{LEFT}" y2="{y:.3}" stroke="#000"/><text x="{:.3}" y="{:.3}" text-anchor="end">{}</text>"##, LEFT - 5.0, LEFT - 8.0, y + 4.0, fmt_tick(v, step));
+        let _ = writeln!(
+            s,
+            r##"<line x1="{:.3}" y1="{y:.3}" x2="{LEFT}" y2="{y:.3}" stroke="#000"/><text x="{:.3}" y="{:.3}" text-anchor="end">{}</text>"##,
+            LEFT - 5.0,
+            LEFT - 8.0,
+            y + 4.0,
+            fmt_tick(v, step)
+        );
         v += step;
     }
-    let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}" text-anchor="middle" font-size="13">x</text>"#, LEFT + scene.width / 2.0, TOP + height + 40.0);
-    let _ = writeln!(s, r#"<text x="18" y="{:.1}" text-anchor="middle" font-size="13" transform="rotate(-90 18 {:.1})">y</text>"#, TOP + height / 2.0, TOP + height / 2.0);
+    let _ = writeln!(
+        s,
+        r#"<text x="{:.1}" y="{:.1}" text-anchor="middle" font-size="13">x</text>"#,
+        LEFT + scene.width / 2.0,
+        TOP + height + 40.0
+    );
+    let _ = writeln!(
+        s,
+        r#"<text x="18" y="{:.1}" text-anchor="middle" font-size="13" transform="rotate(-90 18 {:.1})">y</text>"#,
+        TOP + height / 2.0,
+        TOP + height / 2.0
+    );
     let _ = writeln!(s, "</g>");
     // Legend.
     let mut items: Vec<String> = Vec::new();
@@ -247,13 +345,18 @@ pub fn svg(scene: &Scene) -> String {
         let n = run.paths.len();
         let shown = n.min(10);
         for i in 0..shown {
-            items.push(format!(r#"<line x1="0" y1="0" x2="16" y2="0" stroke="{}" stroke-width="2"/><text x="20" y="4">agent {i}</text>"#, PALETTE[i]));
+            items.push(format!(
+                r#"<line x1="0" y1="0" x2="16" y2="0" stroke="{}" stroke-width="2"/><text x="20" y="4">agent {i}</text>"#,
+                PALETTE[i]
+            ));
         }
         if n > shown {
             items.push(format!(r#"<text x="0" y="4">... {n} agents in all</text>"#));
         }
         if !run.collisions.is_empty() {
-            items.push(r##"<path d="M2 -5 L12 5 M2 5 L12 -5" stroke="#d00" stroke-width="2.2"/><text x="20" y="4">collision</text>"##.to_string());
+            items.push(
+                r##"<path d="M2 -5 L12 5 M2 5 L12 -5" stroke="#d00" stroke-width="2.2"/><text x="20" y="4">collision</text>"##.to_string(),
+            );
         }
         if !run.stuck.is_empty() {
             items.push(r##"<rect x="2" y="-5" width="10" height="10" fill="none" stroke="#000" stroke-width="1.5"/><text x="20" y="4">stuck</text>"##.to_string());
@@ -268,9 +371,17 @@ pub fn svg(scene: &Scene) -> String {
         let bh = lh * items.len() as f64 + 8.0;
         let x0 = LEFT + scene.width + 10.0;
         let y0 = TOP;
-        let _ = writeln!(s, r##"<g font-size="11"><rect x="{x0:.1}" y="{y0:.1}" width="{bw}" height="{bh:.1}" fill="white" fill-opacity="0.85" stroke="#888"/>"##);
+        let _ = writeln!(
+            s,
+            r##"<g font-size="11"><rect x="{x0:.1}" y="{y0:.1}" width="{bw}" height="{bh:.1}" fill="white" fill-opacity="0.85" stroke="#888"/>"##
+        );
         for (k, it) in items.iter().enumerate() {
-            let _ = writeln!(s, r#"<g transform="translate({:.1} {:.1})">{it}</g>"#, x0 + 8.0, y0 + 12.0 + lh * k as f64);
+            let _ = writeln!(
+                s,
+                r#"<g transform="translate({:.1} {:.1})">{it}</g>"#,
+                x0 + 8.0,
+                y0 + 12.0 + lh * k as f64
+            );
         }
         let _ = writeln!(s, "</g>");
     }

@@ -15,12 +15,12 @@ pub use error::ScenarioError;
 pub use scenario::{AgentsSpec, FlowSpec, MAX_AGENTS, ObstacleSpec, Origins, Scenario, SimSpec, Starts, UniformSpec};
 pub use tree::Origin;
 
+use swarmflow::Complex64;
 use swarmflow::FlowError;
 use swarmflow::flow::{Field, FieldSpec, FreeStream, Obstacle, Uniform};
 use swarmflow::geometry::Region;
 use swarmflow::sim::{CounterRng, Goal, SimConfig};
 use swarmflow::swarm::Repellent;
-use swarmflow::Complex64;
 
 /// The most draws spent placing one random start outside the obstacles.
 pub const MAX_START_DRAWS: u64 = 100_000;
@@ -125,9 +125,7 @@ impl Scenario {
         Field::build(self.field_spec()).map_err(|e| {
             let (origin, key) = match &e {
                 FlowError::Overlap { second, .. } => (self.origins.obstacles.get(*second), format!("obstacles[{second}]")),
-                FlowError::SinkInsideObstacle { obstacle, .. } => {
-                    (self.origins.obstacles.get(*obstacle), format!("obstacles[{obstacle}]"))
-                }
+                FlowError::SinkInsideObstacle { obstacle, .. } => (self.origins.obstacles.get(*obstacle), format!("obstacles[{obstacle}]")),
                 _ => (self.origins.method.as_ref(), "flow.method".to_string()),
             };
             self.error(origin, &key, e.to_string())
@@ -183,7 +181,11 @@ impl Scenario {
     /// The run's numbers; `speed_scale` sets the default stuck speed.
     pub fn sim_config(&self, speed_scale: f64) -> Result<SimConfig, ScenarioError> {
         let Some(s) = self.sim else {
-            return Err(self.error(None, "sim", "missing: this command needs a [sim] table with `dt` and `duration`".into()));
+            return Err(self.error(
+                None,
+                "sim",
+                "missing: this command needs a [sim] table with `dt` and `duration`".into(),
+            ));
         };
         Ok(SimConfig {
             dt: s.dt,

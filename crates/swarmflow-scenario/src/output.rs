@@ -84,7 +84,11 @@ impl TrajectoryCsv {
 }
 
 fn num(v: f64) -> serde_json::Value {
-    if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null }
+    if v.is_finite() {
+        serde_json::json!(v)
+    } else {
+        serde_json::Value::Null
+    }
 }
 
 fn opt(v: Option<f64>) -> serde_json::Value {

@@ -1,10 +1,10 @@
 //! The resolved scenario: every default written out.
 
 use crate::scenario::{Scenario, Starts};
+use swarmflow::Complex64;
 use swarmflow::flow::Method;
 use swarmflow::sim::Integrator;
 use swarmflow::swarm::{Connectivity, View};
-use swarmflow::Complex64;
 use toml::{Table, Value};
 
 fn point(z: Complex64) -> Value {
@@ -27,7 +27,10 @@ pub(crate) fn write(s: &Scenario, stuck_speed: Option<f64>) -> String {
     }
     let mut flow = Table::new();
     if let Some(u) = s.flow.uniform {
-        flow.insert("uniform".into(), table(vec![("speed", Value::Float(u.speed)), ("angle", Value::Float(u.angle_degrees))]));
+        flow.insert(
+            "uniform".into(),
+            table(vec![("speed", Value::Float(u.speed)), ("angle", Value::Float(u.angle_degrees))]),
+        );
     }
     if !s.flow.sinks.is_empty() {
         flow.insert(
@@ -36,7 +39,13 @@ pub(crate) fn write(s: &Scenario, stuck_speed: Option<f64>) -> String {
                 s.flow
                     .sinks
                     .iter()
-                    .map(|k| table(vec![("at", point(k.at)), ("strength", Value::Float(k.strength)), ("capture", Value::Float(k.capture))]))
+                    .map(|k| {
+                        table(vec![
+                            ("at", point(k.at)),
+                            ("strength", Value::Float(k.strength)),
+                            ("capture", Value::Float(k.capture)),
+                        ])
+                    })
                     .collect(),
             ),
         );
@@ -48,7 +57,10 @@ pub(crate) fn write(s: &Scenario, stuck_speed: Option<f64>) -> String {
     };
     flow.insert("influence".into(), Value::Float(influence));
     if let Some(e) = s.flow.escape {
-        flow.insert("escape".into(), table(vec![("gain", Value::Float(e.gain)), ("omega", Value::Float(e.omega))]));
+        flow.insert(
+            "escape".into(),
+            table(vec![("gain", Value::Float(e.gain)), ("omega", Value::Float(e.omega))]),
+        );
     }
     doc.insert("flow".into(), Value::Table(flow));
     if !s.obstacles.is_empty() {
@@ -63,7 +75,14 @@ pub(crate) fn write(s: &Scenario, stuck_speed: Option<f64>) -> String {
                     ("circulation", Value::Float(o.obstacle.circulation)),
                 ];
                 if let Some(r) = o.repel {
-                    t.push(("repel", table(vec![("strength", Value::Float(r.strength)), ("width", Value::Float(r.width)), ("reach", Value::Float(r.reach))])));
+                    t.push((
+                        "repel",
+                        table(vec![
+                            ("strength", Value::Float(r.strength)),
+                            ("width", Value::Float(r.width)),
+                            ("reach", Value::Float(r.reach)),
+                        ]),
+                    ));
                 }
                 table(t)
             })
@@ -79,7 +98,16 @@ pub(crate) fn write(s: &Scenario, stuck_speed: Option<f64>) -> String {
         if w.sensor_range.is_finite() {
             t.push(("sensor_range", Value::Float(w.sensor_range)));
         }
-        t.push(("view", Value::String(match w.view { View::Front => "front", View::All => "all" }.into())));
+        t.push((
+            "view",
+            Value::String(
+                match w.view {
+                    View::Front => "front",
+                    View::All => "all",
+                }
+                .into(),
+            ),
+        ));
         t.push((
             "connectivity",
             Value::String(
@@ -102,7 +130,11 @@ pub(crate) fn write(s: &Scenario, stuck_speed: Option<f64>) -> String {
             Starts::Positions(p) => t.push(("positions", Value::Array(p.iter().map(|&z| point(z)).collect()))),
             Starts::Random { count, min, max } => t.push((
                 "random",
-                table(vec![("count", Value::Integer(*count as i64)), ("min", point(*min)), ("max", point(*max))]),
+                table(vec![
+                    ("count", Value::Integer(*count as i64)),
+                    ("min", point(*min)),
+                    ("max", point(*max)),
+                ]),
             )),
         }
         t.push(("radius", Value::Float(a.radius)));
@@ -112,12 +144,24 @@ pub(crate) fn write(s: &Scenario, stuck_speed: Option<f64>) -> String {
         doc.insert("goal".into(), table(vec![("x", Value::Float(x))]));
     }
     let r = s.region();
-    doc.insert("plot".into(), table(vec![("region", table(vec![("min", point(r.min)), ("max", point(r.max))]))]));
+    doc.insert(
+        "plot".into(),
+        table(vec![("region", table(vec![("min", point(r.min)), ("max", point(r.max))]))]),
+    );
     if let Some(sim) = s.sim {
         let mut t = vec![
             ("dt", Value::Float(sim.dt)),
             ("duration", Value::Float(sim.duration)),
-            ("integrator", Value::String(match sim.integrator { Integrator::Euler => "euler", Integrator::Rk4 => "rk4" }.into())),
+            (
+                "integrator",
+                Value::String(
+                    match sim.integrator {
+                        Integrator::Euler => "euler",
+                        Integrator::Rk4 => "rk4",
+                    }
+                    .into(),
+                ),
+            ),
             ("seed", Value::Integer(sim.seed as i64)),
             ("record_every", Value::Integer(sim.record_every as i64)),
         ];

@@ -3,11 +3,11 @@
 
 use crate::error::ScenarioError;
 use crate::tree::{Node, Origin, Value};
+use swarmflow::Complex64;
 use swarmflow::flow::{Escape, Method, Obstacle, Sink};
 use swarmflow::geometry::Region;
 use swarmflow::sim::Integrator;
 use swarmflow::swarm::{Connectivity, Interaction, Repellent, SwarmLaws, View};
-use swarmflow::Complex64;
 
 /// The most agents a scenario may ask for: beyond this the state alone
 /// would not fit in this kind of machine's memory, and the run is refused
@@ -169,11 +169,7 @@ impl<'a> Walker<'a> {
         for (k, n) in t.entries {
             if !allowed.contains(&k.as_str()) {
                 let key = join(&t.path, k);
-                return Err(self.err(
-                    &n.origin,
-                    &key,
-                    format!("unknown key `{k}`; allowed here: {}", allowed.join(", ")),
-                ));
+                return Err(self.err(&n.origin, &key, format!("unknown key `{k}`; allowed here: {}", allowed.join(", "))));
             }
         }
         Ok(())
@@ -257,7 +253,11 @@ impl<'n> Table<'n> {
 }
 
 fn join(path: &str, key: &str) -> String {
-    if path.is_empty() { key.to_string() } else { format!("{path}.{key}") }
+    if path.is_empty() {
+        key.to_string()
+    } else {
+        format!("{path}.{key}")
+    }
 }
 
 const TOP_KEYS: &[&str] = &["name", "description", "flow", "obstacles", "swarm", "agents", "goal", "plot", "sim"];
@@ -284,24 +284,36 @@ pub fn from_tree(doc: &Node, file: &str) -> Result<Scenario, ScenarioError> {
         }
         None => return Err(w.err(&Origin::Line(1), "name", "missing: every scenario needs `name = \"...\"`")),
     };
-    let description = top.get("description").map(|n| w.string(n, "description").map(str::to_string)).transpose()?;
+    let description = top
+        .get("description")
+        .map(|n| w.string(n, "description").map(str::to_string))
+        .transpose()?;
     let mut origins = Origins::default();
-    let flow_node = top
-        .get("flow")
-        .ok_or_else(|| w.err(&Origin::Line(1), "flow", "missing: every scenario needs a [flow] table with a uniform flow or sinks"))?;
+    let flow_node = top.get("flow").ok_or_else(|| {
+        w.err(
+            &Origin::Line(1),
+            "flow",
+            "missing: every scenario needs a [flow] table with a uniform flow or sinks",
+        )
+    })?;
     let flow = read_flow(&w, flow_node, &mut origins)?;
     let obstacles = match top.get("obstacles") {
         None => Vec::new(),
         Some(n) => read_obstacles(&w, n, &flow, &mut origins)?,
     };
     let swarm = top.get("swarm").map(|n| read_swarm(&w, n)).transpose()?;
-    let agents = top.get("agents").map(|n| read_agents(&w, n, &obstacles, &mut origins)).transpose()?;
+    let agents = top
+        .get("agents")
+        .map(|n| read_agents(&w, n, &obstacles, &mut origins))
+        .transpose()?;
     let goal = match top.get("goal") {
         None => None,
         Some(n) => {
             let t = w.table(n, "goal")?;
             w.check_keys(&t, &["x"])?;
-            let x = t.get("x").ok_or_else(|| w.err(t.origin, "goal.x", "missing: the goal line needs `x`"))?;
+            let x = t
+                .get("x")
+                .ok_or_else(|| w.err(t.origin, "goal.x", "missing: the goal line needs `x`"))?;
             Some(w.number(x, "goal.x")?)
         }
     };
@@ -328,7 +340,11 @@ pub fn from_tree(doc: &Node, file: &str) -> Result<Scenario, ScenarioError> {
     };
     if agents.is_some() && sim.is_none() {
         let o = origins.agents.clone().unwrap_or(Origin::Line(1));
-        return Err(w.err(&o, "sim", "missing: a scenario with [agents] needs a [sim] table with `dt` and `duration`"));
+        return Err(w.err(
+            &o,
+            "sim",
+            "missing: a scenario with [agents] needs a [sim] table with `dt` and `duration`",
+        ));
     }
     Ok(Scenario {
         source: file.to_string(),
@@ -351,7 +367,14 @@ fn read_box(w: &Walker, n: &Node, key: &str) -> Result<Region, ScenarioError> {
     let max = t.get("max").ok_or_else(|| w.err(t.origin, &t.key("max"), "missing"))?;
     let (lo, hi) = (w.point(min, &t.key("min"))?, w.point(max, &t.key("max"))?);
     if !(lo.re < hi.re && lo.im < hi.im) {
-        return Err(w.err(&max.origin, key, format!("`min` must be below and left of `max`: got min = [{}, {}], max = [{}, {}]", lo.re, lo.im, hi.re, hi.im)));
+        return Err(w.err(
+            &max.origin,
+            key,
+            format!(
+                "`min` must be below and left of `max`: got min = [{}, {}], max = [{}, {}]",
+                lo.re, lo.im, hi.re, hi.im
+            ),
+        ));
     }
     Ok(Region::new(lo, hi))
 }
@@ -366,32 +389,57 @@ fn read_flow(w: &Walker, n: &Node, origins: &mut Origins) -> Result<FlowSpec, Sc
             w.check_keys(&ut, &["speed", "angle"])?;
             let speed = ut.get("speed").ok_or_else(|| w.err(ut.origin, "flow.uniform.speed", "missing"))?;
             let speed = w.positive(speed, "flow.uniform.speed")?;
-            let angle = ut.get("angle").map(|a| w.number(a, "flow.uniform.angle")).transpose()?.unwrap_or(0.0);
-            Some(UniformSpec { speed, angle_degrees: angle })
+            let angle = ut
+                .get("angle")
+                .map(|a| w.number(a, "flow.uniform.angle"))
+                .transpose()?
+                .unwrap_or(0.0);
+            Some(UniformSpec {
+                speed,
+                angle_degrees: angle,
+            })
         }
     };
     let mut sinks = Vec::new();
     if let Some(s) = t.get("sinks") {
         let Value::Array(items) = &s.value else {
-            return Err(w.err(&s.origin, "flow.sinks", format!("expected an array of sinks, got {}", s.value.type_name())));
+            return Err(w.err(
+                &s.origin,
+                "flow.sinks",
+                format!("expected an array of sinks, got {}", s.value.type_name()),
+            ));
         };
         for (i, item) in items.iter().enumerate() {
             let key = format!("flow.sinks[{i}]");
             let st = w.table(item, &key)?;
             w.check_keys(&st, &["at", "strength", "capture"])?;
-            let at = st.get("at").ok_or_else(|| w.err(st.origin, &st.key("at"), "missing: the sink's position [x, y]"))?;
+            let at = st
+                .get("at")
+                .ok_or_else(|| w.err(st.origin, &st.key("at"), "missing: the sink's position [x, y]"))?;
             let strength = st.get("strength").ok_or_else(|| w.err(st.origin, &st.key("strength"), "missing"))?;
             sinks.push(Sink {
                 at: w.point(at, &st.key("at"))?,
                 strength: w.positive(strength, &st.key("strength"))?,
-                capture: st.get("capture").map(|c| w.non_negative(c, &st.key("capture"))).transpose()?.unwrap_or(0.0),
+                capture: st
+                    .get("capture")
+                    .map(|c| w.non_negative(c, &st.key("capture")))
+                    .transpose()?
+                    .unwrap_or(0.0),
             });
         }
     }
     if uniform.is_none() && sinks.is_empty() {
-        return Err(w.err(&n.origin, "flow", "needs a uniform flow (`uniform = { speed = ... }`) or at least one sink"));
+        return Err(w.err(
+            &n.origin,
+            "flow",
+            "needs a uniform flow (`uniform = { speed = ... }`) or at least one sink",
+        ));
     }
-    let influence = t.get("influence").map(|i| w.positive(i, "flow.influence")).transpose()?.unwrap_or(3.0);
+    let influence = t
+        .get("influence")
+        .map(|i| w.positive(i, "flow.influence"))
+        .transpose()?
+        .unwrap_or(3.0);
     let method = match t.get("method") {
         None => {
             origins.method = Some(n.origin.clone());
@@ -413,7 +461,11 @@ fn read_flow(w: &Walker, n: &Node, origins: &mut Origins) -> Result<FlowSpec, Sc
             w.check_keys(&et, &["gain", "omega"])?;
             Some(Escape {
                 gain: et.get("gain").map(|g| w.number(g, "flow.escape.gain")).transpose()?.unwrap_or(1.5),
-                omega: et.get("omega").map(|g| w.positive(g, "flow.escape.omega")).transpose()?.unwrap_or(1.0),
+                omega: et
+                    .get("omega")
+                    .map(|g| w.positive(g, "flow.escape.omega"))
+                    .transpose()?
+                    .unwrap_or(1.0),
             })
         }
     };
@@ -428,35 +480,53 @@ fn read_flow(w: &Walker, n: &Node, origins: &mut Origins) -> Result<FlowSpec, Sc
 
 fn read_obstacles(w: &Walker, n: &Node, flow: &FlowSpec, origins: &mut Origins) -> Result<Vec<ObstacleSpec>, ScenarioError> {
     let Value::Array(items) = &n.value else {
-        return Err(w.err(&n.origin, "obstacles", format!("expected an array of tables ([[obstacles]]), got {}", n.value.type_name())));
+        return Err(w.err(
+            &n.origin,
+            "obstacles",
+            format!("expected an array of tables ([[obstacles]]), got {}", n.value.type_name()),
+        ));
     };
     let mut out: Vec<ObstacleSpec> = Vec::new();
     for (k, item) in items.iter().enumerate() {
         let key = format!("obstacles[{k}]");
         let t = w.table(item, &key)?;
         w.check_keys(&t, &["center", "radius", "body", "circulation", "repel"])?;
-        let center = t.get("center").ok_or_else(|| w.err(t.origin, &t.key("center"), "missing: the obstacle's centre [x, y]"))?;
+        let center = t
+            .get("center")
+            .ok_or_else(|| w.err(t.origin, &t.key("center"), "missing: the obstacle's centre [x, y]"))?;
         let center = w.point(center, &t.key("center"))?;
-        let radius = t.get("radius").ok_or_else(|| w.err(t.origin, &t.key("radius"), "missing: the flow cylinder's radius"))?;
+        let radius = t
+            .get("radius")
+            .ok_or_else(|| w.err(t.origin, &t.key("radius"), "missing: the flow cylinder's radius"))?;
         let radius = w.positive(radius, &t.key("radius"))?;
         let body = match t.get("body") {
             None => radius,
             Some(b) => {
                 let v = w.positive(b, &t.key("body"))?;
                 if v > radius {
-                    return Err(w.err(&b.origin, &t.key("body"), format!("the body ({v}) must not be larger than the flow cylinder (radius = {radius})")));
+                    return Err(w.err(
+                        &b.origin,
+                        &t.key("body"),
+                        format!("the body ({v}) must not be larger than the flow cylinder (radius = {radius})"),
+                    ));
                 }
                 v
             }
         };
-        let circulation = t.get("circulation").map(|c| w.number(c, &t.key("circulation"))).transpose()?.unwrap_or(0.0);
+        let circulation = t
+            .get("circulation")
+            .map(|c| w.number(c, &t.key("circulation")))
+            .transpose()?
+            .unwrap_or(0.0);
         let repel = match t.get("repel") {
             None => None,
             Some(r) => {
                 let rk = t.key("repel");
                 let rt = w.table(r, &rk)?;
                 w.check_keys(&rt, &["strength", "width", "reach"])?;
-                let strength = rt.get("strength").ok_or_else(|| w.err(rt.origin, &rt.key("strength"), "missing: A"))?;
+                let strength = rt
+                    .get("strength")
+                    .ok_or_else(|| w.err(rt.origin, &rt.key("strength"), "missing: A"))?;
                 let width = rt.get("width").ok_or_else(|| w.err(rt.origin, &rt.key("width"), "missing: l"))?;
                 Some(Repellent {
                     strength: w.non_negative(strength, &rt.key("strength"))?,
@@ -502,14 +572,41 @@ fn read_obstacles(w: &Walker, n: &Node, flow: &FlowSpec, origins: &mut Origins) 
 
 fn read_swarm(w: &Walker, n: &Node) -> Result<SwarmLaws, ScenarioError> {
     let t = w.table(n, "swarm")?;
-    w.check_keys(&t, &["attraction", "repulsion", "spread", "sensor_range", "view", "connectivity", "switching"])?;
+    w.check_keys(
+        &t,
+        &[
+            "attraction",
+            "repulsion",
+            "spread",
+            "sensor_range",
+            "view",
+            "connectivity",
+            "switching",
+        ],
+    )?;
     let d = Interaction::default();
     let interaction = Interaction {
-        attraction: t.get("attraction").map(|v| w.positive(v, "swarm.attraction")).transpose()?.unwrap_or(d.attraction),
-        repulsion: t.get("repulsion").map(|v| w.non_negative(v, "swarm.repulsion")).transpose()?.unwrap_or(d.repulsion),
-        spread: t.get("spread").map(|v| w.positive(v, "swarm.spread")).transpose()?.unwrap_or(d.spread),
+        attraction: t
+            .get("attraction")
+            .map(|v| w.positive(v, "swarm.attraction"))
+            .transpose()?
+            .unwrap_or(d.attraction),
+        repulsion: t
+            .get("repulsion")
+            .map(|v| w.non_negative(v, "swarm.repulsion"))
+            .transpose()?
+            .unwrap_or(d.repulsion),
+        spread: t
+            .get("spread")
+            .map(|v| w.positive(v, "swarm.spread"))
+            .transpose()?
+            .unwrap_or(d.spread),
     };
-    let sensor_range = t.get("sensor_range").map(|v| w.positive(v, "swarm.sensor_range")).transpose()?.unwrap_or(f64::INFINITY);
+    let sensor_range = t
+        .get("sensor_range")
+        .map(|v| w.positive(v, "swarm.sensor_range"))
+        .transpose()?
+        .unwrap_or(f64::INFINITY);
     let view = match t.get("view") {
         None => View::Front,
         Some(v) => match w.choice(v, "swarm.view", &["front", "all"])? {
@@ -530,7 +627,9 @@ fn read_swarm(w: &Walker, n: &Node) -> Result<SwarmLaws, ScenarioError> {
         Some(s) => {
             let st = w.table(s, "swarm.switching")?;
             w.check_keys(&st, &["distance"])?;
-            let d = st.get("distance").ok_or_else(|| w.err(st.origin, "swarm.switching.distance", "missing"))?;
+            let d = st
+                .get("distance")
+                .ok_or_else(|| w.err(st.origin, "swarm.switching.distance", "missing"))?;
             Some(w.positive(d, "swarm.switching.distance")?)
         }
     };
@@ -549,10 +648,20 @@ fn read_agents(w: &Walker, n: &Node, _obstacles: &[ObstacleSpec], origins: &mut 
     w.check_keys(&t, &["positions", "random", "radius"])?;
     let starts = match (t.get("positions"), t.get("random")) {
         (Some(_), Some(r)) => return Err(w.err(&r.origin, "agents", "give exactly one of `positions` and `random`, not both")),
-        (None, None) => return Err(w.err(&n.origin, "agents", "needs `positions = [[x, y], ...]` or `random = { count, min, max }`")),
+        (None, None) => {
+            return Err(w.err(
+                &n.origin,
+                "agents",
+                "needs `positions = [[x, y], ...]` or `random = { count, min, max }`",
+            ));
+        }
         (Some(p), None) => {
             let Value::Array(items) = &p.value else {
-                return Err(w.err(&p.origin, "agents.positions", format!("expected an array of points [[x, y], ...], got {}", p.value.type_name())));
+                return Err(w.err(
+                    &p.origin,
+                    "agents.positions",
+                    format!("expected an array of points [[x, y], ...], got {}", p.value.type_name()),
+                ));
             };
             if items.is_empty() {
                 return Err(w.err(&p.origin, "agents.positions", "must list at least one agent"));
@@ -590,20 +699,41 @@ fn read_agents(w: &Walker, n: &Node, _obstacles: &[ObstacleSpec], origins: &mut 
             }
         }
     };
-    let radius = t.get("radius").map(|v| w.non_negative(v, "agents.radius")).transpose()?.unwrap_or(0.0);
+    let radius = t
+        .get("radius")
+        .map(|v| w.non_negative(v, "agents.radius"))
+        .transpose()?
+        .unwrap_or(0.0);
     Ok(AgentsSpec { starts, radius })
 }
 
 fn read_sim(w: &Walker, n: &Node) -> Result<SimSpec, ScenarioError> {
     let t = w.table(n, "sim")?;
-    w.check_keys(&t, &["dt", "duration", "integrator", "seed", "record_every", "stuck_speed", "stuck_window"])?;
+    w.check_keys(
+        &t,
+        &[
+            "dt",
+            "duration",
+            "integrator",
+            "seed",
+            "record_every",
+            "stuck_speed",
+            "stuck_window",
+        ],
+    )?;
     let dt = t.get("dt").ok_or_else(|| w.err(t.origin, "sim.dt", "missing: the time step"))?;
     let dt_v = w.positive(dt, "sim.dt")?;
-    let du = t.get("duration").ok_or_else(|| w.err(t.origin, "sim.duration", "missing: how long to simulate, in seconds"))?;
+    let du = t
+        .get("duration")
+        .ok_or_else(|| w.err(t.origin, "sim.duration", "missing: how long to simulate, in seconds"))?;
     let duration = w.positive(du, "sim.duration")?;
     let steps = swarmflow::sim::step_count(duration, dt_v);
     if !(steps <= MAX_STEPS) {
-        return Err(w.err(&dt.origin, "sim.dt", format!("duration / dt gives {steps:e} steps, more than the {MAX_STEPS:e} allowed")));
+        return Err(w.err(
+            &dt.origin,
+            "sim.dt",
+            format!("duration / dt gives {steps:e} steps, more than the {MAX_STEPS:e} allowed"),
+        ));
     }
     if steps < 1.0 {
         return Err(w.err(&du.origin, "sim.duration", "gives no whole step: make it at least dt"));
@@ -636,7 +766,11 @@ fn read_sim(w: &Walker, n: &Node) -> Result<SimSpec, ScenarioError> {
         }
     };
     let stuck_speed = t.get("stuck_speed").map(|v| w.non_negative(v, "sim.stuck_speed")).transpose()?;
-    let stuck_window = t.get("stuck_window").map(|v| w.positive(v, "sim.stuck_window")).transpose()?.unwrap_or(1.0);
+    let stuck_window = t
+        .get("stuck_window")
+        .map(|v| w.positive(v, "sim.stuck_window"))
+        .transpose()?
+        .unwrap_or(1.0);
     Ok(SimSpec {
         dt: dt_v,
         duration,

@@ -3,8 +3,8 @@
 //! reports points back through these origins.
 
 use std::fmt;
-use toml::de::{DeTable, DeValue};
 use toml::Spanned;
+use toml::de::{DeTable, DeValue};
 
 /// Where a value came from.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -226,7 +226,9 @@ pub fn apply_override(doc: &mut Node, arg: &str) -> Result<(), String> {
     };
     let key = key.trim();
     let Some(steps) = split_path(key) else {
-        return Err(format!("--set {arg}: `{key}` is not a key path (use dots, e.g. swarm.connectivity or obstacles[0].radius)"));
+        return Err(format!(
+            "--set {arg}: `{key}` is not a key path (use dots, e.g. swarm.connectivity or obstacles[0].radius)"
+        ));
     };
     let origin = Origin::Set(arg.to_string());
     let new = parse_override_value(value.trim(), &origin);

@@ -4,7 +4,7 @@
 use proptest::prelude::*;
 use swarmflow::flow::speed_scale_at;
 use swarmflow::sim::{NoObserver, Simulation, World};
-use swarmflow_scenario::{builtin, load, parse, Starts};
+use swarmflow_scenario::{Starts, builtin, load, parse};
 
 fn run_builtin(name: &str) -> swarmflow::sim::Metrics {
     let s = load(name, &[]).unwrap();
@@ -13,7 +13,14 @@ fn run_builtin(name: &str) -> swarmflow::sim::Metrics {
     let cfg = s.sim_config(speed_scale_at(&field, &starts)).unwrap();
     let obstacles = s.obstacle_list();
     let repellents = s.repellents();
-    let world = World { flow: &field, obstacles: &obstacles, repellents: &repellents, sinks: &field.free_stream().sinks, swarm: s.swarm, goal: s.goal() };
+    let world = World {
+        flow: &field,
+        obstacles: &obstacles,
+        repellents: &repellents,
+        sinks: &field.free_stream().sinks,
+        swarm: s.swarm,
+        goal: s.goal(),
+    };
     Simulation::new(world, cfg, &starts).unwrap().run(&mut NoObserver).unwrap().metrics
 }
 
@@ -46,7 +53,16 @@ fn every_builtin_parses_and_builds() {
 
 #[test]
 fn overrides_by_path_and_index() {
-    let s = load("paper/fig10", &["swarm.connectivity=random".into(), "obstacles[1].radius=1.0".into(), "sim.seed=7".into(), "agents.random.count=4".into()]).unwrap();
+    let s = load(
+        "paper/fig10",
+        &[
+            "swarm.connectivity=random".into(),
+            "obstacles[1].radius=1.0".into(),
+            "sim.seed=7".into(),
+            "agents.random.count=4".into(),
+        ],
+    )
+    .unwrap();
     assert_eq!(s.swarm.unwrap().connectivity, swarmflow::swarm::Connectivity::Random);
     assert_eq!(s.obstacles[1].obstacle.radius, 1.0);
     assert_eq!(s.sim.unwrap().seed, 7);
@@ -63,7 +79,10 @@ fn overrides_by_path_and_index() {
 fn defaults_follow_the_model() {
     let s = parse("name = \"d\"\n[flow]\nuniform = { speed = 2.0 }\n[[obstacles]]\ncenter = [0.0, 0.0]\nradius = 1.0\nrepel = { strength = 1.0, width = 1.0 }\n[swarm]\n[agents]\npositions = [[-3.0, 0.0]]\n[sim]\ndt = 0.1\nduration = 1.0\n", "d", &[]).unwrap();
     let w = s.swarm.unwrap();
-    assert_eq!((w.interaction.attraction, w.interaction.repulsion, w.interaction.spread), (1.0, 20.0, 0.2));
+    assert_eq!(
+        (w.interaction.attraction, w.interaction.repulsion, w.interaction.spread),
+        (1.0, 20.0, 0.2)
+    );
     assert!(w.sensor_range.is_infinite());
     assert_eq!(w.view, swarmflow::swarm::View::Front);
     assert_eq!(w.connectivity, swarmflow::swarm::Connectivity::All);
@@ -79,7 +98,15 @@ fn defaults_follow_the_model() {
 
 #[test]
 fn random_starts_avoid_obstacles_and_follow_the_seed() {
-    let s = load("paper/fig10", &["agents.random.count=2000".into(), "agents.random.min=[-10.0, -10.0]".into(), "agents.random.max=[10.0, 10.0]".into()]).unwrap();
+    let s = load(
+        "paper/fig10",
+        &[
+            "agents.random.count=2000".into(),
+            "agents.random.min=[-10.0, -10.0]".into(),
+            "agents.random.max=[10.0, 10.0]".into(),
+        ],
+    )
+    .unwrap();
     let a = s.starts().unwrap();
     assert_eq!(a.len(), 2000);
     for z in &a {
@@ -90,9 +117,92 @@ fn random_starts_avoid_obstacles_and_follow_the_seed() {
 }
 
 fn fragment() -> impl Strategy<Value = String> {
-    let key = prop::sample::select(vec!["name", "flow", "uniform", "speed", "angle", "sinks", "at", "strength", "capture", "method", "influence", "escape", "gain", "omega", "obstacles", "center", "radius", "body", "circulation", "repel", "width", "reach", "swarm", "attraction", "repulsion", "spread", "sensor_range", "view", "connectivity", "switching", "distance", "agents", "positions", "random", "count", "min", "max", "goal", "x", "plot", "region", "sim", "dt", "duration", "integrator", "seed", "record_every", "stuck_speed", "stuck_window", "bogus"]);
-    let value = prop::sample::select(vec!["1.0", "-1", "0", "nan", "inf", "-inf", "\"exact\"", "\"random\"", "\"front\"", "[0.0, 1.0]", "[]", "[[0.0, 0.0]]", "{ speed = 1.0 }", "{ count = 3, min = [0.0, 0.0], max = [1.0, 1.0] }", "true", "1e308", "9223372036854775807", "1979-05-27", "\"\"", "{ distance = 0.1 }", "{ strength = 1.0, width = 1.0 }"]);
-    let header = prop::sample::select(vec!["", "[flow]\n", "[[obstacles]]\n", "[swarm]\n", "[agents]\n", "[sim]\n", "[goal]\n", "[plot]\n", "[flow.uniform]\n"]);
+    let key = prop::sample::select(vec![
+        "name",
+        "flow",
+        "uniform",
+        "speed",
+        "angle",
+        "sinks",
+        "at",
+        "strength",
+        "capture",
+        "method",
+        "influence",
+        "escape",
+        "gain",
+        "omega",
+        "obstacles",
+        "center",
+        "radius",
+        "body",
+        "circulation",
+        "repel",
+        "width",
+        "reach",
+        "swarm",
+        "attraction",
+        "repulsion",
+        "spread",
+        "sensor_range",
+        "view",
+        "connectivity",
+        "switching",
+        "distance",
+        "agents",
+        "positions",
+        "random",
+        "count",
+        "min",
+        "max",
+        "goal",
+        "x",
+        "plot",
+        "region",
+        "sim",
+        "dt",
+        "duration",
+        "integrator",
+        "seed",
+        "record_every",
+        "stuck_speed",
+        "stuck_window",
+        "bogus",
+    ]);
+    let value = prop::sample::select(vec![
+        "1.0",
+        "-1",
+        "0",
+        "nan",
+        "inf",
+        "-inf",
+        "\"exact\"",
+        "\"random\"",
+        "\"front\"",
+        "[0.0, 1.0]",
+        "[]",
+        "[[0.0, 0.0]]",
+        "{ speed = 1.0 }",
+        "{ count = 3, min = [0.0, 0.0], max = [1.0, 1.0] }",
+        "true",
+        "1e308",
+        "9223372036854775807",
+        "1979-05-27",
+        "\"\"",
+        "{ distance = 0.1 }",
+        "{ strength = 1.0, width = 1.0 }",
+    ]);
+    let header = prop::sample::select(vec![
+        "",
+        "[flow]\n",
+        "[[obstacles]]\n",
+        "[swarm]\n",
+        "[agents]\n",
+        "[sim]\n",
+        "[goal]\n",
+        "[plot]\n",
+        "[flow.uniform]\n",
+    ]);
     prop::collection::vec((header, key, value), 0..14).prop_map(|items| {
         let mut s = String::from("name = \"fuzz\"\n");
         for (h, k, v) in items {
@@ -117,8 +227,8 @@ proptest! {
     #[test]
     fn fuzz_schema_shaped_toml(text in fragment(), set in prop::option::of("[a-z_.\\[\\]0-9]{1,20}=[-a-z0-9.\\[\\], ]{0,12}")) {
         let overrides: Vec<String> = set.into_iter().collect();
-        if let Ok(s) = parse(&text, "fuzz.toml", &overrides) {
-            if s.field().is_ok() {
+        if let Ok(s) = parse(&text, "fuzz.toml", &overrides)
+            && s.field().is_ok() {
                 if let Some(a) = &s.agents {
                     let small = match &a.starts { Starts::Random { count, .. } => *count <= 10_000, _ => true };
                     if small {
@@ -128,6 +238,5 @@ proptest! {
                 let _ = s.to_resolved_toml(None);
                 let _ = s.region();
             }
-        }
     }
 }

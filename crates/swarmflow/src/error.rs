@@ -15,7 +15,9 @@ pub enum FlowError {
         message: String,
     },
     /// Two obstacles' flow cylinders overlap or touch.
-    #[error("obstacles {first} and {second} overlap: their centres are {distance} apart, less than or equal to the sum of their radii {radii}")]
+    #[error(
+        "obstacles {first} and {second} overlap: their centres are {distance} apart, less than or equal to the sum of their radii {radii}"
+    )]
     Overlap {
         /// Index of the first obstacle.
         first: usize,
@@ -39,13 +41,17 @@ pub enum FlowError {
         radius: f64,
     },
     /// The exact method's iteration did not settle.
-    #[error("the exact flow's iteration did not converge after {sweeps} sweeps; obstacles may be nearly touching: use method = \"thresholded\" or \"superposed\", or move them apart")]
+    #[error(
+        "the exact flow's iteration did not converge after {sweeps} sweeps; obstacles may be nearly touching: use method = \"thresholded\" or \"superposed\", or move them apart"
+    )]
     ExactDiverged {
         /// Sweeps done.
         sweeps: usize,
     },
     /// The exact method could not reach its tolerance.
-    #[error("the exact flow cannot reach the boundary tolerance 1e-10 within {terms} Laurent terms per obstacle (best residual {residual:.2e}): obstacles {first} and {second} are only {gap} apart; move them apart or use method = \"thresholded\"")]
+    #[error(
+        "the exact flow cannot reach the boundary tolerance 1e-10 within {terms} Laurent terms per obstacle (best residual {residual:.2e}): obstacles {first} and {second} are only {gap} apart; move them apart or use method = \"thresholded\""
+    )]
     ExactNotConverged {
         /// Best relative normal velocity reached.
         residual: f64,

@@ -2,8 +2,55 @@
 //!
 //! Coordinated motion control of robot swarms in potential flows, after
 //! Ye, Wang and Tanaka, "Coordinated motion control of swarms with dynamic
-//! connectivity in potential flows".
-#![warn(missing_docs)]
+//! connectivity in potential flows". This crate is the core: no I/O, light
+//! dependencies (complex numbers, rayon, a counter-based random stream).
+//!
+//! ## A guided tour
+//!
+//! - [`flow`]: the navigation field. [`flow::FreeStream`] (uniform flow and
+//!   sinks), [`flow::Obstacle`], the circle theorem ([`flow::circle_theorem`],
+//!   paper eq. 5), the three multi-obstacle [`flow::Method`]s and the
+//!   [`flow::Escape`] vortex, built once into a [`flow::Field`] that is
+//!   evaluated without allocating. [`flow::stagnation`] finds the zeros of
+//!   `w'` (paper eqs. 8-9).
+//! - [`swarm`]: the laws acting on agents: Gazi-Passino
+//!   [`swarm::Interaction`] (eq. 10), the view and sensor range
+//!   ([`swarm::neighbors`]), [`swarm::line_of_sight`], [`swarm::random_partner`]
+//!   (eq. 13), [`swarm::Repellent`] (eq. 12), [`swarm::switching`].
+//! - [`sim`]: a [`sim::World`] (flow, obstacles, laws) and a
+//!   [`sim::SimConfig`] go into a [`sim::Simulation`], which steps the agents
+//!   (Euler or RK4, in parallel, bit-identical for any thread count) and
+//!   reports [`sim::Metrics`]; [`sim::Observer`]s watch each state.
+//!
+//! ```
+//! use swarmflow::flow::{Field, FieldSpec, FreeStream, Method, Obstacle, Uniform};
+//! use swarmflow::sim::{Integrator, NoObserver, SimConfig, Simulation, World};
+//! use swarmflow::Complex64;
+//!
+//! // Paper Fig. 1: one cylinder of radius 2 in a uniform flow.
+//! let field = Field::build(FieldSpec {
+//!     free: FreeStream { uniform: Some(Uniform { speed: 1.0, angle: 0.0 }), sinks: vec![] },
+//!     obstacles: vec![Obstacle::new(Complex64::new(0.0, 0.0), 2.0)],
+//!     method: Method::Exact,
+//!     escape: None,
+//! })
+//! .unwrap();
+//! // The stagnation points A and C of the paper.
+//! let region = swarmflow::geometry::Region::new(Complex64::new(-5.0, -5.0), Complex64::new(5.0, 5.0));
+//! let sp = swarmflow::flow::stagnation::find(&field, 0.0, region);
+//! assert_eq!(sp.len(), 2);
+//!
+//! // A robot that follows the streamlines past it.
+//! let obstacles = field.obstacles().to_vec();
+//! let world = World { flow: &field, obstacles: &obstacles, repellents: &[None], sinks: &[], swarm: None, goal: None };
+//! let config = SimConfig {
+//!     dt: 0.01, steps: 800, integrator: Integrator::Rk4, seed: 0, record_every: 1,
+//!     stuck_speed: 1e-3, stuck_window: 100, agent_radius: 0.0,
+//! };
+//! let out = Simulation::new(world, config, &[Complex64::new(-5.0, 0.5)]).unwrap().run(&mut NoObserver).unwrap();
+//! assert!(out.metrics.agents_collided.is_empty());
+//! assert!(out.x[0] > 2.0);
+//! ```
 
 pub mod error;
 pub mod flow;

@@ -2,10 +2,10 @@
 //! through every method that applies.
 
 use proptest::prelude::*;
+use swarmflow::Complex64;
 use swarmflow::flow::stagnation::{find, find_numerical, single_cylinder};
 use swarmflow::flow::{Escape, Field, FieldSpec, FreeStream, Method, Obstacle, Sink, Uniform};
 use swarmflow::geometry::Region;
-use swarmflow::Complex64;
 
 const METHODS: [Method; 3] = [Method::Superposed, Method::Thresholded { influence: 3.0 }, Method::Exact];
 
@@ -98,7 +98,11 @@ fn cylinder_in_sink_flow() {
     let (b, a) = (c(1.0, -1.0), 2.0);
     let free = FreeStream {
         uniform: None,
-        sinks: vec![Sink { at: sink, strength: 5.0, capture: 0.0 }],
+        sinks: vec![Sink {
+            at: sink,
+            strength: 5.0,
+            capture: 0.0,
+        }],
     };
     let dir = (b - sink) / (b - sink).norm();
     let expected = [b + a * dir, b - a * dir];
@@ -107,7 +111,10 @@ fn cylinder_in_sink_flow() {
         let pts = find(&f, 0.0, region(12.0));
         assert_eq!(pts.len(), 2, "{m:?}: {pts:?}");
         for e in expected {
-            assert!(pts.iter().any(|p| (p.z - e).norm() < 1e-9 && p.on_boundary == Some(0)), "{m:?}: {e} not in {pts:?}");
+            assert!(
+                pts.iter().any(|p| (p.z - e).norm() < 1e-9 && p.on_boundary == Some(0)),
+                "{m:?}: {e} not in {pts:?}"
+            );
         }
     }
 }
@@ -117,7 +124,11 @@ fn cylinder_in_sink_flow() {
 fn derivative_matches_central_differences() {
     let free = FreeStream {
         uniform: Some(Uniform { speed: 1.3, angle: 0.4 }),
-        sinks: vec![Sink { at: c(9.0, 1.0), strength: 2.0, capture: 0.0 }],
+        sinks: vec![Sink {
+            at: c(9.0, 1.0),
+            strength: 2.0,
+            capture: 0.0,
+        }],
     };
     let obstacles = vec![
         Obstacle::new(c(0.0, 0.0), 1.0).with_circulation(0.7),
@@ -170,7 +181,10 @@ fn escape_vortex_moves_stagnation_points() {
     let p0 = find(&f, 0.0, region(5.0));
     let p1 = find(&f, t, region(5.0));
     assert_eq!(p0.len(), 2);
-    assert!(p0.iter().all(|p| (p.z - c(-1.0, 0.0)).norm() < 1e-12 || (p.z - c(1.0, 0.0)).norm() < 1e-12));
+    assert!(
+        p0.iter()
+            .all(|p| (p.z - c(-1.0, 0.0)).norm() < 1e-12 || (p.z - c(1.0, 0.0)).norm() < 1e-12)
+    );
     assert!(p1.iter().all(|p| p.z.im < -0.5), "{p1:?}");
 }
 
@@ -190,7 +204,13 @@ fn psi_spread(f: &Field) -> f64 {
     let mut worst: f64 = 0.0;
     for o in f.obstacles() {
         let vals: Vec<f64> = (0..401)
-            .map(|j| f.w(o.center + Complex64::from_polar(o.radius, std::f64::consts::TAU * j as f64 / 401.0), 0.0).im)
+            .map(|j| {
+                f.w(
+                    o.center + Complex64::from_polar(o.radius, std::f64::consts::TAU * j as f64 / 401.0),
+                    0.0,
+                )
+                .im
+            })
             .collect();
         let lo = vals.iter().cloned().fold(f64::INFINITY, f64::min);
         let hi = vals.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
@@ -210,7 +230,10 @@ fn random_disks(seed: u64, n: usize, gap: f64) -> Vec<Obstacle> {
     let side = 6.0 * (n as f64).sqrt();
     while out.len() < n {
         let o = Obstacle::new(c(side * next(), side * next()), 0.4 + 1.2 * next()).with_circulation(4.0 * next() - 2.0);
-        if out.iter().all(|p| (p.center - o.center).norm() > (1.0 + gap) * (p.radius + o.radius)) {
+        if out
+            .iter()
+            .all(|p| (p.center - o.center).norm() > (1.0 + gap) * (p.radius + o.radius))
+        {
             out.push(o);
         }
     }
@@ -222,7 +245,7 @@ proptest! {
     /// The exact method: psi constant on every boundary and the normal
     /// velocity below 1e-10 of the speed scale, for 2-20 separated disks.
     #[test]
-    fn exact_method_makes_every_circle_a_streamline(seed in any::<u64>(), n in 2usize..=20, angle in -3.14f64..3.14, speed in 0.5f64..20.0) {
+    fn exact_method_makes_every_circle_a_streamline(seed in any::<u64>(), n in 2usize..=20, angle in -std::f64::consts::PI..std::f64::consts::PI, speed in 0.5f64..20.0) {
         let f = field(uniform(speed, angle), random_disks(seed, n, 0.15), Method::Exact);
         let normal = max_normal_velocity(&f, 0.0);
         prop_assert!(normal < 1e-10 * speed, "normal velocity {normal:e} for speed {speed}");
@@ -245,7 +268,10 @@ fn superposed_is_not_tangent_where_obstacles_interact() {
 fn exact_with_escape_is_tangent_at_every_time() {
     let f = Field::build(FieldSpec {
         free: uniform(2.0, 0.0),
-        obstacles: vec![Obstacle::new(c(0.0, 2.0), 1.0), Obstacle::new(c(0.0, -2.0), 1.0).with_circulation(0.5)],
+        obstacles: vec![
+            Obstacle::new(c(0.0, 2.0), 1.0),
+            Obstacle::new(c(0.0, -2.0), 1.0).with_circulation(0.5),
+        ],
         method: Method::Exact,
         escape: Some(Escape { gain: 1.5, omega: 2.0 }),
     })
@@ -258,7 +284,13 @@ fn exact_with_escape_is_tangent_at_every_time() {
 #[test]
 fn nearly_touching_exact_is_refused_clearly() {
     let obstacles = vec![Obstacle::new(c(0.0, 0.0), 1.0), Obstacle::new(c(2.0 + 1e-6, 0.0), 1.0)];
-    let err = Field::build(FieldSpec { free: uniform(1.0, 0.0), obstacles, method: Method::Exact, escape: None }).unwrap_err();
+    let err = Field::build(FieldSpec {
+        free: uniform(1.0, 0.0),
+        obstacles,
+        method: Method::Exact,
+        escape: None,
+    })
+    .unwrap_err();
     let msg = err.to_string();
     assert!(msg.contains("obstacles 0 and 1") || msg.contains("did not converge"), "{msg}");
 }

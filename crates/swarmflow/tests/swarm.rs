@@ -3,10 +3,10 @@
 //! frequencies, determinism across thread counts, and a golden run.
 
 use proptest::prelude::*;
+use swarmflow::Complex64;
 use swarmflow::flow::{Field, FieldSpec, FlowField, FreeStream, Method, Obstacle, Sink, Uniform};
 use swarmflow::sim::{CounterRng, Frame, Goal, Integrator, NoObserver, Outcome, SimConfig, Simulation, World};
-use swarmflow::swarm::{random_partner, Connectivity, Interaction, Repellent, SwarmLaws, View};
-use swarmflow::Complex64;
+use swarmflow::swarm::{Connectivity, Interaction, Repellent, SwarmLaws, View, random_partner};
 
 /// The flow switched off: an open-trait flow of our own.
 struct Still;
@@ -36,7 +36,11 @@ fn config(dt: f64, steps: u64) -> SimConfig {
 
 fn all_to_all() -> SwarmLaws {
     SwarmLaws {
-        interaction: Interaction { attraction: 1.0, repulsion: 20.0, spread: 0.2 },
+        interaction: Interaction {
+            attraction: 1.0,
+            repulsion: 20.0,
+            spread: 0.2,
+        },
         sensor_range: f64::INFINITY,
         view: View::All,
         connectivity: Connectivity::All,
@@ -46,16 +50,25 @@ fn all_to_all() -> SwarmLaws {
 
 fn run<F: FlowField>(flow: &F, obstacles: &[Obstacle], swarm: Option<SwarmLaws>, cfg: SimConfig, starts: &[Complex64]) -> Outcome {
     let repellents = vec![None; obstacles.len()];
-    let world = World { flow, obstacles, repellents: &repellents, sinks: &[], swarm, goal: None };
+    let world = World {
+        flow,
+        obstacles,
+        repellents: &repellents,
+        sinks: &[],
+        swarm,
+        goal: None,
+    };
     Simulation::new(world, cfg, starts).unwrap().run(&mut NoObserver).unwrap()
 }
 
 fn scatter(n: usize, seed: u64, side: f64) -> Vec<Complex64> {
     let r = CounterRng::new(seed);
-    (0..n).map(|i| {
-        let (u, v) = r.start_draw(i, 0);
-        c(side * (u - 0.5), side * (v - 0.5))
-    }).collect()
+    (0..n)
+        .map(|i| {
+            let (u, v) = r.start_draw(i, 0);
+            c(side * (u - 0.5), side * (v - 0.5))
+        })
+        .collect()
 }
 
 fn mean(x: &[f64]) -> f64 {
@@ -68,7 +81,10 @@ fn gazi_passino_centre_does_not_move() {
     let c0 = starts.iter().sum::<Complex64>() / 12.0;
     let out = run(&Still, &[], Some(all_to_all()), config(0.005, 4000), &starts);
     let (mx, my) = (mean(&out.x), mean(&out.y));
-    assert!((mx - c0.re).abs() < 1e-12 && (my - c0.im).abs() < 1e-12, "centre moved to ({mx}, {my}) from {c0}");
+    assert!(
+        (mx - c0.re).abs() < 1e-12 && (my - c0.im).abs() < 1e-12,
+        "centre moved to ({mx}, {my}) from {c0}"
+    );
 }
 
 #[test]
@@ -99,7 +115,10 @@ fn every_agent_ends_within_the_gazi_passino_bound() {
 
 fn uniform_field(obstacles: Vec<Obstacle>, angle: f64) -> Field {
     Field::build(FieldSpec {
-        free: FreeStream { uniform: Some(Uniform { speed: 2.0, angle }), sinks: vec![] },
+        free: FreeStream {
+            uniform: Some(Uniform { speed: 2.0, angle }),
+            sinks: vec![],
+        },
         obstacles,
         method: Method::Exact,
         escape: None,
@@ -164,7 +183,11 @@ fn the_simulation_follows_one_partner_per_step() {
     // Flow off, attraction only, neighbours far apart so each pick is
     // visible in the sign and size of the velocity.
     let law = SwarmLaws {
-        interaction: Interaction { attraction: 1.0, repulsion: 0.0, spread: 1.0 },
+        interaction: Interaction {
+            attraction: 1.0,
+            repulsion: 0.0,
+            spread: 1.0,
+        },
         connectivity: Connectivity::Random,
         ..all_to_all()
     };
@@ -172,35 +195,79 @@ fn the_simulation_follows_one_partner_per_step() {
     let mut counts = [0u64; 3];
     let mut obs = |f: &Frame| {
         let v = c(f.vx[0], f.vy[0]);
-        let k = if (v - c(1.0, 0.0)).norm() < 1e-6 { 0 } else if (v - c(0.0, 2.0)).norm() < 1e-6 { 1 } else if (v - c(-4.0, 0.0)).norm() < 1e-6 { 2 } else { panic!("velocity {v} is no single partner") };
+        let k = if (v - c(1.0, 0.0)).norm() < 1e-6 {
+            0
+        } else if (v - c(0.0, 2.0)).norm() < 1e-6 {
+            1
+        } else if (v - c(-4.0, 0.0)).norm() < 1e-6 {
+            2
+        } else {
+            panic!("velocity {v} is no single partner")
+        };
         counts[k] += 1;
         std::ops::ControlFlow::Continue(())
     };
     // dt tiny so the agents barely move: the distances stay 1, 2, 4.
-    let world = World { flow: &Still, obstacles: &[], repellents: &[], sinks: &[], swarm: Some(law), goal: None };
-    Simulation::new(world, config(1e-12, 30000), &starts).unwrap().run(&mut obs).unwrap();
+    let world = World {
+        flow: &Still,
+        obstacles: &[],
+        repellents: &[],
+        sinks: &[],
+        swarm: Some(law),
+        goal: None,
+    };
+    Simulation::new(world, config(1e-12, 30000), &starts)
+        .unwrap()
+        .run(&mut obs)
+        .unwrap();
     let n: u64 = counts.iter().sum();
     let w = [1.0, 0.5, 0.25];
-    let chi2: f64 = (0..3).map(|m| {
-        let e = n as f64 * w[m] / 1.75;
-        (counts[m] as f64 - e).powi(2) / e
-    }).sum();
+    let chi2: f64 = (0..3)
+        .map(|m| {
+            let e = n as f64 * w[m] / 1.75;
+            (counts[m] as f64 - e).powi(2) / e
+        })
+        .sum();
     assert!(chi2 < 13.82, "chi2 = {chi2}, counts {counts:?}");
 }
 
 fn big_world_run(threads: usize) -> Outcome {
-    let obstacles: Vec<Obstacle> = (0..20).map(|k| Obstacle::new(c(-30.0 + 12.0 * (k % 6) as f64, -20.0 + 13.0 * (k / 6) as f64), 2.0)).collect();
+    let obstacles: Vec<Obstacle> = (0..20)
+        .map(|k| Obstacle::new(c(-30.0 + 12.0 * (k % 6) as f64, -20.0 + 13.0 * (k / 6) as f64), 2.0))
+        .collect();
     let field = Field::build(FieldSpec {
-        free: FreeStream { uniform: Some(Uniform { speed: 3.0, angle: 0.1 }), sinks: vec![] },
+        free: FreeStream {
+            uniform: Some(Uniform { speed: 3.0, angle: 0.1 }),
+            sinks: vec![],
+        },
         obstacles: obstacles.clone(),
         method: Method::Thresholded { influence: 3.0 },
         escape: None,
     })
     .unwrap();
     let starts: Vec<Complex64> = scatter(5000, 4, 80.0).into_iter().filter(|z| field.in_domain(*z)).collect();
-    let repellents = vec![Some(Repellent { strength: 20.0, width: 2.0, reach: 1.5 }); obstacles.len()];
-    let law = SwarmLaws { sensor_range: 3.0, view: View::Front, connectivity: Connectivity::Random, ..all_to_all() };
-    let world = World { flow: &field, obstacles: &obstacles, repellents: &repellents, sinks: &[], swarm: Some(law), goal: None };
+    let repellents = vec![
+        Some(Repellent {
+            strength: 20.0,
+            width: 2.0,
+            reach: 1.5
+        });
+        obstacles.len()
+    ];
+    let law = SwarmLaws {
+        sensor_range: 3.0,
+        view: View::Front,
+        connectivity: Connectivity::Random,
+        ..all_to_all()
+    };
+    let world = World {
+        flow: &field,
+        obstacles: &obstacles,
+        repellents: &repellents,
+        sinks: &[],
+        swarm: Some(law),
+        goal: None,
+    };
     let mut cfg = config(0.01, 40);
     cfg.agent_radius = 0.05;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
@@ -212,8 +279,14 @@ fn results_do_not_depend_on_the_thread_count() {
     let a = big_world_run(1);
     let b = big_world_run(4);
     assert!(a.x.len() > 4000);
-    assert_eq!(a.x.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), b.x.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
-    assert_eq!(a.y.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), b.y.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+    assert_eq!(
+        a.x.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+        b.x.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+    );
+    assert_eq!(
+        a.y.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+        b.y.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+    );
     assert_eq!(a.metrics, b.metrics);
 }
 
@@ -236,10 +309,33 @@ fn golden_digest_of_a_fixed_seed_run() {
 
 #[test]
 fn a_captured_agent_freezes_but_stays_a_neighbour() {
-    let sink = Sink { at: c(5.0, 0.0), strength: 3.0, capture: 0.5 };
-    let field = Field::build(FieldSpec { free: FreeStream { uniform: None, sinks: vec![sink] }, obstacles: vec![], method: Method::Exact, escape: None }).unwrap();
-    let world = World { flow: &field, obstacles: &[], repellents: &[], sinks: &[sink], swarm: None, goal: None };
-    let out = Simulation::new(world, config(0.01, 2000), &[c(0.0, 0.0), c(5.2, 0.0)]).unwrap().run(&mut NoObserver).unwrap();
+    let sink = Sink {
+        at: c(5.0, 0.0),
+        strength: 3.0,
+        capture: 0.5,
+    };
+    let field = Field::build(FieldSpec {
+        free: FreeStream {
+            uniform: None,
+            sinks: vec![sink],
+        },
+        obstacles: vec![],
+        method: Method::Exact,
+        escape: None,
+    })
+    .unwrap();
+    let world = World {
+        flow: &field,
+        obstacles: &[],
+        repellents: &[],
+        sinks: &[sink],
+        swarm: None,
+        goal: None,
+    };
+    let out = Simulation::new(world, config(0.01, 2000), &[c(0.0, 0.0), c(5.2, 0.0)])
+        .unwrap()
+        .run(&mut NoObserver)
+        .unwrap();
     assert_eq!(out.metrics.arrived, 2);
     // Agent 1 starts inside the capture radius: arrived at t = 0, never moved.
     assert_eq!(out.metrics.arrival_steps[1], Some(0));
@@ -252,9 +348,22 @@ fn a_captured_agent_freezes_but_stays_a_neighbour() {
 #[test]
 fn a_goal_line_counts_but_does_not_stop() {
     let field = uniform_field(vec![], 0.0);
-    let goal = Goal { x: 1.0, direction: c(1.0, 0.0) };
-    let world = World { flow: &field, obstacles: &[], repellents: &[], sinks: &[], swarm: None, goal: Some(goal) };
-    let out = Simulation::new(world, config(0.01, 100), &[c(0.0, 0.0)]).unwrap().run(&mut NoObserver).unwrap();
+    let goal = Goal {
+        x: 1.0,
+        direction: c(1.0, 0.0),
+    };
+    let world = World {
+        flow: &field,
+        obstacles: &[],
+        repellents: &[],
+        sinks: &[],
+        swarm: None,
+        goal: Some(goal),
+    };
+    let out = Simulation::new(world, config(0.01, 100), &[c(0.0, 0.0)])
+        .unwrap()
+        .run(&mut NoObserver)
+        .unwrap();
     assert_eq!(out.metrics.arrived, 1);
     // 2 units/s from x = 0: past x = 1 at step 50 (t = 0.5).
     assert_eq!(out.metrics.arrival_steps[0], Some(50));
@@ -277,9 +386,26 @@ fn a_still_agent_is_stuck_after_the_window() {
 fn a_blow_up_is_caught_and_named() {
     // Attraction with dt far too large: the distance grows fivefold a step
     // until it overflows; the chokepoint names the agent and suggests dt.
-    let law = SwarmLaws { interaction: Interaction { attraction: 1.0, repulsion: 0.0, spread: 1.0 }, ..all_to_all() };
-    let world = World { flow: &Still, obstacles: &[], repellents: &[], sinks: &[], swarm: Some(law), goal: None };
-    let err = match Simulation::new(world, config(3.0, 2000), &[c(0.0, 0.0), c(1.0, 0.0)]).unwrap().run(&mut NoObserver) {
+    let law = SwarmLaws {
+        interaction: Interaction {
+            attraction: 1.0,
+            repulsion: 0.0,
+            spread: 1.0,
+        },
+        ..all_to_all()
+    };
+    let world = World {
+        flow: &Still,
+        obstacles: &[],
+        repellents: &[],
+        sinks: &[],
+        swarm: Some(law),
+        goal: None,
+    };
+    let err = match Simulation::new(world, config(3.0, 2000), &[c(0.0, 0.0), c(1.0, 0.0)])
+        .unwrap()
+        .run(&mut NoObserver)
+    {
         Err(e) => e.to_string(),
         Ok(o) => panic!("no error; ended at {:?}", (o.x, o.y)),
     };

@@ -10,10 +10,16 @@ pub fn check_target(path: &Path) -> Result {
             if std::process::Command::new("ffmpeg").arg("-version").output().is_ok() {
                 Ok(())
             } else {
-                Err(Failure::Input(format!("--animate {}: writing MP4 needs ffmpeg on the PATH (e.g. `apt-get install ffmpeg`); use a .gif instead", path.display())))
+                Err(Failure::Input(format!(
+                    "--animate {}: writing MP4 needs ffmpeg on the PATH (e.g. `apt-get install ffmpeg`); use a .gif instead",
+                    path.display()
+                )))
             }
         }
-        _ => Err(Failure::Input(format!("--animate {}: the file must end in .gif or .mp4", path.display()))),
+        _ => Err(Failure::Input(format!(
+            "--animate {}: the file must end in .gif or .mp4",
+            path.display()
+        ))),
     }
 }
 

@@ -1,9 +1,9 @@
 //! `swarmflow list` and `swarmflow check`.
 
-use crate::failure::Result;
 use crate::ScenarioArgs;
+use crate::failure::Result;
 use swarmflow::swarm::Connectivity;
-use swarmflow_scenario::{builtin, Starts};
+use swarmflow_scenario::{Starts, builtin};
 
 pub fn list() -> Result {
     for (name, what, _) in builtin::SCENARIOS {
@@ -18,9 +18,17 @@ pub fn check(args: &ScenarioArgs) -> Result {
     if s.agents.is_some() {
         s.starts()?;
     }
-    let mut parts = vec![format!("{} obstacle{}", s.obstacles.len(), if s.obstacles.len() == 1 { "" } else { "s" })];
+    let mut parts = vec![format!(
+        "{} obstacle{}",
+        s.obstacles.len(),
+        if s.obstacles.len() == 1 { "" } else { "s" }
+    )];
     if !s.flow.sinks.is_empty() {
-        parts.push(format!("{} sink{}", s.flow.sinks.len(), if s.flow.sinks.len() == 1 { "" } else { "s" }));
+        parts.push(format!(
+            "{} sink{}",
+            s.flow.sinks.len(),
+            if s.flow.sinks.len() == 1 { "" } else { "s" }
+        ));
     }
     parts.push(format!("method {}", s.flow.method.name()));
     if let Some(r) = field.exact_report() {
@@ -48,7 +56,11 @@ pub fn check(args: &ScenarioArgs) -> Result {
         None => parts.push("no swarm".into()),
     }
     if let Some(sim) = s.sim {
-        parts.push(format!("{} steps of dt {}", swarmflow::sim::step_count(sim.duration, sim.dt), sim.dt));
+        parts.push(format!(
+            "{} steps of dt {}",
+            swarmflow::sim::step_count(sim.duration, sim.dt),
+            sim.dt
+        ));
     }
     println!("ok: {}: {}", s.name, parts.join(", "));
     Ok(())

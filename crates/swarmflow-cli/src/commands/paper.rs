@@ -1,14 +1,14 @@
 //! `swarmflow paper`: every figure of the paper from the built-in
 //! scenarios, with the metrics that say whether each of its claims holds.
 
-use super::run::{simulate, write_outputs, RunResult};
-use crate::failure::{io, Result};
-use serde_json::{json, Value};
+use super::run::{RunResult, simulate, write_outputs};
+use crate::failure::{Result, io};
+use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
-use swarmflow::flow::stagnation;
 use swarmflow::Complex64;
-use swarmflow_scenario::output::{metrics_json, write_atomic};
+use swarmflow::flow::stagnation;
 use swarmflow_scenario::Scenario;
+use swarmflow_scenario::output::{metrics_json, write_atomic};
 
 /// Arguments of `swarmflow paper`.
 #[derive(clap::Args, Debug)]
@@ -87,7 +87,11 @@ fn mean_swarm_radius(r: &RunResult) -> f64 {
             p.iter().map(|z| (z - c).norm()).fold(0.0, f64::max)
         })
         .collect();
-    if radii.is_empty() { 0.0 } else { radii.iter().sum::<f64>() / radii.len() as f64 }
+    if radii.is_empty() {
+        0.0
+    } else {
+        radii.iter().sum::<f64>() / radii.len() as f64
+    }
 }
 
 fn max_error(found: &[Complex64], expected: &[Complex64]) -> f64 {
@@ -110,7 +114,10 @@ fn finite_or_null(v: f64) -> Value {
 
 pub fn paper(args: &PaperArgs) -> Result {
     super::run::make_dir(&args.out)?;
-    let ctx = Ctx { out: &args.out, png: !args.no_png };
+    let ctx = Ctx {
+        out: &args.out,
+        png: !args.no_png,
+    };
     let mut rows: Vec<Row> = Vec::new();
 
     // Fig. 1: stagnation points A and C.
@@ -130,7 +137,12 @@ pub fn paper(args: &PaperArgs) -> Result {
 
     // Fig. 2: streamlines from upstream reach the goal around three obstacles.
     let seeds: Vec<String> = (0..25).map(|k| format!("[-8.9, {}]", -5.5 + 11.0 * k as f64 / 24.0)).collect();
-    let over = vec![format!("agents.positions=[{}]", seeds.join(", ")), "sim.dt=0.005".into(), "sim.duration=40.0".into(), "sim.record_every=4".into()];
+    let over = vec![
+        format!("agents.positions=[{}]", seeds.join(", ")),
+        "sim.dt=0.005".into(),
+        "sim.duration=40.0".into(),
+        "sim.record_every=4".into(),
+    ];
     let (r2, mut m2, f2) = ctx.run_figure("paper/fig02", "fig02", &over)?;
     let mut over_exact = over.clone();
     over_exact.push("flow.method=exact".into());
@@ -159,7 +171,10 @@ pub fn paper(args: &PaperArgs) -> Result {
         scenario: "paper/fig03a",
         scenarios: vec!["paper/fig03a", "paper/fig03b"],
         claim: "Without escape a robot is stuck at a stagnation point; with the time-varying escape vortex every robot passes".into(),
-        holds: !ra.metrics.stuck_agents.is_empty() && rb.metrics.stuck_agents.is_empty() && rb.metrics.arrived == rb.metrics.agents && rb.metrics.agents_collided.is_empty(),
+        holds: !ra.metrics.stuck_agents.is_empty()
+            && rb.metrics.stuck_agents.is_empty()
+            && rb.metrics.arrived == rb.metrics.agents
+            && rb.metrics.agents_collided.is_empty(),
         metrics: json!({"without_escape": ma, "with_escape": mb}),
         files: [fa, fb].concat(),
     });
@@ -173,7 +188,10 @@ pub fn paper(args: &PaperArgs) -> Result {
         let (p, f) = ctx.flow_figure(&format!("paper/fig04{panel}"), &format!("fig04{panel}"))?;
         let expected: Vec<Complex64> = if c < 2.0 * a * u {
             let b = (c / (2.0 * a * u)).asin();
-            vec![Complex64::new(-a * b.cos(), -a * b.sin()), Complex64::new(a * b.cos(), -a * b.sin())]
+            vec![
+                Complex64::new(-a * b.cos(), -a * b.sin()),
+                Complex64::new(a * b.cos(), -a * b.sin()),
+            ]
         } else if c == 2.0 * a * u {
             vec![Complex64::new(0.0, -a)]
         } else {
@@ -181,7 +199,10 @@ pub fn paper(args: &PaperArgs) -> Result {
         };
         let e = max_error(&p, &expected);
         ok4 &= e < 1e-9;
-        m4.insert(format!("C={c}"), json!({"stagnation_points": points(&p), "expected": points(&expected), "max_error": finite_or_null(e)}));
+        m4.insert(
+            format!("C={c}"),
+            json!({"stagnation_points": points(&p), "expected": points(&expected), "max_error": finite_or_null(e)}),
+        );
         f4.extend(f);
     }
     rows.push(Row {
@@ -233,7 +254,10 @@ pub fn paper(args: &PaperArgs) -> Result {
 
     // Figs. 10-11 and the all-connected comparison on the same starts.
     let (rall, mall, fall) = ctx.run_figure("paper/fig10all", "fig10all", &[])?;
-    for (fig, name, stem, what) in [("10", "paper/fig10", "fig10", "line-of-sight"), ("11", "paper/fig11", "fig11", "random")] {
+    for (fig, name, stem, what) in [
+        ("10", "paper/fig10", "fig10", "line-of-sight"),
+        ("11", "paper/fig11", "fig11", "random"),
+    ] {
         let (r, mut m, mut f) = ctx.run_figure(name, stem, &[])?;
         let c_all = rall.metrics.min_clearance.unwrap_or(f64::NAN);
         let c = r.metrics.min_clearance.unwrap_or(f64::NAN);
@@ -266,7 +290,11 @@ pub fn paper(args: &PaperArgs) -> Result {
     let _ = mall;
     write_summary(&args.out, &rows)?;
     let held = rows.iter().filter(|r| r.holds).count();
-    eprintln!("paper: {held} of {} claims hold; wrote {}", rows.len(), args.out.join("summary.md").display());
+    eprintln!(
+        "paper: {held} of {} claims hold; wrote {}",
+        rows.len(),
+        args.out.join("summary.md").display()
+    );
     Ok(())
 }
 
@@ -295,7 +323,15 @@ fn write_summary(dir: &Path, rows: &[Row]) -> Result {
     for r in rows {
         let (coll, clear) = summary_numbers(&r.metrics);
         let files: Vec<String> = r.files.iter().map(|f| format!("[{f}]({f})")).collect();
-        md.push_str(&format!("| {} | {} | {} | {} | {} | {} |\n", r.figure, r.claim, if r.holds { "yes" } else { "**no**" }, coll, clear, files.join(" ")));
+        md.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} |\n",
+            r.figure,
+            r.claim,
+            if r.holds { "yes" } else { "**no**" },
+            coll,
+            clear,
+            files.join(" ")
+        ));
     }
     md.push_str("\nFull metrics per figure: `summary.json`; each run's trajectory, metrics and resolved scenario: `runs/`.\n");
     let p = dir.join("summary.md");
@@ -305,7 +341,10 @@ fn write_summary(dir: &Path, rows: &[Row]) -> Result {
 fn summary_numbers(m: &Value) -> (String, String) {
     let one = |m: &Value| -> Option<(String, String)> {
         let c = m.get("collisions")?.get("agent_obstacle")?.as_u64()?;
-        let clear = m.get("min_clearance").and_then(Value::as_f64).map_or("-".into(), |v| format!("{v:.3}"));
+        let clear = m
+            .get("min_clearance")
+            .and_then(Value::as_f64)
+            .map_or("-".into(), |v| format!("{v:.3}"));
         Some((c.to_string(), clear))
     };
     if let Some(v) = one(m) {
@@ -316,4 +355,3 @@ fn summary_numbers(m: &Value) -> (String, String) {
     }
     ("-".into(), "-".into())
 }
-

@@ -1,6 +1,6 @@
 //! `swarmflow plot`: a scenario's flow, or a run directory's flow and trajectories.
 
-use crate::failure::{io, Failure, Result};
+use crate::failure::{Failure, Result, io};
 use std::path::Path;
 use swarmflow::flow::stagnation;
 use swarmflow_plot::Scene;
@@ -17,7 +17,10 @@ pub fn format_of(out: &Path) -> std::result::Result<Format, Failure> {
     match out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
         Some("svg") => Ok(Format::Svg),
         Some("png") => Ok(Format::Png),
-        _ => Err(Failure::Input(format!("--out {}: the file must end in .svg or .png", out.display()))),
+        _ => Err(Failure::Input(format!(
+            "--out {}: the file must end in .svg or .png",
+            out.display()
+        ))),
     }
 }
 

@@ -1,10 +1,10 @@
 //! `swarmflow probe` and `swarmflow stagnation`.
 
-use crate::failure::{Failure, Result};
 use crate::ScenarioArgs;
-use serde_json::{json, Value};
-use swarmflow::flow::stagnation;
+use crate::failure::{Failure, Result};
+use serde_json::{Value, json};
 use swarmflow::Complex64;
+use swarmflow::flow::stagnation;
 
 /// Parses `X,Y`.
 pub fn parse_point(s: &str) -> std::result::Result<Complex64, Failure> {
@@ -40,7 +40,11 @@ pub fn probe(args: &ScenarioArgs, at: &[String], time: f64, as_json: bool) -> Re
         .map(|&z| {
             let v = field.velocity(z, time);
             let w = field.w(z, time);
-            let (u, vv) = if v.re.is_finite() && v.im.is_finite() { (finite(v.re), finite(v.im)) } else { (Value::Null, Value::Null) };
+            let (u, vv) = if v.re.is_finite() && v.im.is_finite() {
+                (finite(v.re), finite(v.im))
+            } else {
+                (Value::Null, Value::Null)
+            };
             json!({"x": z.re, "y": z.im, "u": u, "v": vv, "psi": finite(w.im), "phi": finite(w.re)})
         })
         .collect();
@@ -50,7 +54,15 @@ pub fn probe(args: &ScenarioArgs, at: &[String], time: f64, as_json: bool) -> Re
         println!("{:>12} {:>12} {:>14} {:>14} {:>14} {:>14}", "x", "y", "u", "v", "psi", "phi");
         let show = |v: &Value| v.as_f64().map_or("null".to_string(), |f| format!("{f:.8}"));
         for r in &rows {
-            println!("{:>12} {:>12} {:>14} {:>14} {:>14} {:>14}", show(&r["x"]), show(&r["y"]), show(&r["u"]), show(&r["v"]), show(&r["psi"]), show(&r["phi"]));
+            println!(
+                "{:>12} {:>12} {:>14} {:>14} {:>14} {:>14}",
+                show(&r["x"]),
+                show(&r["y"]),
+                show(&r["u"]),
+                show(&r["v"]),
+                show(&r["psi"]),
+                show(&r["phi"])
+            );
         }
     }
     Ok(())
@@ -62,10 +74,17 @@ pub fn stagnation(args: &ScenarioArgs, time: f64, as_json: bool) -> Result {
     let field = s.field()?;
     let pts = stagnation::find(&field, time, s.region());
     if as_json {
-        let rows: Vec<Value> = pts.iter().map(|p| json!({"x": p.z.re, "y": p.z.im, "on_boundary": p.on_boundary.is_some()})).collect();
+        let rows: Vec<Value> = pts
+            .iter()
+            .map(|p| json!({"x": p.z.re, "y": p.z.im, "on_boundary": p.on_boundary.is_some()}))
+            .collect();
         println!("{}", json!({"time": time, "points": rows}));
     } else {
-        println!("{} stagnation point{} at t = {time}:", pts.len(), if pts.len() == 1 { "" } else { "s" });
+        println!(
+            "{} stagnation point{} at t = {time}:",
+            pts.len(),
+            if pts.len() == 1 { "" } else { "s" }
+        );
         for p in &pts {
             match p.on_boundary {
                 Some(k) => println!("  ({:.10}, {:.10})  on obstacle {k}", p.z.re, p.z.im),

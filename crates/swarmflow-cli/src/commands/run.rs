@@ -1,20 +1,20 @@
 //! `swarmflow run`: a scenario from start to end, and its outputs.
 
-use crate::failure::{io, Failure, Result};
 use crate::ScenarioArgs;
+use crate::failure::{Failure, Result, io};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
-use swarmflow::flow::{speed_scale_at, Field};
-use swarmflow::sim::{Frame, Metrics, Simulation, StopReason, World};
 use swarmflow::Complex64;
+use swarmflow::flow::{Field, speed_scale_at};
+use swarmflow::sim::{Frame, Metrics, Simulation, StopReason, World};
 use swarmflow_plot::RunLayer;
-use swarmflow_scenario::output::{metrics_json, write_atomic, TrajectoryCsv};
 use swarmflow_scenario::Scenario;
+use swarmflow_scenario::output::{TrajectoryCsv, metrics_json, write_atomic};
 
 /// Arguments of `swarmflow run`.
 #[derive(clap::Args, Debug)]
@@ -52,7 +52,13 @@ pub struct RunResult {
 
 /// Runs the simulation of `s` over `field`, streaming frames to `csv` if
 /// given; `stop` ends it early.
-pub fn simulate(s: &Scenario, field: &Field, mut csv: Option<&mut TrajectoryCsv>, stop: Option<&AtomicBool>, progress: bool) -> Result<RunResult> {
+pub fn simulate(
+    s: &Scenario,
+    field: &Field,
+    mut csv: Option<&mut TrajectoryCsv>,
+    stop: Option<&AtomicBool>,
+    progress: bool,
+) -> Result<RunResult> {
     let starts = s.starts()?;
     let scale = speed_scale_at(field, &starts);
     let config = s.sim_config(scale)?;
@@ -69,7 +75,10 @@ pub fn simulate(s: &Scenario, field: &Field, mut csv: Option<&mut TrajectoryCsv>
     let sim = Simulation::new(world, config, &starts).map_err(|e| Failure::Input(format!("{}: {e}", s.source)))?;
     let bar = progress.then(|| {
         let b = ProgressBar::new(config.steps);
-        b.set_style(ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} steps ({eta} left)").unwrap_or_else(|_| ProgressStyle::default_bar()));
+        b.set_style(
+            ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} steps ({eta} left)")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
         b
     });
     let n = starts.len();
@@ -80,22 +89,22 @@ pub fn simulate(s: &Scenario, field: &Field, mut csv: Option<&mut TrajectoryCsv>
     let mut recorded = 0u64;
     let started = Instant::now();
     let mut observer = |f: &Frame| {
-        if f.step % config.record_every == 0 || f.last {
-            if let Some(c) = csv.as_deref_mut() {
-                if let Err(e) = c.write_frame(f) {
-                    write_error = Some(e);
-                    return ControlFlow::Break(());
-                }
+        if f.step.is_multiple_of(config.record_every) || f.last {
+            if let Some(c) = csv.as_deref_mut()
+                && let Err(e) = c.write_frame(f)
+            {
+                write_error = Some(e);
+                return ControlFlow::Break(());
             }
-            if recorded % stride == 0 || f.last {
+            if recorded.is_multiple_of(stride) || f.last {
                 frames_kept.push((f.time, (0..kept).map(|i| Complex64::new(f.x[i], f.y[i])).collect()));
             }
             recorded += 1;
         }
-        if let Some(b) = &bar {
-            if f.step % 64 == 0 {
-                b.set_position(f.step);
-            }
+        if let Some(b) = &bar
+            && f.step.is_multiple_of(64)
+        {
+            b.set_position(f.step);
         }
         if stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
             return ControlFlow::Break(());
@@ -138,8 +147,18 @@ pub fn layer_from(frames: &[(f64, Vec<Complex64>)], m: &Metrics, _dt: f64) -> Ru
     RunLayer {
         paths,
         snapshots,
-        collisions: m.first_collisions.iter().filter(|c| c.0 < kept).map(|&(a, _, x, y)| (a, Complex64::new(x, y))).collect(),
-        stuck: m.stuck_agents.iter().filter(|&&a| a < kept).filter_map(|&a| last.map(|f| (a, f.1[a]))).collect(),
+        collisions: m
+            .first_collisions
+            .iter()
+            .filter(|c| c.0 < kept)
+            .map(|&(a, _, x, y)| (a, Complex64::new(x, y)))
+            .collect(),
+        stuck: m
+            .stuck_agents
+            .iter()
+            .filter(|&&a| a < kept)
+            .filter_map(|&a| last.map(|f| (a, f.1[a])))
+            .collect(),
     }
 }
 
@@ -157,7 +176,10 @@ pub fn run(args: &RunArgs) -> Result {
     }
     let s = swarmflow_scenario::load(&args.scenario.scenario, &args.scenario.set)?;
     if s.agents.is_none() {
-        return Err(Failure::Input(format!("{}: agents: missing: `run` needs an [agents] table (and [sim])", s.source)));
+        return Err(Failure::Input(format!(
+            "{}: agents: missing: `run` needs an [agents] table (and [sim])",
+            s.source
+        )));
     }
     let field = s.field()?;
     s.starts()?;
@@ -171,7 +193,12 @@ pub fn run(args: &RunArgs) -> Result {
     }
     let pool = match args.threads {
         Some(0) => return Err(Failure::Input("--threads 0: need at least 1 thread".into())),
-        Some(t) => Some(rayon::ThreadPoolBuilder::new().num_threads(t).build().map_err(|e| Failure::Run(e.to_string()))?),
+        Some(t) => Some(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(t)
+                .build()
+                .map_err(|e| Failure::Run(e.to_string()))?,
+        ),
         None => None,
     };
     let traj_path = args.out.join("trajectory.csv");
@@ -238,14 +265,26 @@ pub fn plot_run_dir(dir: &Path, set: &[String], out: &Path, time: f64) -> Result
     let scen = dir.join("scenario.toml");
     let traj = dir.join("trajectory.csv");
     if !scen.is_file() || !traj.is_file() {
-        return Err(Failure::Input(format!("{}: not a run directory (needs scenario.toml and trajectory.csv from `swarmflow run`)", dir.display())));
+        return Err(Failure::Input(format!(
+            "{}: not a run directory (needs scenario.toml and trajectory.csv from `swarmflow run`)",
+            dir.display()
+        )));
     }
     let s = swarmflow_scenario::load(&scen.to_string_lossy(), set)?;
     let field = s.field()?;
     let frames = read_trajectory(&traj)?;
-    let metrics: Option<serde_json::Value> = std::fs::read_to_string(dir.join("metrics.json")).ok().and_then(|t| serde_json::from_str(&t).ok());
+    let metrics: Option<serde_json::Value> = std::fs::read_to_string(dir.join("metrics.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok());
     let list = |key: &str| -> Vec<usize> {
-        metrics.as_ref().and_then(|m| m[key].as_array().map(|a| a.iter().filter_map(|v| v.as_u64().map(|x| x as usize)).collect())).unwrap_or_default()
+        metrics
+            .as_ref()
+            .and_then(|m| {
+                m[key]
+                    .as_array()
+                    .map(|a| a.iter().filter_map(|v| v.as_u64().map(|x| x as usize)).collect())
+            })
+            .unwrap_or_default()
     };
     let firsts: Vec<(usize, u64, f64, f64)> = metrics
         .as_ref()
@@ -284,8 +323,12 @@ fn read_trajectory(path: &Path) -> Result<Vec<(f64, Vec<Complex64>)>> {
     let bad = |line: usize| Failure::Input(format!("{}:{line}: not a trajectory row `t,agent,x,y,vx,vy`", path.display()));
     for (k, line) in text.lines().enumerate().skip(1) {
         let mut it = line.split(',');
-        let (Some(t), Some(a), Some(x), Some(y)) = (it.next(), it.next(), it.next(), it.next()) else { return Err(bad(k + 1)) };
-        let (Ok(t), Ok(a), Ok(x), Ok(y)) = (t.parse::<f64>(), a.parse::<usize>(), x.parse::<f64>(), y.parse::<f64>()) else { return Err(bad(k + 1)) };
+        let (Some(t), Some(a), Some(x), Some(y)) = (it.next(), it.next(), it.next(), it.next()) else {
+            return Err(bad(k + 1));
+        };
+        let (Ok(t), Ok(a), Ok(x), Ok(y)) = (t.parse::<f64>(), a.parse::<usize>(), x.parse::<f64>(), y.parse::<f64>()) else {
+            return Err(bad(k + 1));
+        };
         if a == 0 {
             frames.push((t, Vec::new()));
         }
@@ -296,5 +339,10 @@ fn read_trajectory(path: &Path) -> Result<Vec<(f64, Vec<Complex64>)>> {
     }
     let stride = (frames.len() / PLOT_POINTS).max(1);
     let last = frames.len().saturating_sub(1);
-    Ok(frames.into_iter().enumerate().filter(|(i, _)| i % stride == 0 || *i == last).map(|(_, f)| f).collect())
+    Ok(frames
+        .into_iter()
+        .enumerate()
+        .filter(|(i, _)| i % stride == 0 || *i == last)
+        .map(|(_, f)| f)
+        .collect())
 }

@@ -187,13 +187,9 @@ fn gauss_seidel(p: &Problem, terms: &[usize]) -> Result<(Vec<usize>, Vec<Complex
         .enumerate()
         .map(|(k, o)| {
             let m = 2 * terms[k] + 8;
-            let radial: Vec<Complex64> = (0..m)
-                .map(|j| Complex64::from_polar(o.radius, TAU * j as f64 / m as f64))
-                .collect();
+            let radial: Vec<Complex64> = (0..m).map(|j| Complex64::from_polar(o.radius, TAU * j as f64 / m as f64)).collect();
             let points: Vec<Complex64> = radial.iter().map(|r| o.center + r).collect();
-            let roots = (0..m)
-                .map(|j| Complex64::from_polar(1.0, -TAU * j as f64 / m as f64))
-                .collect();
+            let roots = (0..m).map(|j| Complex64::from_polar(1.0, -TAU * j as f64 / m as f64)).collect();
             let known = points
                 .iter()
                 .zip(&radial)
@@ -294,13 +290,9 @@ fn residual_times(field: &Field) -> impl Iterator<Item = f64> {
         _ => &[0.0],
     };
     let omega = field.spec.escape.map_or(1.0, |e| e.omega);
-    times.iter().map(move |&t| {
-        if t.is_nan() {
-            std::f64::consts::FRAC_PI_2 / omega
-        } else {
-            t
-        }
-    })
+    times
+        .iter()
+        .map(move |&t| if t.is_nan() { std::f64::consts::FRAC_PI_2 / omega } else { t })
 }
 
 /// Initial term counts from the geometry: the series of disk `k` decays like
@@ -318,7 +310,11 @@ fn initial_terms(obstacles: &[Obstacle]) -> Vec<usize> {
                 .fold(f64::INFINITY, f64::min);
             let rho = o.radius / nearest;
             let n = (-37.0 / rho.ln()).ceil();
-            if n.is_finite() && n >= 0.0 { (n as usize).max(4) } else { usize::MAX }
+            if n.is_finite() && n >= 0.0 {
+                (n as usize).max(4)
+            } else {
+                usize::MAX
+            }
         })
         .collect()
 }

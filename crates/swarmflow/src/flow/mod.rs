@@ -71,10 +71,7 @@ pub struct Escape {
 
 impl Default for Escape {
     fn default() -> Self {
-        Escape {
-            gain: 1.5,
-            omega: 1.0,
-        }
+        Escape { gain: 1.5, omega: 1.0 }
     }
 }
 
@@ -152,7 +149,11 @@ impl Field {
         };
         let threshold_index = match spec.method {
             Method::Thresholded { influence } => Some(DiskIndex::new(
-                &spec.obstacles.iter().map(|o| (o.center, 2.0 * influence * o.radius)).collect::<Vec<_>>(),
+                &spec
+                    .obstacles
+                    .iter()
+                    .map(|o| (o.center, 2.0 * influence * o.radius))
+                    .collect::<Vec<_>>(),
             )),
             _ => None,
         };
@@ -241,16 +242,14 @@ impl Field {
                     let r = (z - o.center).norm();
                     let s = threshold_weight(r, influence * o.radius);
                     if s > 0.0 {
-                        let term = image_dw(f, z, o.center, self.a2[k])
-                            + I * self.circulation(k, t) / (z - o.center);
+                        let term = image_dw(f, z, o.center, self.a2[k]) + I * self.circulation(k, t) / (z - o.center);
                         d += s * term;
                     }
                 }
             }
             Method::Superposed | Method::Exact => {
                 for (k, o) in self.spec.obstacles.iter().enumerate() {
-                    d += image_dw(f, z, o.center, self.a2[k])
-                        + I * self.circulation(k, t) / (z - o.center);
+                    d += image_dw(f, z, o.center, self.a2[k]) + I * self.circulation(k, t) / (z - o.center);
                 }
                 if let Some(c) = &self.exact {
                     d += c.dw(&self.spec.obstacles, z, self.escape_factor(t));
@@ -292,12 +291,9 @@ impl Field {
         let f = &self.spec.free;
         let mut w = f.w(z);
         for (k, o) in self.spec.obstacles.iter().enumerate() {
-            let term = image_w(f, z, o.center, self.a2[k])
-                + I * self.circulation(k, t) * ((z - o.center) / o.radius).ln();
+            let term = image_w(f, z, o.center, self.a2[k]) + I * self.circulation(k, t) * ((z - o.center) / o.radius).ln();
             let s = match self.spec.method {
-                Method::Thresholded { influence } => {
-                    threshold_weight((z - o.center).norm(), influence * o.radius)
-                }
+                Method::Thresholded { influence } => threshold_weight((z - o.center).norm(), influence * o.radius),
                 _ => 1.0,
             };
             if s > 0.0 {
@@ -344,26 +340,21 @@ fn free_stream_speed_scale(free: &FreeStream, obstacles: &[Obstacle]) -> Option<
     if obstacles.is_empty() {
         return None;
     }
-    Some(
-        obstacles
-            .iter()
-            .map(|o| free.dw(o.center).norm())
-            .fold(0.0, f64::max),
-    )
+    Some(obstacles.iter().map(|o| free.dw(o.center).norm()).fold(0.0, f64::max))
 }
 
 fn validate(spec: &FieldSpec) -> Result<(), FlowError> {
     let finite = |z: Complex64| z.re.is_finite() && z.im.is_finite();
-    if let Some(u) = spec.free.uniform {
-        if !(u.speed.is_finite() && u.speed >= 0.0 && u.angle.is_finite()) {
-            return Err(FlowError::InvalidParameter {
-                what: "uniform flow".into(),
-                message: format!("speed must be finite and >= 0, angle finite (got {} and {})", u.speed, u.angle),
-            });
-        }
+    if let Some(u) = spec.free.uniform
+        && !(u.speed.is_finite() && u.speed >= 0.0 && u.angle.is_finite())
+    {
+        return Err(FlowError::InvalidParameter {
+            what: "uniform flow".into(),
+            message: format!("speed must be finite and >= 0, angle finite (got {} and {})", u.speed, u.angle),
+        });
     }
     for (i, s) in spec.free.sinks.iter().enumerate() {
-        if !finite(s.at) || !s.strength.is_finite() || !(s.capture >= 0.0 && s.capture.is_finite()) {
+        if !(finite(s.at) && s.strength.is_finite() && s.capture >= 0.0 && s.capture.is_finite()) {
             return Err(FlowError::InvalidParameter {
                 what: format!("sink {i}"),
                 message: "position and strength must be finite and capture >= 0".into(),
@@ -412,21 +403,21 @@ fn validate(spec: &FieldSpec) -> Result<(), FlowError> {
             }
         }
     }
-    if let Method::Thresholded { influence } = spec.method {
-        if !(influence > 0.0 && influence.is_finite()) {
-            return Err(FlowError::InvalidParameter {
-                what: "thresholded method".into(),
-                message: format!("influence must be > 0, got {influence}"),
-            });
-        }
+    if let Method::Thresholded { influence } = spec.method
+        && !(influence > 0.0 && influence.is_finite())
+    {
+        return Err(FlowError::InvalidParameter {
+            what: "thresholded method".into(),
+            message: format!("influence must be > 0, got {influence}"),
+        });
     }
-    if let Some(e) = spec.escape {
-        if !(e.gain.is_finite() && e.omega.is_finite()) {
-            return Err(FlowError::InvalidParameter {
-                what: "escape".into(),
-                message: "gain and omega must be finite".into(),
-            });
-        }
+    if let Some(e) = spec.escape
+        && !(e.gain.is_finite() && e.omega.is_finite())
+    {
+        return Err(FlowError::InvalidParameter {
+            what: "escape".into(),
+            message: "gain and omega must be finite".into(),
+        });
     }
     Ok(())
 }

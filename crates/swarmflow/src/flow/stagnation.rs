@@ -61,14 +61,16 @@ pub fn find(field: &Field, t: f64, region: Region) -> Vec<StagnationPoint> {
     let obstacles = field.obstacles();
     let free = field.free_stream();
     // Closed form where it applies.
-    if obstacles.len() == 1 && free.sinks.is_empty() && !matches!(field.method(), Method::Thresholded { .. }) {
-        if let Some(u) = free.uniform {
-            let o = obstacles[0];
-            let mut pts = single_cylinder(u.speed, u.angle, o.center, o.radius, field.circulation(0, t));
-            pts.retain(|p| region.contains(p.z));
-            sort(&mut pts);
-            return pts;
-        }
+    if obstacles.len() == 1
+        && free.sinks.is_empty()
+        && !matches!(field.method(), Method::Thresholded { .. })
+        && let Some(u) = free.uniform
+    {
+        let o = obstacles[0];
+        let mut pts = single_cylinder(u.speed, u.angle, o.center, o.radius, field.circulation(0, t));
+        pts.retain(|p| region.contains(p.z));
+        sort(&mut pts);
+        return pts;
     }
     find_numerical(field, t, region)
 }

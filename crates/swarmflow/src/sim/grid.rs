@@ -41,7 +41,7 @@ impl NeighborGrid {
         let (w, h) = ((hx - lx).max(0.0), (hy - ly).max(0.0));
         let mut c = cell;
         let max_cells = (2 * n + 16) as f64;
-        if !(c.is_finite() && c > 0.0) || !(w.is_finite() && h.is_finite()) {
+        if !(c.is_finite() && c > 0.0 && w.is_finite() && h.is_finite()) {
             c = f64::INFINITY;
         } else {
             // Bound memory for sparse, spread-out swarms: larger cells are
@@ -50,7 +50,11 @@ impl NeighborGrid {
                 c *= 2.0;
             }
         }
-        let (nx, ny) = if c.is_finite() { ((w / c).floor() as usize + 1, (h / c).floor() as usize + 1) } else { (1, 1) };
+        let (nx, ny) = if c.is_finite() {
+            ((w / c).floor() as usize + 1, (h / c).floor() as usize + 1)
+        } else {
+            (1, 1)
+        };
         self.cell = c;
         self.inv_cell = if c.is_finite() { 1.0 / c } else { 0.0 };
         self.min_x = if lx.is_finite() { lx } else { 0.0 };

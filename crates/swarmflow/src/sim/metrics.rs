@@ -42,7 +42,11 @@ pub struct Metrics {
 impl Metrics {
     /// Fraction of agents that arrived.
     pub fn arrived_fraction(&self) -> f64 {
-        if self.agents == 0 { 0.0 } else { self.arrived as f64 / self.agents as f64 }
+        if self.agents == 0 {
+            0.0
+        } else {
+            self.arrived as f64 / self.agents as f64
+        }
     }
 }
 

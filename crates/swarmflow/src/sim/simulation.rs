@@ -24,7 +24,7 @@ use super::rng::CounterRng;
 use crate::error::SimError;
 use crate::flow::{FlowField, Obstacle, Sink};
 use crate::geometry::DiskIndex;
-use crate::swarm::{line_of_sight, neighbors, random_partner, switching, Connectivity, Repellent, SwarmLaws, View};
+use crate::swarm::{Connectivity, Repellent, SwarmLaws, View, line_of_sight, neighbors, random_partner, switching};
 use num_complex::Complex64;
 use rayon::prelude::*;
 use std::collections::BTreeSet;
@@ -590,7 +590,9 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
     }
 
     fn check_finite(&self, step: u64, t: f64) -> Result<(), SimError> {
-        match (0..self.x.len()).find(|&i| !(self.vx[i].is_finite() && self.vy[i].is_finite() && self.x[i].is_finite() && self.y[i].is_finite())) {
+        match (0..self.x.len())
+            .find(|&i| !(self.vx[i].is_finite() && self.vy[i].is_finite() && self.x[i].is_finite() && self.y[i].is_finite()))
+        {
             Some(i) => Err(self.non_finite(i, step, t, 1)),
             None => Ok(()),
         }
@@ -600,7 +602,7 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
         let z = Complex64::new(self.x[i], self.y[i]);
         let at_singularity = self.world.sinks.iter().any(|s| (z - s.at).norm() < 1e-6 * (1.0 + s.at.norm()))
             || self.world.obstacles.iter().any(|o| (z - o.center).norm() < 1e-6 * o.radius);
-        let cause = if !(z.re.is_finite() && z.im.is_finite()) || !at_singularity {
+        let cause = if !(z.re.is_finite() && z.im.is_finite() && at_singularity) {
             "the state blew up: dt is probably too large for the stiffest term (repellent strength / width, attraction, or the flow near a sink); try a smaller sim.dt"
         } else {
             "the agent is at a singularity of the flow (a sink or an obstacle centre, where the velocity is infinite); move its start"

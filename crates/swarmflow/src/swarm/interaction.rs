@@ -35,8 +35,7 @@ impl Interaction {
     /// The distance at which two agents are in equilibrium,
     /// `sqrt(k3 ln(k2 / k1))` (`None` when `k2 <= k1`: no repulsion zone).
     pub fn equilibrium_distance(&self) -> Option<f64> {
-        (self.repulsion > self.attraction)
-            .then(|| (self.spread * (self.repulsion / self.attraction).ln()).sqrt())
+        (self.repulsion > self.attraction).then(|| (self.spread * (self.repulsion / self.attraction).ln()).sqrt())
     }
 
     /// Gazi and Passino's bound on the swarm's size: every agent ends within

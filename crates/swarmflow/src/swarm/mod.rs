@@ -2,11 +2,11 @@
 //! whom they see, and how obstacles push them away.
 //!
 //! Each law is a small function named after what it is:
-//! [`interaction::gazi_passino`] (paper eq. 10),
+//! [`Interaction::gazi_passino`] (paper eq. 10),
 //! [`neighbors::in_front`] (the paper's Fig. 5 assumption),
 //! [`line_of_sight::blocked`] (connectivity testing),
 //! [`random_partner::choose`] (paper eq. 13),
-//! [`repellent::push`] (paper eq. 12), [`switching::any_near`] (Fig. 8).
+//! [`Repellent::push`] (paper eq. 12), [`switching::any_near`] (Fig. 8).
 
 pub mod interaction;
 pub mod line_of_sight;

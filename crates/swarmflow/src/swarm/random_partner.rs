@@ -18,7 +18,12 @@ pub fn choose_with<T>(items: &[T], distance: impl Fn(&T) -> f64, u: f64) -> Opti
     let zeros = items.iter().filter(|c| distance(c) <= 0.0).count();
     if zeros > 0 {
         let pick = ((u * zeros as f64) as usize).min(zeros - 1);
-        return items.iter().enumerate().filter(|(_, c)| distance(c) <= 0.0).nth(pick).map(|(m, _)| m);
+        return items
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| distance(c) <= 0.0)
+            .nth(pick)
+            .map(|(m, _)| m);
     }
     let total: f64 = items.iter().map(|c| 1.0 / distance(c)).sum();
     let target = u * total;
