@@ -9,6 +9,7 @@ mod error;
 pub mod output;
 mod resolved;
 mod scenario;
+pub mod synthetic;
 pub mod tree;
 
 pub use error::ScenarioError;
@@ -143,13 +144,18 @@ impl Scenario {
             Starts::Random { count, min, max } => {
                 let rng = CounterRng::new(self.sim.map_or(0, |s| s.seed));
                 let obstacles = self.obstacle_list();
+                let index = swarmflow::geometry::DiskIndex::new(&obstacles.iter().map(|o| (o.center, o.radius)).collect::<Vec<_>>());
                 let mut out = Vec::with_capacity(*count);
                 for i in 0..*count {
                     let mut placed = None;
                     for attempt in 0..MAX_START_DRAWS {
                         let (u, v) = rng.start_draw(i, attempt);
                         let z = Complex64::new(min.re + u * (max.re - min.re), min.im + v * (max.im - min.im));
-                        if !obstacles.iter().any(|o| (z - o.center).norm() <= o.radius) {
+                        let inside = index.near(z).iter().any(|&k| {
+                            let o = &obstacles[k as usize];
+                            (z - o.center).norm_sqr() <= o.radius * o.radius
+                        });
+                        if !inside {
                             placed = Some(z);
                             break;
                         }

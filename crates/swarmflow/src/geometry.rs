@@ -35,6 +35,13 @@ impl Region {
     }
 }
 
+/// `|z|` as `sqrt(x^2 + y^2)`: several times faster than `hypot`, and exact
+/// enough for the coordinates of a scene.
+#[inline]
+pub fn abs(z: Complex64) -> f64 {
+    z.norm_sqr().sqrt()
+}
+
 /// The distance from point `c` to the segment `p q`.
 #[inline]
 pub fn segment_point_distance(p: Complex64, q: Complex64, c: Complex64) -> f64 {
@@ -45,7 +52,7 @@ pub fn segment_point_distance(p: Complex64, q: Complex64, c: Complex64) -> f64 {
     } else {
         0.0
     };
-    (p + d * t - c).norm()
+    abs(p + d * t - c)
 }
 
 /// A static uniform grid over disks: for a point, the disks whose (grown)
@@ -99,9 +106,9 @@ impl DiskIndex {
         }
         radii.sort_by(f64::total_cmp);
         let (w, h) = ((hi.re - lo.re).max(1e-300), (hi.im - lo.im).max(1e-300));
-        let mut cell = (2.0 * radii[radii.len() / 2]).max(1e-300);
+        let mut cell = radii[radii.len() / 2].max(1e-300);
         // Keep the grid at most a few cells per disk.
-        let max_cells = 4 * disks.len() + 64;
+        let max_cells = 16 * disks.len() + 64;
         while ((w / cell).ceil() + 1.0) * ((h / cell).ceil() + 1.0) > max_cells as f64 {
             cell *= 1.5;
         }

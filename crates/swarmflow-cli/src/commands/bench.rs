@@ -1,7 +1,178 @@
-//! `swarmflow bench`.
+//! `swarmflow bench`: agent-steps per second at constant density (0.7 agents
+//! per unit area, one obstacle per 50 units of area, sensor range 3,
+//! thresholded flow, front view, repellents on) for growing swarms, every
+//! connectivity, one thread and two.
+
 use crate::failure::{Failure, Result};
+use serde_json::json;
+use std::time::Instant;
+use swarmflow::flow::speed_scale_at;
+use swarmflow::sim::{NoObserver, Simulation, World};
+use swarmflow_scenario::synthetic::constant_density;
+
+/// Arguments of `swarmflow bench`.
 #[derive(clap::Args, Debug)]
-pub struct BenchArgs {}
-pub fn bench(_a: &BenchArgs) -> Result {
-    Err(Failure::Run("not yet".into()))
+pub struct BenchArgs {
+    /// Swarm sizes (default 1000, 10000, 100000, 1000000).
+    #[arg(long, value_delimiter = ',')]
+    pub agents: Vec<usize>,
+    /// Connectivities (default all, line-of-sight, random).
+    #[arg(long, value_delimiter = ',')]
+    pub connectivity: Vec<String>,
+    /// Thread counts to compare (default 1 and 2).
+    #[arg(long, value_delimiter = ',')]
+    pub threads: Vec<usize>,
+    /// The flow method of the field.
+    #[arg(long, default_value = "thresholded")]
+    pub method: String,
+    /// About this many agent-steps per measurement (runs of 10 steps, repeated).
+    #[arg(long, default_value_t = 4_000_000)]
+    pub work: u64,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Steps per run: short, so the density stays what the table says.
+const STEPS: u64 = 10;
+
+struct Row {
+    agents: usize,
+    connectivity: String,
+    threads: usize,
+    steps: u64,
+    seconds: f64,
+}
+
+impl Row {
+    fn rate(&self) -> f64 {
+        self.agents as f64 * self.steps as f64 / self.seconds
+    }
+}
+
+fn measure(agents: usize, connectivity: &str, method: &str, threads: usize, steps: u64, work: u64) -> Result<Row> {
+    let text = constant_density(agents, connectivity, method, steps, 1);
+    let s = swarmflow_scenario::parse(&text, "bench", &[])?;
+    let field = s.field()?;
+    let starts = s.starts()?;
+    let cfg = s.sim_config(speed_scale_at(&field, &starts))?;
+    let obstacles = s.obstacle_list();
+    let repellents = s.repellents();
+    let world = World {
+        flow: &field,
+        obstacles: &obstacles,
+        repellents: &repellents,
+        sinks: &[],
+        swarm: s.swarm,
+        goal: None,
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| Failure::Run(e.to_string()))?;
+    // Short runs, repeated: long ones would let the swarm clump and change
+    // the density the table is about.
+    let repeats = (work / (agents as u64 * cfg.steps)).max(1);
+    let seconds = pool.install(|| -> Result<f64> {
+        let mut total = 0.0;
+        for _ in 0..repeats {
+            let sim = Simulation::new(world, cfg, &starts).map_err(|e| Failure::Run(e.to_string()))?;
+            let t0 = Instant::now();
+            sim.run(&mut NoObserver).map_err(|e| Failure::Run(e.to_string()))?;
+            total += t0.elapsed().as_secs_f64();
+        }
+        Ok(total)
+    })?;
+    let steps = steps * repeats;
+    // The run evaluates steps + 1 states; count the steps taken.
+    Ok(Row {
+        agents,
+        connectivity: connectivity.to_string(),
+        threads,
+        steps,
+        seconds,
+    })
+}
+
+pub fn bench(args: &BenchArgs) -> Result {
+    let agents = if args.agents.is_empty() {
+        vec![1_000, 10_000, 100_000, 1_000_000]
+    } else {
+        args.agents.clone()
+    };
+    let conns = if args.connectivity.is_empty() {
+        vec!["all".to_string(), "line-of-sight".into(), "random".into()]
+    } else {
+        args.connectivity.clone()
+    };
+    let threads = if args.threads.is_empty() {
+        vec![1, 2]
+    } else {
+        args.threads.clone()
+    };
+    for c in &conns {
+        if !["all", "line-of-sight", "random"].contains(&c.as_str()) {
+            return Err(Failure::Input(format!("--connectivity {c}: not one of all, line-of-sight, random")));
+        }
+    }
+    if !["exact", "thresholded", "superposed"].contains(&args.method.as_str()) {
+        return Err(Failure::Input(format!(
+            "--method {}: not one of exact, thresholded, superposed",
+            args.method
+        )));
+    }
+    if agents.iter().any(|&n| n == 0 || n as i64 > swarmflow_scenario::MAX_AGENTS) || threads.contains(&0) {
+        return Err(Failure::Input("--agents and --threads must be at least 1".into()));
+    }
+    let mut rows = Vec::new();
+    if !args.json {
+        println!(
+            "constant density: 0.7 agents/unit^2, 1 obstacle/50 unit^2, sensor range 3, {} flow, front view, repellents; {} cores available",
+            args.method,
+            std::thread::available_parallelism().map_or(1, |n| n.get())
+        );
+        println!(
+            "{:>9} {:>14} {:>7} {:>6} {:>14} {:>12} {:>9}",
+            "agents", "connectivity", "threads", "steps", "agent-steps/s", "ns/agent-step", "speed-up"
+        );
+    }
+    for &n in &agents {
+        for c in &conns {
+            let mut base = None;
+            for &t in &threads {
+                let r = measure(n, c, &args.method, t, STEPS, args.work)?;
+                let speedup = base.map_or(1.0, |b: f64| r.rate() / b);
+                if base.is_none() {
+                    base = Some(r.rate());
+                }
+                if !args.json {
+                    println!(
+                        "{:>9} {:>14} {:>7} {:>6} {:>14.0} {:>12.1} {:>8.2}x",
+                        r.agents,
+                        r.connectivity,
+                        r.threads,
+                        r.steps,
+                        r.rate(),
+                        1e9 / r.rate(),
+                        speedup
+                    );
+                }
+                rows.push((r, speedup));
+            }
+        }
+    }
+    if args.json {
+        let out: Vec<_> = rows
+            .iter()
+            .map(|(r, s)| {
+                json!({"agents": r.agents, "connectivity": r.connectivity, "threads": r.threads, "steps": r.steps, "seconds": r.seconds,
+                       "agent_steps_per_second": r.rate(), "ns_per_agent_step": 1e9 / r.rate(), "speedup_over_first_thread_count": s})
+            })
+            .collect();
+        println!(
+            "{}",
+            json!({"method": args.method, "density": 0.7, "sensor_range": 3.0, "results": out})
+        );
+    }
+    Ok(())
 }

@@ -31,6 +31,11 @@ pub fn image_w(f: &FreeStream, z: Complex64, b: Complex64, a2: f64) -> Complex64
 #[inline]
 pub fn image_dw(f: &FreeStream, z: Complex64, b: Complex64, a2: f64) -> Complex64 {
     let r = z - b;
+    if f.sinks.is_empty() {
+        // Uniform flow alone: the doublet's derivative, one division.
+        let c = f.uniform.map_or(Complex64::new(0.0, 0.0), |u| u.coefficient().conj());
+        return -a2 * c / (r * r);
+    }
     let zeta = b + a2 / r.conj();
     -a2 / (r * r) * f.dw(zeta).conj()
 }

@@ -109,6 +109,8 @@ pub struct Field {
     speed_scale: Option<f64>,
     /// For `thresholded`: the obstacles whose band `2 R_k` may reach a point.
     threshold_index: Option<DiskIndex>,
+    /// `U e^{-i alpha}` (0 without a uniform flow), computed once.
+    uniform_coef: Complex64,
 }
 
 /// The value of a term's weight in the thresholded method, `s(r)`.
@@ -147,6 +149,7 @@ impl Field {
                 })
                 .collect(),
         };
+        let spec_uniform_coef = spec.free.uniform.map_or(Complex64::new(0.0, 0.0), |u| u.coefficient());
         let threshold_index = match spec.method {
             Method::Thresholded { influence } => Some(DiskIndex::new(
                 &spec
@@ -164,6 +167,7 @@ impl Field {
             exact: None,
             speed_scale,
             threshold_index,
+            uniform_coef: spec_uniform_coef,
         };
         if matches!(field.spec.method, Method::Exact) && field.spec.obstacles.len() > 1 {
             field.exact = Some(exact::solve(&field)?);
@@ -232,24 +236,35 @@ impl Field {
     #[inline]
     pub fn dw(&self, z: Complex64, t: f64) -> Complex64 {
         let f = &self.spec.free;
-        let mut d = f.dw(z);
+        let mut d = self.uniform_coef;
+        for s in &f.sinks {
+            d -= s.strength / (z - s.at);
+        }
         match self.spec.method {
             Method::Thresholded { influence } => {
                 let near = self.threshold_index.as_ref().map_or(&[][..], |i| i.near(z));
                 for &k in near {
                     let k = k as usize;
                     let o = &self.spec.obstacles[k];
-                    let r = (z - o.center).norm();
+                    let r = crate::geometry::abs(z - o.center);
                     let s = threshold_weight(r, influence * o.radius);
                     if s > 0.0 {
-                        let term = image_dw(f, z, o.center, self.a2[k]) + I * self.circulation(k, t) / (z - o.center);
+                        let mut term = self.image_dw(z, o.center, self.a2[k]);
+                        let c = self.circulation(k, t);
+                        if c != 0.0 {
+                            term += I * c / (z - o.center);
+                        }
                         d += s * term;
                     }
                 }
             }
             Method::Superposed | Method::Exact => {
                 for (k, o) in self.spec.obstacles.iter().enumerate() {
-                    d += image_dw(f, z, o.center, self.a2[k]) + I * self.circulation(k, t) / (z - o.center);
+                    d += self.image_dw(z, o.center, self.a2[k]);
+                    let c = self.circulation(k, t);
+                    if c != 0.0 {
+                        d += I * c / (z - o.center);
+                    }
                 }
                 if let Some(c) = &self.exact {
                     d += c.dw(&self.spec.obstacles, z, self.escape_factor(t));
@@ -257,6 +272,16 @@ impl Field {
             }
         }
         d
+    }
+
+    /// `I[f]'(z)` with the uniform coefficient precomputed.
+    #[inline]
+    fn image_dw(&self, z: Complex64, b: Complex64, a2: f64) -> Complex64 {
+        if self.spec.free.sinks.is_empty() {
+            let r = z - b;
+            return -a2 * self.uniform_coef.conj() / (r * r);
+        }
+        image_dw(&self.spec.free, z, b, a2)
     }
 
     /// The velocity `u + i v = conj(w'(z))` at time `t`.
@@ -293,7 +318,7 @@ impl Field {
         for (k, o) in self.spec.obstacles.iter().enumerate() {
             let term = image_w(f, z, o.center, self.a2[k]) + I * self.circulation(k, t) * ((z - o.center) / o.radius).ln();
             let s = match self.spec.method {
-                Method::Thresholded { influence } => threshold_weight((z - o.center).norm(), influence * o.radius),
+                Method::Thresholded { influence } => threshold_weight(crate::geometry::abs(z - o.center), influence * o.radius),
                 _ => 1.0,
             };
             if s > 0.0 {

@@ -44,6 +44,6 @@ impl Obstacle {
     /// The distance from `z` to the body's surface (negative inside).
     #[inline]
     pub fn clearance(&self, z: Complex64) -> f64 {
-        (z - self.center).norm() - self.body
+        crate::geometry::abs(z - self.center) - self.body
     }
 }

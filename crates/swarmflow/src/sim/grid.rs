@@ -1,14 +1,20 @@
 //! The neighbour grid: a uniform grid rebuilt every step (cell = sensor
 //! range), filled by a counting sort, with the agents' positions copied in
 //! cell order so that the candidates of a cell are contiguous in memory.
-//! A query visits the 3 x 3 cells around an agent: every agent within one
-//! cell size is found, in O(1) per agent at constant density.
+//! Cells are half the search radius and a query visits the 5 x 5 cells
+//! around an agent (a tighter cover of the search disk than 3 x 3 cells of
+//! the full radius: about 40% fewer candidates): every agent within the
+//! search radius is found, in O(1) per agent at constant density.
+
+/// Cells a query reaches on each side.
+const REACH: usize = 2;
 
 /// The grid. Reused between steps: building it allocates only when the
 /// swarm grows.
 #[derive(Debug, Clone, Default)]
 pub struct NeighborGrid {
     cell: f64,
+    search: f64,
     inv_cell: f64,
     min_x: f64,
     min_y: f64,
@@ -27,9 +33,12 @@ pub struct NeighborGrid {
 }
 
 impl NeighborGrid {
-    /// Rebuilds the grid over `xs, ys` with cells of at least `cell` (an
-    /// infinite `cell` makes one cell holding every agent).
-    pub fn build(&mut self, xs: &[f64], ys: &[f64], cell: f64) {
+    /// Rebuilds the grid over `xs, ys` so that every agent within `radius`
+    /// of a query point is a candidate. An infinite `radius` makes one cell
+    /// holding every agent; a NaN `radius` picks one from the density (about
+    /// four agents per search disk), for callers that only need the closest
+    /// pairs.
+    pub fn build(&mut self, xs: &[f64], ys: &[f64], radius: f64) {
         let n = xs.len();
         let (mut lx, mut ly, mut hx, mut hy) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
         for (&x, &y) in xs.iter().zip(ys) {
@@ -39,7 +48,17 @@ impl NeighborGrid {
             hy = hy.max(y);
         }
         let (w, h) = ((hx - lx).max(0.0), (hy - ly).max(0.0));
-        let mut c = cell;
+        let radius = if radius.is_nan() {
+            let a = (w * h).max(w * w).max(h * h);
+            if n > 1 && a > 0.0 {
+                2.0 * (a / n as f64).sqrt()
+            } else {
+                f64::INFINITY
+            }
+        } else {
+            radius
+        };
+        let mut c = radius / REACH as f64;
         let max_cells = (2 * n + 16) as f64;
         if !(c.is_finite() && c > 0.0 && w.is_finite() && h.is_finite()) {
             c = f64::INFINITY;
@@ -56,6 +75,7 @@ impl NeighborGrid {
             (1, 1)
         };
         self.cell = c;
+        self.search = c * REACH as f64;
         self.inv_cell = if c.is_finite() { 1.0 / c } else { 0.0 };
         self.min_x = if lx.is_finite() { lx } else { 0.0 };
         self.min_y = if ly.is_finite() { ly } else { 0.0 };
@@ -103,20 +123,32 @@ impl NeighborGrid {
         j * self.nx + i
     }
 
-    /// The cell size in use (at least the one asked for).
-    pub fn cell(&self) -> f64 {
-        self.cell
+    /// The radius within which every agent is a candidate (at least the one
+    /// asked for).
+    pub fn search_radius(&self) -> f64 {
+        self.search
     }
 
-    /// Calls `f(j, xj, yj)` for every agent in the 3 x 3 cells around
-    /// `(x, y)`: every agent within one cell size, and some farther.
+    /// Slot `k` of the cell order: `(agent, x, y)`.
+    #[inline]
+    pub fn slot(&self, k: usize) -> (u32, f64, f64) {
+        (self.index[k], self.xs[k], self.ys[k])
+    }
+
+    /// The agents in cell order (slot to agent).
+    pub fn order(&self) -> &[u32] {
+        &self.index
+    }
+
+    /// Calls `f(j, xj, yj)` for every agent in the 5 x 5 cells around
+    /// `(x, y)`: every agent within the search radius, and some farther.
     #[inline]
     pub fn for_each_candidate(&self, x: f64, y: f64, mut f: impl FnMut(u32, f64, f64)) {
         let (i, j) = self.cell_coords(x, y);
-        let j0 = j.saturating_sub(1);
-        let j1 = (j + 1).min(self.ny - 1);
-        let i0 = i.saturating_sub(1);
-        let i1 = (i + 1).min(self.nx - 1);
+        let j0 = j.saturating_sub(REACH);
+        let j1 = (j + REACH).min(self.ny - 1);
+        let i0 = i.saturating_sub(REACH);
+        let i1 = (i + REACH).min(self.nx - 1);
         for cj in j0..=j1 {
             // Cells i0..=i1 of a row are contiguous.
             let a = self.start[cj * self.nx + i0] as usize;
@@ -145,6 +177,7 @@ mod tests {
         let mut g = NeighborGrid::default();
         for &cell in &[0.7, 3.0, f64::INFINITY] {
             g.build(&xs, &ys, cell);
+            assert!(g.search_radius() >= cell);
             for i in 0..n {
                 let mut found = vec![false; n];
                 g.for_each_candidate(xs[i], ys[i], |j, _, _| found[j as usize] = true);

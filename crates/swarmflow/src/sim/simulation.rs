@@ -32,11 +32,10 @@ use std::ops::ControlFlow;
 
 /// Agents per parallel task; fixed, so that chunked sums do not depend on
 /// the number of threads.
-const CHUNK: usize = 2048;
+const CHUNK: usize = 512;
 const NO_PARTNER: u32 = u32::MAX;
 
 /// Everything that acts on the agents.
-#[derive(Clone, Copy)]
 pub struct World<'a, F: FlowField + ?Sized> {
     /// The flow.
     pub flow: &'a F,
@@ -51,6 +50,14 @@ pub struct World<'a, F: FlowField + ?Sized> {
     /// A goal line.
     pub goal: Option<Goal>,
 }
+
+impl<F: FlowField + ?Sized> Clone for World<'_, F> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<F: FlowField + ?Sized> Copy for World<'_, F> {}
 
 /// A state as observers see it.
 pub struct Frame<'s> {
@@ -135,6 +142,10 @@ pub struct Simulation<'a, F: FlowField + ?Sized> {
     vy: Vec<f64>,
     frozen: Vec<bool>,
     partner: Vec<u32>,
+    /// Velocities and partners in the grid's cell order, before the scatter.
+    svx: Vec<f64>,
+    svy: Vec<f64>,
+    spartner: Vec<u32>,
     grid: NeighborGrid,
     obstacle_index: DiskIndex,
     /// `min_k (index radius_k - body_k)`: below it the culled clearance is exact.
@@ -164,112 +175,128 @@ struct Pass<'p, F: FlowField + ?Sized> {
 }
 
 impl<'p, F: FlowField + ?Sized> Pass<'p, F> {
-    /// The velocity of agent `i`; `draw` chooses a random partner (stage 1),
-    /// otherwise `partner` is used as fixed.
+    /// The velocity of agent `i`, and with `ev` the events of this state
+    /// (clearance, body collision, closest pair, close pairs), in one pass
+    /// over the candidate neighbours. `draw` chooses a random partner
+    /// (stage 1); otherwise `partner` is used as fixed.
     #[inline]
-    fn velocity(&self, i: usize, draw: Option<f64>, partner: &mut u32, buf: &mut Vec<(u32, f64)>) -> Complex64 {
-        if self.frozen[i] {
-            return Complex64::new(0.0, 0.0);
-        }
-        let z = Complex64::new(self.x[i], self.y[i]);
-        let v_flow = self.world.flow.velocity(z, self.t);
-        let mut v = v_flow;
+    fn agent(
+        &self,
+        slot: usize,
+        draw: Option<f64>,
+        partner: &mut u32,
+        buf: &mut Vec<(u32, f64)>,
+        mut ev: Option<&mut ChunkEvents>,
+    ) -> Complex64 {
+        let (i, x, y) = self.grid.slot(slot);
+        let i = i as usize;
+        let z = Complex64::new(x, y);
         let near = self.index.near(z);
-        for &k in near {
-            let k = k as usize;
-            if let Some(r) = &self.world.repellents[k] {
-                let o = &self.world.obstacles[k];
-                v += r.push(z, o.center, o.radius);
-            }
-        }
-        let Some(laws) = &self.world.swarm else { return v };
-        if !self.swarm_on {
-            return v;
-        }
-        let range2 = laws.sensor_range * laws.sensor_range;
-        let heading = match laws.view {
-            View::Front => neighbors::heading(v_flow),
-            View::All => None,
-        };
-        let los = !matches!(laws.connectivity, Connectivity::All);
         let obstacles = self.world.obstacles;
-        let visible = |zj: Complex64| -> bool {
-            if !neighbors::in_front(z, zj, heading) {
-                return false;
-            }
-            !los || !line_of_sight::blocked(near.iter().map(|&k| &obstacles[k as usize]), z, zj)
-        };
-        match laws.connectivity {
-            Connectivity::All | Connectivity::LineOfSight => {
-                let mut s = Complex64::new(0.0, 0.0);
-                self.grid.for_each_candidate(z.re, z.im, |j, xj, yj| {
-                    if j as usize == i {
-                        return;
-                    }
-                    let zj = Complex64::new(xj, yj);
-                    if (zj - z).norm_sqr() <= range2 && visible(zj) {
-                        s += laws.interaction.gazi_passino(z - zj);
-                    }
-                });
-                v + s
-            }
-            Connectivity::Random => {
-                if let Some(u) = draw {
-                    buf.clear();
-                    self.grid.for_each_candidate(z.re, z.im, |j, xj, yj| {
-                        if j as usize == i {
-                            return;
-                        }
-                        let zj = Complex64::new(xj, yj);
-                        let d2 = (zj - z).norm_sqr();
-                        if d2 <= range2 && visible(zj) {
-                            buf.push((j, d2.sqrt()));
-                        }
-                    });
-                    buf.sort_unstable_by_key(|&(j, _)| j);
-                    let pick = random_partner::choose_with(buf, |c| c.1, u);
-                    *partner = pick.map_or(NO_PARTNER, |m| buf[m].0);
+        if let Some(ev) = ev.as_deref_mut() {
+            let mut inside = false;
+            for &k in near {
+                let o = &obstacles[k as usize];
+                let d2 = (z - o.center).norm_sqr();
+                let c = d2.sqrt() - o.body;
+                if c < ev.min_clearance {
+                    ev.min_clearance = c;
                 }
-                if *partner == NO_PARTNER {
-                    v
-                } else {
-                    let m = *partner as usize;
-                    v + laws.interaction.gazi_passino(z - Complex64::new(self.x[m], self.y[m]))
-                }
+                inside |= d2 < o.body * o.body;
             }
-        }
-    }
-
-    /// Events of agent `i` at this state.
-    #[inline]
-    fn events(&self, i: usize, ev: &mut ChunkEvents) {
-        let z = Complex64::new(self.x[i], self.y[i]);
-        for &k in self.index.near(z) {
-            let o = &self.world.obstacles[k as usize];
-            let c = o.clearance(z);
-            if c < ev.min_clearance {
-                ev.min_clearance = c;
-            }
-        }
-        for o in self.index.near(z).iter().map(|&k| &self.world.obstacles[k as usize]) {
-            if (z - o.center).norm() < o.body {
+            if inside {
                 ev.inside.push(i as u32);
-                break;
             }
         }
-        let two_r = 2.0 * self.agent_radius;
-        self.grid.for_each_candidate(z.re, z.im, |j, xj, yj| {
-            if j as usize == i {
-                return;
+        let frozen = self.frozen[i];
+        let mut v = Complex64::new(0.0, 0.0);
+        let mut v_flow = v;
+        if !frozen {
+            v_flow = self.world.flow.velocity(z, self.t);
+            v = v_flow;
+            for &k in near {
+                let k = k as usize;
+                if let Some(r) = &self.world.repellents[k] {
+                    let o = &obstacles[k];
+                    v += r.push(z, o.center, o.radius);
+                }
             }
-            let d = (Complex64::new(xj, yj) - z).norm();
-            if d < ev.min_pair {
-                ev.min_pair = d;
+        }
+        let laws = self.world.swarm.as_ref().filter(|_| !frozen && self.swarm_on);
+        let random = laws.is_some_and(|l| l.connectivity == Connectivity::Random);
+        // Stage 2-4 of RK4 with a fixed partner: no neighbour search.
+        let search = ev.is_some() || laws.is_some_and(|_| !random || draw.is_some());
+        if search {
+            let (range2, heading, los) = match laws {
+                Some(l) => (
+                    l.sensor_range * l.sensor_range,
+                    match l.view {
+                        View::Front => neighbors::heading(v_flow),
+                        View::All => None,
+                    },
+                    l.connectivity != Connectivity::All,
+                ),
+                None => (-1.0, None, false),
+            };
+            let visible = |zj: Complex64| -> bool {
+                neighbors::in_front(z, zj, heading) && !(los && line_of_sight::blocked(near.iter().map(|&k| &obstacles[k as usize]), z, zj))
+            };
+            let two_r2 = 4.0 * self.agent_radius * self.agent_radius;
+            let track = ev.is_some();
+            let mut best = f64::INFINITY;
+            let mut sum = Complex64::new(0.0, 0.0);
+            let mut pairs: Option<&mut Vec<(u32, u32)>> = ev.as_deref_mut().map(|e| &mut e.pairs);
+            if random {
+                buf.clear();
             }
-            if (j as usize) > i && d < two_r {
-                ev.pairs.push((i as u32, j));
+            self.grid.for_each_candidate(z.re, z.im, |j, xj, yj| {
+                if j as usize == i {
+                    return;
+                }
+                let (dx, dy) = (xj - z.re, yj - z.im);
+                let d2 = dx * dx + dy * dy;
+                if track {
+                    if d2 < best {
+                        best = d2;
+                    }
+                    if (j as usize) > i && d2 < two_r2 {
+                        if let Some(p) = pairs.as_deref_mut() {
+                            p.push((i as u32, j));
+                        }
+                    }
+                }
+                if d2 <= range2 {
+                    let zj = Complex64::new(xj, yj);
+                    if visible(zj) {
+                        if random {
+                            buf.push((j, d2.sqrt()));
+                        } else if let Some(l) = laws {
+                            sum += l.interaction.gazi_passino(z - zj);
+                        }
+                    }
+                }
+            });
+            if let Some(ev) = ev {
+                ev.min_pair = ev.min_pair.min(best.sqrt());
             }
-        });
+            if random {
+                if let Some(u) = draw {
+                    buf.sort_unstable_by_key(|&(j, _)| j);
+                    *partner = random_partner::choose_with(buf, |c| c.1, u).map_or(NO_PARTNER, |m| buf[m].0);
+                }
+            } else {
+                v += sum;
+            }
+        }
+        if random {
+            if let Some(l) = laws {
+                if *partner != NO_PARTNER {
+                    let m = *partner as usize;
+                    v += l.interaction.gazi_passino(z - Complex64::new(self.x[m], self.y[m]));
+                }
+            }
+        }
+        v
     }
 }
 
@@ -335,6 +362,9 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
             vy: vec![0.0; n],
             frozen: vec![false; n],
             partner: vec![NO_PARTNER; n],
+            svx: vec![0.0; n],
+            svy: vec![0.0; n],
+            spartner: vec![NO_PARTNER; n],
             grid: NeighborGrid::default(),
             obstacle_index,
             clearance_exact_below,
@@ -342,9 +372,14 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
         })
     }
 
+    /// The grid's search radius: the sensor range (or the collision
+    /// distance if larger); without a swarm, one chosen from the density.
     fn grid_cell(&self) -> f64 {
-        let range = self.world.swarm.map_or(f64::INFINITY, |s| s.sensor_range);
-        range.max(2.0 * self.config.agent_radius)
+        match self.world.swarm {
+            Some(s) => s.sensor_range.max(2.0 * self.config.agent_radius),
+            None if self.config.agent_radius > 0.0 => 2.0 * self.config.agent_radius,
+            None => f64::NAN,
+        }
     }
 
     /// Runs to the end (or until an observer stops it).
@@ -373,7 +408,12 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
                     continue;
                 }
                 let z = Complex64::new(self.x[i], self.y[i]);
-                if self.world.sinks.iter().any(|s| s.capture > 0.0 && (z - s.at).norm() <= s.capture) {
+                if self
+                    .world
+                    .sinks
+                    .iter()
+                    .any(|s| s.capture > 0.0 && (z - s.at).norm_sqr() <= s.capture * s.capture)
+                {
                     self.frozen[i] = true;
                     arrival[i].get_or_insert(step);
                 } else if self.world.goal.is_some_and(|g| g.reached(z)) {
@@ -400,11 +440,13 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
                 };
                 let rng = &self.rng;
                 let random = self.world.swarm.is_some_and(|s| s.connectivity == Connectivity::Random);
+                let order = self.grid.order();
+                // Agents in cell order: neighbours and obstacles stay in cache.
                 let chunks: Vec<ChunkEvents> = self
-                    .vx
+                    .svx
                     .par_chunks_mut(CHUNK)
-                    .zip(self.vy.par_chunks_mut(CHUNK))
-                    .zip(self.partner.par_chunks_mut(CHUNK))
+                    .zip(self.svy.par_chunks_mut(CHUNK))
+                    .zip(self.spartner.par_chunks_mut(CHUNK))
                     .enumerate()
                     .map(|(c, ((vx, vy), partner))| {
                         let mut ev = ChunkEvents {
@@ -414,16 +456,21 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
                         };
                         let mut buf = Vec::new();
                         for k in 0..vx.len() {
-                            let i = c * CHUNK + k;
-                            let draw = random.then(|| rng.partner_draw(i, step));
-                            let v = pass.velocity(i, draw, &mut partner[k], &mut buf);
+                            let slot = c * CHUNK + k;
+                            let draw = random.then(|| rng.partner_draw(order[slot] as usize, step));
+                            partner[k] = NO_PARTNER;
+                            let v = pass.agent(slot, draw, &mut partner[k], &mut buf, Some(&mut ev));
                             vx[k] = v.re;
                             vy[k] = v.im;
-                            pass.events(i, &mut ev);
                         }
                         ev
                     })
                     .collect();
+                for (k, &i) in order.iter().enumerate() {
+                    self.vx[i as usize] = self.svx[k];
+                    self.vy[i as usize] = self.svy[k];
+                    self.partner[i as usize] = self.spartner[k];
+                }
                 chunks
             };
             let mut state_clear = f64::INFINITY;
@@ -443,7 +490,7 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
             if !self.world.obstacles.is_empty() && !(state_clear <= self.clearance_exact_below) {
                 state_clear = self.full_clearance();
             }
-            if n > 1 && !(state_pair <= self.grid.cell()) {
+            if n > 1 && !(state_pair <= self.grid.search_radius()) {
                 state_pair = self.full_min_pair();
             }
             min_clearance = min_clearance.min(state_clear);
@@ -558,20 +605,25 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
                 agent_radius: 0.0,
             };
             let partners = &self.partner;
-            rk.kx
+            let order = self.grid.order();
+            self.svx
                 .par_chunks_mut(CHUNK)
-                .zip(rk.ky.par_chunks_mut(CHUNK))
+                .zip(self.svy.par_chunks_mut(CHUNK))
                 .enumerate()
                 .for_each(|(ci, (kx, ky))| {
                     let mut buf = Vec::new();
                     for k in 0..kx.len() {
-                        let i = ci * CHUNK + k;
-                        let mut p = partners[i];
-                        let v = pass.velocity(i, None, &mut p, &mut buf);
+                        let slot = ci * CHUNK + k;
+                        let mut p = partners[order[slot] as usize];
+                        let v = pass.agent(slot, None, &mut p, &mut buf, None);
                         kx[k] = v.re;
                         ky[k] = v.im;
                     }
                 });
+            for (k, &i) in order.iter().enumerate() {
+                rk.kx[i as usize] = self.svx[k];
+                rk.ky[i as usize] = self.svy[k];
+            }
             if let Some(i) = (0..n).find(|&i| !(rk.kx[i].is_finite() && rk.ky[i].is_finite())) {
                 self.rk = Some(rk);
                 return Err(self.non_finite(i, step, t, stage + 2));

@@ -9,7 +9,7 @@ pub const MIN_DIRECTION_SPEED: f64 = 1e-12;
 /// slow to define one.
 #[inline]
 pub fn heading(v: Complex64) -> Option<Complex64> {
-    let s = v.norm();
+    let s = v.norm_sqr().sqrt();
     (s >= MIN_DIRECTION_SPEED).then(|| v / s)
 }
 

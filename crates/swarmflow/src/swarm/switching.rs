@@ -9,6 +9,6 @@ use num_complex::Complex64;
 pub fn any_near(xs: &[f64], ys: &[f64], obstacles: &[Obstacle], distance: f64) -> bool {
     xs.iter().zip(ys).any(|(&x, &y)| {
         let z = Complex64::new(x, y);
-        obstacles.iter().any(|o| (z - o.center).norm() - o.radius < distance)
+        obstacles.iter().any(|o| crate::geometry::abs(z - o.center) - o.radius < distance)
     })
 }
