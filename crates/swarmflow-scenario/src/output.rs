@@ -121,3 +121,96 @@ pub fn metrics_json(scenario: &str, m: &Metrics, dt: f64, wall_seconds: f64) -> 
         "wall_seconds": num(wall_seconds),
     })
 }
+
+/// Streams the trajectory as Arrow IPC (Feather v2: `pandas.read_feather`,
+/// `pyarrow.ipc.open_file`), columns `t, agent, x, y, vx, vy`, one record
+/// batch per recorded frame; the file takes its real name only in
+/// [`TrajectoryArrow::finish`].
+pub struct TrajectoryArrow {
+    path: PathBuf,
+    tmp: PathBuf,
+    writer: arrow_ipc::writer::FileWriter<std::io::BufWriter<std::fs::File>>,
+    schema: std::sync::Arc<arrow_schema::Schema>,
+}
+
+impl TrajectoryArrow {
+    /// Starts `path`.
+    pub fn create(path: &Path) -> std::io::Result<Self> {
+        use arrow_schema::{DataType, Field, Schema};
+        let tmp = temp_path(path);
+        let file = std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(&tmp)?);
+        let schema = std::sync::Arc::new(Schema::new(vec![
+            Field::new("t", DataType::Float64, false),
+            Field::new("agent", DataType::UInt32, false),
+            Field::new("x", DataType::Float64, false),
+            Field::new("y", DataType::Float64, false),
+            Field::new("vx", DataType::Float64, false),
+            Field::new("vy", DataType::Float64, false),
+        ]));
+        let writer = arrow_ipc::writer::FileWriter::try_new(file, &schema).map_err(std::io::Error::other)?;
+        Ok(TrajectoryArrow { path: path.to_path_buf(), tmp, writer, schema })
+    }
+
+    /// Appends one frame.
+    pub fn write_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
+        use arrow_array::{ArrayRef, Float64Array, RecordBatch, UInt32Array};
+        let n = frame.x.len();
+        let cols: Vec<ArrayRef> = vec![
+            std::sync::Arc::new(Float64Array::from(vec![frame.time; n])),
+            std::sync::Arc::new(UInt32Array::from_iter_values(0..n as u32)),
+            std::sync::Arc::new(Float64Array::from(frame.x.to_vec())),
+            std::sync::Arc::new(Float64Array::from(frame.y.to_vec())),
+            std::sync::Arc::new(Float64Array::from(frame.vx.to_vec())),
+            std::sync::Arc::new(Float64Array::from(frame.vy.to_vec())),
+        ];
+        let batch = RecordBatch::try_new(self.schema.clone(), cols).map_err(std::io::Error::other)?;
+        self.writer.write(&batch).map_err(std::io::Error::other)
+    }
+
+    /// Writes the footer and gives the file its real name.
+    pub fn finish(mut self) -> std::io::Result<()> {
+        self.writer.finish().map_err(std::io::Error::other)?;
+        let mut inner = self.writer.into_inner().map_err(std::io::Error::other)?;
+        inner.flush()?;
+        std::fs::rename(&self.tmp, &self.path)
+    }
+
+    /// Drops the temporary file.
+    pub fn abandon(self) {
+        let tmp = self.tmp.clone();
+        drop(self);
+        std::fs::remove_file(tmp).ok();
+    }
+}
+
+/// Where frames go: CSV or Arrow.
+pub enum TrajectorySink {
+    /// `trajectory.csv`.
+    Csv(TrajectoryCsv),
+    /// `trajectory.arrow`.
+    Arrow(TrajectoryArrow),
+}
+
+impl TrajectorySink {
+    /// Appends one frame.
+    pub fn write_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
+        match self {
+            TrajectorySink::Csv(c) => c.write_frame(frame),
+            TrajectorySink::Arrow(a) => a.write_frame(frame),
+        }
+    }
+    /// Finishes the file.
+    pub fn finish(self) -> std::io::Result<()> {
+        match self {
+            TrajectorySink::Csv(c) => c.finish(),
+            TrajectorySink::Arrow(a) => a.finish(),
+        }
+    }
+    /// Drops the temporary file.
+    pub fn abandon(self) {
+        match self {
+            TrajectorySink::Csv(c) => c.abandon(),
+            TrajectorySink::Arrow(a) => a.abandon(),
+        }
+    }
+}

@@ -14,7 +14,7 @@ use swarmflow::flow::{Field, speed_scale_at};
 use swarmflow::sim::{Frame, Metrics, Simulation, StopReason, World};
 use swarmflow_plot::RunLayer;
 use swarmflow_scenario::Scenario;
-use swarmflow_scenario::output::{TrajectoryCsv, metrics_json, write_atomic};
+use swarmflow_scenario::output::{metrics_json, write_atomic, TrajectoryArrow, TrajectoryCsv, TrajectorySink};
 
 /// Arguments of `swarmflow run`.
 #[derive(clap::Args, Debug)]
@@ -33,6 +33,10 @@ pub struct RunArgs {
     /// Also write an animation of the run (`.gif`, or `.mp4` through ffmpeg).
     #[arg(long, value_name = "FILE")]
     pub animate: Option<PathBuf>,
+    /// The trajectory format: `csv` (trajectory.csv) or `arrow`
+    /// (trajectory.arrow, Arrow IPC / Feather v2, for big swarms).
+    #[arg(long, default_value = "csv", value_parser = ["csv", "arrow"])]
+    pub format: String,
 }
 
 /// The most agents whose paths are kept in memory for the plot.
@@ -55,7 +59,7 @@ pub struct RunResult {
 pub fn simulate(
     s: &Scenario,
     field: &Field,
-    mut csv: Option<&mut TrajectoryCsv>,
+    mut csv: Option<&mut TrajectorySink>,
     stop: Option<&AtomicBool>,
     progress: bool,
 ) -> Result<RunResult> {
@@ -116,7 +120,7 @@ pub fn simulate(
         b.finish_and_clear();
     }
     if let Some(e) = write_error {
-        return Err(Failure::Run(format!("cannot write trajectory.csv: {e}")));
+        return Err(Failure::Run(format!("cannot write the trajectory: {e}")));
     }
     let wall_seconds = started.elapsed().as_secs_f64();
     let layer = layer_from(&frames_kept, &outcome.metrics, config.dt);
@@ -201,8 +205,12 @@ pub fn run(args: &RunArgs) -> Result {
         ),
         None => None,
     };
-    let traj_path = args.out.join("trajectory.csv");
-    let mut csv = TrajectoryCsv::create(&traj_path).map_err(|e| io(&traj_path, e))?;
+    let traj_path = args.out.join(if args.format == "arrow" { "trajectory.arrow" } else { "trajectory.csv" });
+    let mut csv = if args.format == "arrow" {
+        TrajectorySink::Arrow(TrajectoryArrow::create(&traj_path).map_err(|e| io(&traj_path, e))?)
+    } else {
+        TrajectorySink::Csv(TrajectoryCsv::create(&traj_path).map_err(|e| io(&traj_path, e))?)
+    };
     let progress = !args.quiet && std::io::stderr().is_terminal();
     let result = match &pool {
         Some(p) => p.install(|| simulate(&s, &field, Some(&mut csv), Some(&stop), progress)),
