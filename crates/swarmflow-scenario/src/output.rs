@@ -148,7 +148,12 @@ impl TrajectoryArrow {
             Field::new("vy", DataType::Float64, false),
         ]));
         let writer = arrow_ipc::writer::FileWriter::try_new(file, &schema).map_err(std::io::Error::other)?;
-        Ok(TrajectoryArrow { path: path.to_path_buf(), tmp, writer, schema })
+        Ok(TrajectoryArrow {
+            path: path.to_path_buf(),
+            tmp,
+            writer,
+            schema,
+        })
     }
 
     /// Appends one frame.

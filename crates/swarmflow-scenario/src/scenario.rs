@@ -541,19 +541,6 @@ fn read_obstacles(w: &Walker, n: &Node, flow: &FlowSpec, origins: &mut Origins) 
             body,
             circulation,
         };
-        for (j, p) in out.iter().enumerate() {
-            let d = (p.obstacle.center - center).norm();
-            if d <= p.obstacle.radius + radius {
-                return Err(w.err(
-                    t.origin,
-                    &key,
-                    format!(
-                        "overlaps obstacles[{j}]: centres {d} apart, radii {} + {radius}; obstacles must not overlap or touch",
-                        p.obstacle.radius
-                    ),
-                ));
-            }
-        }
         for (i, s) in flow.sinks.iter().enumerate() {
             let d = (s.at - center).norm();
             if d <= radius {
@@ -566,6 +553,19 @@ fn read_obstacles(w: &Walker, n: &Node, flow: &FlowSpec, origins: &mut Origins) 
         }
         origins.obstacles.push(t.origin.clone());
         out.push(ObstacleSpec { obstacle, repel });
+    }
+    let disks: Vec<(Complex64, f64)> = out.iter().map(|o| (o.obstacle.center, o.obstacle.radius)).collect();
+    if let Some((j, k)) = swarmflow::geometry::first_overlap(&disks) {
+        let (a, b) = (&out[j].obstacle, &out[k].obstacle);
+        let d = swarmflow::geometry::abs(a.center - b.center);
+        return Err(w.err(
+            &origins.obstacles[k],
+            &format!("obstacles[{k}]"),
+            format!(
+                "overlaps obstacles[{j}]: centres {d} apart, radii {} + {}; obstacles must not overlap or touch",
+                a.radius, b.radius
+            ),
+        ));
     }
     Ok(out)
 }

@@ -45,6 +45,12 @@ pub fn abs(z: Complex64) -> f64 {
 /// The distance from point `c` to the segment `p q`.
 #[inline]
 pub fn segment_point_distance(p: Complex64, q: Complex64, c: Complex64) -> f64 {
+    segment_point_distance2(p, q, c).sqrt()
+}
+
+/// The squared distance from point `c` to the segment `p q`.
+#[inline]
+pub fn segment_point_distance2(p: Complex64, q: Complex64, c: Complex64) -> f64 {
     let d = q - p;
     let len2 = d.norm_sqr();
     let t = if len2 > 0.0 {
@@ -52,7 +58,31 @@ pub fn segment_point_distance(p: Complex64, q: Complex64, c: Complex64) -> f64 {
     } else {
         0.0
     };
-    abs(p + d * t - c)
+    (p + d * t - c).norm_sqr()
+}
+
+/// The first pair `(j, k)`, `j < k`, of disks that overlap or touch
+/// (`|b_j - b_k| <= r_j + r_k`), found through a grid in about O(n).
+pub fn first_overlap(disks: &[(Complex64, f64)]) -> Option<(usize, usize)> {
+    let r_max = disks.iter().map(|d| d.1).fold(0.0, f64::max);
+    let grown: Vec<(Complex64, f64)> = disks.iter().map(|&(c, r)| (c, r + r_max)).collect();
+    let index = DiskIndex::new(&grown);
+    let mut best: Option<(usize, usize)> = None;
+    for (k, &(c, r)) in disks.iter().enumerate() {
+        for &j in index.near(c) {
+            let j = j as usize;
+            if j < k && (c - disks[j].0).norm_sqr() <= (r + disks[j].1) * (r + disks[j].1) {
+                // The lowest second index, then the lowest first: file order.
+                if best.is_none_or(|(bj, bk)| (k, j) < (bk, bj)) {
+                    best = Some((j, k));
+                }
+            }
+        }
+        if best.is_some_and(|(_, bk)| bk == k) {
+            return best;
+        }
+    }
+    best
 }
 
 /// A static uniform grid over disks: for a point, the disks whose (grown)
@@ -177,5 +207,37 @@ impl DiskIndex {
     /// Whether the index culls (a grid) or lists every disk.
     pub fn is_grid(&self) -> bool {
         self.grid
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn first_overlap_matches_brute_force() {
+        let r = crate::sim::CounterRng::new(3);
+        for trial in 0..40 {
+            let n = 5 + trial * 3;
+            let disks: Vec<(Complex64, f64)> = (0..n)
+                .map(|i| {
+                    let (u, v) = r.start_draw(i, trial as u64);
+                    (
+                        Complex64::new(40.0 * u, 40.0 * v),
+                        0.2 + 1.5 * r.uniform(7, (trial * 1000 + i) as u64),
+                    )
+                })
+                .collect();
+            let mut brute = None;
+            'outer: for k in 0..n {
+                for j in 0..k {
+                    if (disks[j].0 - disks[k].0).norm() <= disks[j].1 + disks[k].1 {
+                        brute = Some((j, k));
+                        break 'outer;
+                    }
+                }
+            }
+            assert_eq!(first_overlap(&disks), brute, "trial {trial}");
+        }
     }
 }

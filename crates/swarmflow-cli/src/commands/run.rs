@@ -14,7 +14,7 @@ use swarmflow::flow::{Field, speed_scale_at};
 use swarmflow::sim::{Frame, Metrics, Simulation, StopReason, World};
 use swarmflow_plot::RunLayer;
 use swarmflow_scenario::Scenario;
-use swarmflow_scenario::output::{metrics_json, write_atomic, TrajectoryArrow, TrajectoryCsv, TrajectorySink};
+use swarmflow_scenario::output::{TrajectoryArrow, TrajectoryCsv, TrajectorySink, metrics_json, write_atomic};
 
 /// Arguments of `swarmflow run`.
 #[derive(clap::Args, Debug)]
@@ -205,7 +205,11 @@ pub fn run(args: &RunArgs) -> Result {
         ),
         None => None,
     };
-    let traj_path = args.out.join(if args.format == "arrow" { "trajectory.arrow" } else { "trajectory.csv" });
+    let traj_path = args.out.join(if args.format == "arrow" {
+        "trajectory.arrow"
+    } else {
+        "trajectory.csv"
+    });
     let mut csv = if args.format == "arrow" {
         TrajectorySink::Arrow(TrajectoryArrow::create(&traj_path).map_err(|e| io(&traj_path, e))?)
     } else {

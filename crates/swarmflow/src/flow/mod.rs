@@ -405,17 +405,6 @@ fn validate(spec: &FieldSpec) -> Result<(), FlowError> {
                 message: format!("body must be in (0, radius = {}], got {}", o.radius, o.body),
             });
         }
-        for (j, p) in spec.obstacles.iter().enumerate().take(k) {
-            let d = (o.center - p.center).norm();
-            if d <= o.radius + p.radius {
-                return Err(FlowError::Overlap {
-                    first: j,
-                    second: k,
-                    distance: d,
-                    radii: o.radius + p.radius,
-                });
-            }
-        }
         for (i, s) in spec.free.sinks.iter().enumerate() {
             let d = (s.at - o.center).norm();
             if d <= o.radius {
@@ -427,6 +416,16 @@ fn validate(spec: &FieldSpec) -> Result<(), FlowError> {
                 });
             }
         }
+    }
+    let disks: Vec<(Complex64, f64)> = spec.obstacles.iter().map(|o| (o.center, o.radius)).collect();
+    if let Some((j, k)) = crate::geometry::first_overlap(&disks) {
+        let (o, p) = (&spec.obstacles[k], &spec.obstacles[j]);
+        return Err(FlowError::Overlap {
+            first: j,
+            second: k,
+            distance: crate::geometry::abs(o.center - p.center),
+            radii: o.radius + p.radius,
+        });
     }
     if let Method::Thresholded { influence } = spec.method
         && !(influence > 0.0 && influence.is_finite())

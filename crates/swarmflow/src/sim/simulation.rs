@@ -238,8 +238,31 @@ impl<'p, F: FlowField + ?Sized> Pass<'p, F> {
                 ),
                 None => (-1.0, None, false),
             };
+            // The obstacles that can hide a neighbour in range: centre closer
+            // than a_k + range (exact, from the culled superset).
+            let mut hide = [0u32; 32];
+            let mut hiding = 0;
+            let mut overflow = false;
+            if los {
+                let range = range2.sqrt();
+                for &k in near {
+                    let o = &obstacles[k as usize];
+                    let reach = o.radius + range;
+                    if (z - o.center).norm_sqr() < reach * reach {
+                        if hiding < hide.len() {
+                            hide[hiding] = k;
+                            hiding += 1;
+                        } else {
+                            overflow = true;
+                        }
+                    }
+                }
+            }
+            let hiders: &[u32] = if overflow { near } else { &hide[..hiding] };
+            let los = los && !hiders.is_empty();
             let visible = |zj: Complex64| -> bool {
-                neighbors::in_front(z, zj, heading) && !(los && line_of_sight::blocked(near.iter().map(|&k| &obstacles[k as usize]), z, zj))
+                neighbors::in_front(z, zj, heading)
+                    && !(los && line_of_sight::blocked(hiders.iter().map(|&k| &obstacles[k as usize]), z, zj))
             };
             let two_r2 = 4.0 * self.agent_radius * self.agent_radius;
             let track = ev.is_some();
@@ -512,14 +535,19 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
                 vy: &self.vy,
             });
             // Stuck tracking and swarm radius.
-            for i in 0..n {
-                let speed = (self.vx[i] * self.vx[i] + self.vy[i] * self.vy[i]).sqrt();
-                if speed < cfg.stuck_speed {
-                    slow_since[i].get_or_insert(step);
-                } else {
-                    slow_since[i] = None;
-                }
-            }
+            slow_since
+                .par_chunks_mut(CHUNK)
+                .zip(self.vx.par_chunks(CHUNK))
+                .zip(self.vy.par_chunks(CHUNK))
+                .for_each(|((slow, vx), vy)| {
+                    for k in 0..slow.len() {
+                        if vx[k] * vx[k] + vy[k] * vy[k] < cfg.stuck_speed * cfg.stuck_speed {
+                            slow[k].get_or_insert(step);
+                        } else {
+                            slow[k] = None;
+                        }
+                    }
+                });
             let radius = self.swarm_radius();
             max_radius = max_radius.max(radius);
             final_radius = radius;
@@ -530,12 +558,20 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
             if last {
                 break;
             }
-            for i in 0..n {
-                let (dx, dy) = (cfg.dt * self.vx[i], cfg.dt * self.vy[i]);
-                self.x[i] += dx;
-                self.y[i] += dy;
-                path[i] += (dx * dx + dy * dy).sqrt();
-            }
+            let dt = cfg.dt;
+            self.x
+                .par_chunks_mut(CHUNK)
+                .zip(self.y.par_chunks_mut(CHUNK))
+                .zip(path.par_chunks_mut(CHUNK))
+                .zip(self.vx.par_chunks(CHUNK).zip(self.vy.par_chunks(CHUNK)))
+                .for_each(|(((x, y), path), (vx, vy))| {
+                    for k in 0..x.len() {
+                        let (dx, dy) = (dt * vx[k], dt * vy[k]);
+                        x[k] += dx;
+                        y[k] += dy;
+                        path[k] += (dx * dx + dy * dy).sqrt();
+                    }
+                });
         }
         let final_components = self.components();
         let agents_collided: Vec<usize> = (0..n).filter(|&i| collided_first[i].is_some()).collect();

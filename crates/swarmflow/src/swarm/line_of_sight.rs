@@ -3,13 +3,13 @@
 //! centre of obstacle `k`.
 
 use crate::flow::Obstacle;
-use crate::geometry::segment_point_distance;
+use crate::geometry::segment_point_distance2;
 use num_complex::Complex64;
 
 /// Whether obstacle `o` hides `xj` from `xi`.
 #[inline]
 pub fn blocks(o: &Obstacle, xi: Complex64, xj: Complex64) -> bool {
-    segment_point_distance(xi, xj, o.center) < o.radius
+    segment_point_distance2(xi, xj, o.center) < o.radius * o.radius
 }
 
 /// Whether any of `obstacles` hides `xj` from `xi`.
