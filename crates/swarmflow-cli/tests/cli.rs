@@ -366,3 +366,28 @@ fn paper_reproduces_every_figure() {
     }
     assert!(std::fs::read_to_string(out.join("summary.md")).unwrap().contains("| 7 |"));
 }
+
+#[test]
+fn run_writes_an_animation_and_arrow() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("o");
+    let gif = tmp.path().join("a.gif");
+    let o = run(&[
+        "run",
+        "paper/fig03b",
+        "--out",
+        dir.to_str().unwrap(),
+        "-q",
+        "--animate",
+        gif.to_str().unwrap(),
+        "--format",
+        "arrow",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_eq!(&std::fs::read(&gif).unwrap()[..6], b"GIF89a");
+    let arrow = std::fs::read(dir.join("trajectory.arrow")).unwrap();
+    assert_eq!(&arrow[..6], b"ARROW1");
+    assert!(!dir.join("trajectory.csv").exists());
+    let o = run(&["run", "paper/fig03b", "--out", dir.to_str().unwrap(), "-q", "--animate", "a.avi"]);
+    assert_eq!(o.status.code(), Some(2));
+}

@@ -42,6 +42,8 @@ pub struct Scene<'a> {
     pub density: usize,
     /// Width of the plot area in px.
     pub width: f64,
+    /// Streamlines traced beforehand (animations reuse them); `None`: trace.
+    pub streamlines: Option<Vec<crate::Streamline>>,
 }
 
 impl<'a> Scene<'a> {
@@ -57,6 +59,7 @@ impl<'a> Scene<'a> {
             run: None,
             density: 34,
             width: 720.0,
+            streamlines: None,
         }
     }
 }
@@ -153,12 +156,19 @@ pub fn svg(scene: &Scene) -> String {
     );
     let _ = writeln!(s, r#"<g clip-path="url(#plot)">"#);
     // Streamlines.
-    let lines = trace_streamlines(scene.field, scene.time, r, scene.density);
+    let traced;
+    let lines = match &scene.streamlines {
+        Some(l) => l,
+        None => {
+            traced = trace_streamlines(scene.field, scene.time, r, scene.density);
+            &traced
+        }
+    };
     let _ = writeln!(
         s,
         r##"<g fill="none" stroke="#7fa7d9" stroke-width="0.9" stroke-linejoin="round" stroke-linecap="round">"##
     );
-    for l in &lines {
+    for l in lines {
         let _ = writeln!(s, r#"<path d="{}"/>"#, path_d(&map, &l.points));
     }
     let _ = writeln!(s, "</g>");
