@@ -193,7 +193,7 @@ pub enum TrajectorySink {
     /// `trajectory.csv`.
     Csv(TrajectoryCsv),
     /// `trajectory.arrow`.
-    Arrow(TrajectoryArrow),
+    Arrow(Box<TrajectoryArrow>),
 }
 
 impl TrajectorySink {

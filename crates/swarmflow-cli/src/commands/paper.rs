@@ -253,7 +253,7 @@ pub fn paper(args: &PaperArgs) -> Result {
     });
 
     // Figs. 10-11 and the all-connected comparison on the same starts.
-    let (rall, mall, fall) = ctx.run_figure("paper/fig10all", "fig10all", &[])?;
+    let (rall, _, fall) = ctx.run_figure("paper/fig10all", "fig10all", &[])?;
     for (fig, name, stem, what) in [
         ("10", "paper/fig10", "fig10", "line-of-sight"),
         ("11", "paper/fig11", "fig11", "random"),
@@ -287,7 +287,6 @@ pub fn paper(args: &PaperArgs) -> Result {
             files: f,
         });
     }
-    let _ = mall;
     write_summary(&args.out, &rows)?;
     let held = rows.iter().filter(|r| r.holds).count();
     eprintln!(

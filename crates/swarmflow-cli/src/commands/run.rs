@@ -211,7 +211,7 @@ pub fn run(args: &RunArgs) -> Result {
         "trajectory.csv"
     });
     let mut csv = if args.format == "arrow" {
-        TrajectorySink::Arrow(TrajectoryArrow::create(&traj_path).map_err(|e| io(&traj_path, e))?)
+        TrajectorySink::Arrow(Box::new(TrajectoryArrow::create(&traj_path).map_err(|e| io(&traj_path, e))?))
     } else {
         TrajectorySink::Csv(TrajectoryCsv::create(&traj_path).map_err(|e| io(&traj_path, e))?)
     };

@@ -282,10 +282,11 @@ impl<'p, F: FlowField + ?Sized> Pass<'p, F> {
                     if d2 < best {
                         best = d2;
                     }
-                    if (j as usize) > i && d2 < two_r2 {
-                        if let Some(p) = pairs.as_deref_mut() {
-                            p.push((i as u32, j));
-                        }
+                    if (j as usize) > i
+                        && d2 < two_r2
+                        && let Some(p) = pairs.as_deref_mut()
+                    {
+                        p.push((i as u32, j));
                     }
                 }
                 if d2 <= range2 {
@@ -311,13 +312,12 @@ impl<'p, F: FlowField + ?Sized> Pass<'p, F> {
                 v += sum;
             }
         }
-        if random {
-            if let Some(l) = laws {
-                if *partner != NO_PARTNER {
-                    let m = *partner as usize;
-                    v += l.interaction.gazi_passino(z - Complex64::new(self.x[m], self.y[m]));
-                }
-            }
+        if random
+            && let Some(l) = laws
+            && *partner != NO_PARTNER
+        {
+            let m = *partner as usize;
+            v += l.interaction.gazi_passino(z - Complex64::new(self.x[m], self.y[m]));
         }
         v
     }
