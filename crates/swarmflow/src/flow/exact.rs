@@ -54,6 +54,13 @@ pub(super) struct Corrections {
     c0: Vec<Complex64>,
     /// Coefficients for the escape vortex at unit `sin(omega t)` (empty without escape).
     cesc: Vec<Complex64>,
+    /// Per obstacle, `max_n n |c0_n| + max_n n |cesc_n|`: with `|q| = a/|z - b|`
+    /// the terms past `m` of `sum n c_n q^n` are at most
+    /// `bound |q|^(m+1) / (1 - |q|)`, which lets far obstacles stop early.
+    bound: Vec<f64>,
+    /// The absolute error allowed to each obstacle's far-field truncation
+    /// of `w'`: `1e-15` of the speed scale.
+    tail: f64,
     pub(super) report: ExactReport,
 }
 
@@ -69,17 +76,32 @@ impl Corrections {
         (&self.c0[r], esc)
     }
 
-    /// `sum_k W_k'(z)`.
+    /// `sum_k W_k'(z)`, each series cut where the far-field bound says the
+    /// rest is below the tolerance.
     #[inline]
     pub(super) fn dw(&self, obstacles: &[Obstacle], z: Complex64, s: f64) -> Complex64 {
         let mut d = Complex64::new(0.0, 0.0);
         for (k, o) in obstacles.iter().enumerate() {
             let (c, esc) = self.series(k, s);
             let r = z - o.center;
+            let rn = r.norm_sqr().sqrt();
             let q = o.radius / r;
-            let mut h = horner_dw(c, q);
+            let qa = o.radius / rn;
+            let mut m = c.len();
+            if qa < 1.0 && self.bound[k] > 0.0 {
+                // Smallest m with bound * qa^(m+1) / (1 - qa) <= tail * |r|.
+                let target = self.tail * rn * (1.0 - qa) / self.bound[k];
+                let mut p = qa;
+                let mut n = 0;
+                while n < m && p > target {
+                    p *= qa;
+                    n += 1;
+                }
+                m = n;
+            }
+            let mut h = horner_dw(&c[..m], q);
             if let Some((e, s)) = esc {
-                h += s * horner_dw(e, q);
+                h += s * horner_dw(&e[..m], q);
             }
             d -= h / r;
         }
@@ -360,10 +382,19 @@ pub(super) fn solve(field: &Field) -> Result<Corrections, FlowError> {
             gauss_seidel(&esc, &terms)?.1
         };
         let max_terms = *terms.iter().max().unwrap_or(&0);
+        let bound = (0..obstacles.len())
+            .map(|k| {
+                let r = offsets[k]..offsets[k + 1];
+                let m = |c: &[Complex64]| c.iter().enumerate().map(|(i, v)| (i + 1) as f64 * v.norm()).fold(0.0, f64::max);
+                m(&c0[r.clone()]) + if cesc.is_empty() { 0.0 } else { m(&cesc[r]) }
+            })
+            .collect();
         let mut corr = Corrections {
             offsets,
             c0,
             cesc,
+            bound,
+            tail: 1e-15 * speed,
             report: ExactReport {
                 max_terms,
                 total_terms: terms.iter().sum(),
