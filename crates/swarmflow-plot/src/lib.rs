@@ -28,8 +28,9 @@ pub enum PlotError {
 
 static FONT: &[u8] = include_bytes!("../fonts/DejaVuSans.ttf");
 
-/// Renders an SVG document to PNG bytes at `scale` times its size.
-pub fn png(svg_text: &str, scale: f32) -> Result<Vec<u8>, PlotError> {
+/// Rasterises an SVG document at `scale` times its size, on white, with
+/// the embedded font.
+fn render(svg_text: &str, scale: f32) -> Result<resvg::tiny_skia::Pixmap, PlotError> {
     let mut opt = resvg::usvg::Options::default();
     opt.fontdb_mut().load_font_data(FONT.to_vec());
     opt.font_family = "DejaVu Sans".into();
@@ -39,20 +40,18 @@ pub fn png(svg_text: &str, scale: f32) -> Result<Vec<u8>, PlotError> {
     let mut pixmap = resvg::tiny_skia::Pixmap::new(w, h).ok_or(PlotError::Size(w, h))?;
     pixmap.fill(resvg::tiny_skia::Color::WHITE);
     resvg::render(&tree, resvg::tiny_skia::Transform::from_scale(scale, scale), &mut pixmap.as_mut());
-    pixmap.encode_png().map_err(|e| PlotError::Png(e.to_string()))
+    Ok(pixmap)
+}
+
+/// Renders an SVG document to PNG bytes at `scale` times its size.
+pub fn png(svg_text: &str, scale: f32) -> Result<Vec<u8>, PlotError> {
+    render(svg_text, scale)?.encode_png().map_err(|e| PlotError::Png(e.to_string()))
 }
 
 /// Renders an SVG document to raw RGB pixels (for animations).
 pub fn rgb(svg_text: &str, scale: f32) -> Result<(u32, u32, Vec<u8>), PlotError> {
-    let mut opt = resvg::usvg::Options::default();
-    opt.fontdb_mut().load_font_data(FONT.to_vec());
-    opt.font_family = "DejaVu Sans".into();
-    let tree = resvg::usvg::Tree::from_str(svg_text, &opt).map_err(|e| PlotError::Svg(e.to_string()))?;
-    let size = tree.size();
-    let (w, h) = ((size.width() * scale).ceil() as u32, (size.height() * scale).ceil() as u32);
-    let mut pixmap = resvg::tiny_skia::Pixmap::new(w, h).ok_or(PlotError::Size(w, h))?;
-    pixmap.fill(resvg::tiny_skia::Color::WHITE);
-    resvg::render(&tree, resvg::tiny_skia::Transform::from_scale(scale, scale), &mut pixmap.as_mut());
+    let pixmap = render(svg_text, scale)?;
+    let (w, h) = (pixmap.width(), pixmap.height());
     let data = pixmap.data();
     let mut out = Vec::with_capacity((w * h * 3) as usize);
     for px in data.chunks_exact(4) {

@@ -23,6 +23,37 @@ use swarmflow::geometry::Region;
 use swarmflow::sim::{CounterRng, Goal, SimConfig};
 use swarmflow::swarm::Repellent;
 
+/// A scenario built and ready to simulate: the field, the obstacles and
+/// repellents the world borrows, the starts and the run's numbers.
+pub struct Prepared {
+    /// The flow field.
+    pub field: Field,
+    /// The obstacles.
+    pub obstacles: Vec<Obstacle>,
+    /// One repellent slot per obstacle.
+    pub repellents: Vec<Option<Repellent>>,
+    /// The agents' starts.
+    pub starts: Vec<Complex64>,
+    /// The run's numbers (the default stuck speed from the speed scale).
+    pub config: SimConfig,
+    swarm: Option<swarmflow::swarm::SwarmLaws>,
+    goal: Option<Goal>,
+}
+
+impl Prepared {
+    /// The world the simulation runs in.
+    pub fn world(&self) -> swarmflow::sim::World<'_, Field> {
+        swarmflow::sim::World {
+            flow: &self.field,
+            obstacles: &self.obstacles,
+            repellents: &self.repellents,
+            sinks: &self.field.free_stream().sinks,
+            swarm: self.swarm,
+            goal: self.goal,
+        }
+    }
+}
+
 /// The most draws spent placing one random start outside the obstacles.
 pub const MAX_START_DRAWS: u64 = 100_000;
 
@@ -174,6 +205,26 @@ impl Scenario {
                 Ok(out)
             }
         }
+    }
+
+    /// Builds everything a run needs (`field`: an already built field, or
+    /// `None` to build it).
+    pub fn prepare(&self, field: Option<Field>) -> Result<Prepared, ScenarioError> {
+        let field = match field {
+            Some(f) => f,
+            None => self.field()?,
+        };
+        let starts = self.starts()?;
+        let config = self.sim_config(swarmflow::flow::speed_scale_at(&field, &starts))?;
+        Ok(Prepared {
+            obstacles: self.obstacle_list(),
+            repellents: self.repellents(),
+            starts,
+            config,
+            swarm: self.swarm,
+            goal: self.goal(),
+            field,
+        })
     }
 
     /// The goal line in code form.

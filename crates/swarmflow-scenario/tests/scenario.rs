@@ -2,26 +2,16 @@
 //! built-in paper scenarios, and a fuzz of the parser.
 
 use proptest::prelude::*;
-use swarmflow::flow::speed_scale_at;
-use swarmflow::sim::{NoObserver, Simulation, World};
+use swarmflow::sim::{NoObserver, Simulation};
 use swarmflow_scenario::{Starts, builtin, load, parse};
 
 fn run_builtin(name: &str) -> swarmflow::sim::Metrics {
-    let s = load(name, &[]).unwrap();
-    let field = s.field().unwrap();
-    let starts = s.starts().unwrap();
-    let cfg = s.sim_config(speed_scale_at(&field, &starts)).unwrap();
-    let obstacles = s.obstacle_list();
-    let repellents = s.repellents();
-    let world = World {
-        flow: &field,
-        obstacles: &obstacles,
-        repellents: &repellents,
-        sinks: &field.free_stream().sinks,
-        swarm: s.swarm,
-        goal: s.goal(),
-    };
-    Simulation::new(world, cfg, &starts).unwrap().run(&mut NoObserver).unwrap().metrics
+    let p = load(name, &[]).unwrap().prepare(None).unwrap();
+    Simulation::new(p.world(), p.config, &p.starts)
+        .unwrap()
+        .run(&mut NoObserver)
+        .unwrap()
+        .metrics
 }
 
 /// Paper Fig. 3: stuck without the escape vortex, freed with it.

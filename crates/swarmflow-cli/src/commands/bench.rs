@@ -6,8 +6,7 @@
 use crate::failure::{Failure, Result};
 use serde_json::json;
 use std::time::Instant;
-use swarmflow::flow::speed_scale_at;
-use swarmflow::sim::{NoObserver, Simulation, World};
+use swarmflow::sim::{NoObserver, Simulation};
 use swarmflow_scenario::synthetic::constant_density;
 
 /// Arguments of `swarmflow bench`.
@@ -53,19 +52,8 @@ impl Row {
 fn measure(agents: usize, connectivity: &str, method: &str, threads: usize, steps: u64, work: u64) -> Result<Row> {
     let text = constant_density(agents, connectivity, method, steps, 1);
     let s = swarmflow_scenario::parse(&text, "bench", &[])?;
-    let field = s.field()?;
-    let starts = s.starts()?;
-    let cfg = s.sim_config(speed_scale_at(&field, &starts))?;
-    let obstacles = s.obstacle_list();
-    let repellents = s.repellents();
-    let world = World {
-        flow: &field,
-        obstacles: &obstacles,
-        repellents: &repellents,
-        sinks: &[],
-        swarm: s.swarm,
-        goal: None,
-    };
+    let prepared = s.prepare(None)?;
+    let (world, cfg, starts) = (prepared.world(), prepared.config, &prepared.starts);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -76,7 +64,7 @@ fn measure(agents: usize, connectivity: &str, method: &str, threads: usize, step
     let seconds = pool.install(|| -> Result<f64> {
         let mut total = 0.0;
         for _ in 0..repeats {
-            let sim = Simulation::new(world, cfg, &starts).map_err(|e| Failure::Run(e.to_string()))?;
+            let sim = Simulation::new(world, cfg, starts).map_err(|e| Failure::Run(e.to_string()))?;
             let t0 = Instant::now();
             sim.run(&mut NoObserver).map_err(|e| Failure::Run(e.to_string()))?;
             total += t0.elapsed().as_secs_f64();

@@ -10,8 +10,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 use swarmflow::Complex64;
-use swarmflow::flow::{Field, speed_scale_at};
-use swarmflow::sim::{Frame, Metrics, Simulation, StopReason, World};
+use swarmflow::flow::Field;
+use swarmflow::sim::{Frame, Metrics, Simulation, StopReason};
 use swarmflow_plot::RunLayer;
 use swarmflow_scenario::Scenario;
 use swarmflow_scenario::output::{TrajectoryArrow, TrajectoryCsv, TrajectorySink, metrics_json, write_atomic};
@@ -63,20 +63,9 @@ pub fn simulate(
     stop: Option<&AtomicBool>,
     progress: bool,
 ) -> Result<RunResult> {
-    let starts = s.starts()?;
-    let scale = speed_scale_at(field, &starts);
-    let config = s.sim_config(scale)?;
-    let obstacles = s.obstacle_list();
-    let repellents = s.repellents();
-    let world = World {
-        flow: field,
-        obstacles: &obstacles,
-        repellents: &repellents,
-        sinks: &field.free_stream().sinks,
-        swarm: s.swarm,
-        goal: s.goal(),
-    };
-    let sim = Simulation::new(world, config, &starts).map_err(|e| Failure::Input(format!("{}: {e}", s.source)))?;
+    let prepared = s.prepare(Some(field.clone()))?;
+    let (config, starts) = (prepared.config, &prepared.starts);
+    let sim = Simulation::new(prepared.world(), config, starts).map_err(|e| Failure::Input(format!("{}: {e}", s.source)))?;
     let bar = progress.then(|| {
         let b = ProgressBar::new(config.steps);
         b.set_style(
