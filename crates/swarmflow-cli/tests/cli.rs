@@ -120,6 +120,17 @@ fn missing_file_and_usage_errors_exit_2() {
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
         assert!(args.is_empty() || stderr(&o).contains("error"), "{args:?}");
     }
+    let o = run(&[
+        "check",
+        "paper/fig01a",
+        "--set",
+        "obstacles[3].radius=2",
+        "--set",
+        "agents.positions[0]=[1, 1]",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = run(&["check", "paper/fig01a", "--set", "agents.positions[0]=[1, 1]"]);
+    assert!(stderr(&o).contains("cannot add them"), "{}", stderr(&o));
     let o = run(&["check", "paper/fig01a", "--set", "flow.uniform.speed=-1"]);
     assert!(stderr(&o).contains("--set flow.uniform.speed=-1"), "{}", stderr(&o));
     assert_eq!(run(&["--help"]).status.code(), Some(0));
@@ -308,8 +319,7 @@ fn a_singular_start_fails_with_exit_1_and_names_the_agent() {
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let e = stderr(&o);
     assert!(e.contains("agent 1") && e.contains("singularity"), "{e}");
-    assert!(!out.join("metrics.json").exists());
-    assert!(!out.join("trajectory.csv").exists());
+    assert!(!out.exists(), "a failed run leaves nothing behind");
 }
 
 #[test]

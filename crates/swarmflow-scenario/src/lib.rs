@@ -153,7 +153,28 @@ impl Scenario {
     }
 
     /// Builds the flow field (the exact method's solve happens here).
+    /// Numbers so large that the flow overflows `f64` are refused.
     pub fn field(&self) -> Result<Field, ScenarioError> {
+        let field = self.build_field()?;
+        let r = self.region();
+        let probes = [r.min, r.max, Complex64::new(r.min.re, r.max.im), Complex64::new(r.max.re, r.min.im)];
+        if let Some(z) = probes.iter().find(|&&z| {
+            let v = field.velocity(z, 0.0);
+            !(v.re.is_finite() && v.im.is_finite())
+        }) {
+            return Err(self.error(
+                self.origins.method.as_ref(),
+                "flow",
+                format!(
+                    "the numbers are too large: the velocity overflows at ({}, {}) of the plot region; scale the scenario down",
+                    z.re, z.im
+                ),
+            ));
+        }
+        Ok(field)
+    }
+
+    fn build_field(&self) -> Result<Field, ScenarioError> {
         Field::build(self.field_spec()).map_err(|e| {
             let (origin, key) = match &e {
                 FlowError::Overlap { second, .. } => (self.origins.obstacles.get(*second), format!("obstacles[{second}]")),

@@ -242,6 +242,12 @@ pub fn apply_override(doc: &mut Node, arg: &str) -> Result<(), String> {
                 };
                 let pos = match entries.iter().position(|(name, _)| name == k) {
                     Some(p) => p,
+                    None if matches!(steps.get(i + 1), Some(Step::Index(_))) => {
+                        return Err(format!(
+                            "--set {arg}: `{}` does not exist; --set changes array elements but cannot add them",
+                            render(&steps[..=i])
+                        ));
+                    }
                     None => {
                         entries.push((
                             k.clone(),

@@ -267,9 +267,7 @@ pub fn paper(args: &PaperArgs) -> Result {
             "min_clearance": finite_or_null(c_all),
             "min_clearance_difference": finite_or_null(c - c_all),
         });
-        if fig == "10" {
-            f.extend(fall.clone());
-        }
+        f.extend(fall.clone());
         rows.push(Row {
             figure: fig,
             scenario: name,

@@ -176,7 +176,17 @@ pub fn run(args: &RunArgs) -> Result {
     }
     let field = s.field()?;
     s.starts()?;
+    let existed = args.out.exists();
     make_dir(&args.out)?;
+    let result = run_into(args, &s, &field);
+    if result.is_err() && !existed {
+        // Nothing of a failed run stays behind (only removes an empty directory).
+        std::fs::remove_dir(&args.out).ok();
+    }
+    result
+}
+
+fn run_into(args: &RunArgs, s: &Scenario, field: &Field) -> Result {
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
@@ -206,8 +216,8 @@ pub fn run(args: &RunArgs) -> Result {
     };
     let progress = !args.quiet && std::io::stderr().is_terminal();
     let result = match &pool {
-        Some(p) => p.install(|| simulate(&s, &field, Some(&mut csv), Some(&stop), progress)),
-        None => simulate(&s, &field, Some(&mut csv), Some(&stop), progress),
+        Some(p) => p.install(|| simulate(s, field, Some(&mut csv), Some(&stop), progress)),
+        None => simulate(s, field, Some(&mut csv), Some(&stop), progress),
     };
     let result = match result {
         Ok(r) => r,
@@ -217,9 +227,9 @@ pub fn run(args: &RunArgs) -> Result {
         }
     };
     csv.finish().map_err(|e| io(&traj_path, e))?;
-    write_outputs(&s, &field, &result, &args.out)?;
+    write_outputs(s, field, &result, &args.out)?;
     if let Some(a) = &args.animate {
-        super::animate::animate(&s, &field, &result, a)?;
+        super::animate::animate(s, field, &result, a)?;
     }
     if result.interrupted {
         return Err(Failure::Run(format!(
