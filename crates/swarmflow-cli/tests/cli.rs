@@ -401,3 +401,41 @@ fn run_writes_an_animation_and_arrow() {
     let o = run(&["run", "paper/fig03b", "--out", dir.to_str().unwrap(), "-q", "--animate", "a.avi"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn bench_prints_a_table_and_json() {
+    let o = run(&[
+        "bench",
+        "--agents",
+        "500",
+        "--connectivity",
+        "line-of-sight",
+        "--threads",
+        "1,2",
+        "--work",
+        "5000",
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    let rows = v["results"].as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    for r in rows {
+        assert!(r["agent_steps_per_second"].as_f64().unwrap() > 0.0);
+        assert_eq!(r["agents"], 500);
+    }
+    let o = run(&[
+        "bench",
+        "--agents",
+        "300",
+        "--connectivity",
+        "all",
+        "--threads",
+        "1",
+        "--work",
+        "3000",
+    ]);
+    assert_eq!(o.status.code(), Some(0));
+    assert!(stdout(&o).contains("agent-steps/s"));
+    assert_eq!(run(&["bench", "--connectivity", "telepathy"]).status.code(), Some(2));
+}
