@@ -398,6 +398,9 @@ fn run_writes_an_animation_and_arrow() {
     let arrow = std::fs::read(dir.join("trajectory.arrow")).unwrap();
     assert_eq!(&arrow[..6], b"ARROW1");
     assert!(!dir.join("trajectory.csv").exists());
+    let png = tmp.path().join("p.png");
+    let o = run(&["plot", dir.to_str().unwrap(), "--out", png.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "plot an Arrow run: {}", stderr(&o));
     let o = run(&["run", "paper/fig03b", "--out", dir.to_str().unwrap(), "-q", "--animate", "a.avi"]);
     assert_eq!(o.status.code(), Some(2));
 }

@@ -219,3 +219,31 @@ impl TrajectorySink {
         }
     }
 }
+
+/// Reads `trajectory.arrow` back as frames `(t, positions)`, keeping the
+/// first `max_agents` agents of each frame.
+pub fn read_trajectory_arrow(path: &Path, max_agents: usize) -> std::io::Result<Vec<(f64, Vec<swarmflow::Complex64>)>> {
+    use arrow_array::{Array, Float64Array, UInt32Array};
+    let file = std::fs::File::open(path)?;
+    let reader = arrow_ipc::reader::FileReader::try_new(std::io::BufReader::new(file), None).map_err(std::io::Error::other)?;
+    let bad = || std::io::Error::other("not a swarmflow trajectory (columns t, agent, x, y, vx, vy)");
+    let mut frames: Vec<(f64, Vec<swarmflow::Complex64>)> = Vec::new();
+    for batch in reader {
+        let batch = batch.map_err(std::io::Error::other)?;
+        let col = |name: &str| batch.column_by_name(name).ok_or_else(bad);
+        let t = col("t")?.as_any().downcast_ref::<Float64Array>().ok_or_else(bad)?.clone();
+        let a = col("agent")?.as_any().downcast_ref::<UInt32Array>().ok_or_else(bad)?.clone();
+        let x = col("x")?.as_any().downcast_ref::<Float64Array>().ok_or_else(bad)?.clone();
+        let y = col("y")?.as_any().downcast_ref::<Float64Array>().ok_or_else(bad)?.clone();
+        for r in 0..batch.num_rows() {
+            if a.value(r) == 0 {
+                frames.push((t.value(r), Vec::new()));
+            }
+            let f = frames.last_mut().ok_or_else(bad)?;
+            if (a.value(r) as usize) < max_agents && !t.is_null(r) {
+                f.1.push(swarmflow::Complex64::new(x.value(r), y.value(r)));
+            }
+        }
+    }
+    Ok(frames)
+}

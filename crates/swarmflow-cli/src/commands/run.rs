@@ -275,15 +275,29 @@ pub fn write_outputs(s: &Scenario, field: &Field, r: &RunResult, dir: &Path) -> 
 pub fn plot_run_dir(dir: &Path, set: &[String], out: &Path, time: f64) -> Result {
     let scen = dir.join("scenario.toml");
     let traj = dir.join("trajectory.csv");
-    if !scen.is_file() || !traj.is_file() {
+    let arrow = dir.join("trajectory.arrow");
+    if !scen.is_file() || !(traj.is_file() || arrow.is_file()) {
         return Err(Failure::Input(format!(
-            "{}: not a run directory (needs scenario.toml and trajectory.csv from `swarmflow run`)",
+            "{}: not a run directory (needs scenario.toml and trajectory.csv or trajectory.arrow from `swarmflow run`)",
             dir.display()
         )));
     }
     let s = swarmflow_scenario::load(&scen.to_string_lossy(), set)?;
     let field = s.field()?;
-    let frames = read_trajectory(&traj)?;
+    let frames = if traj.is_file() {
+        read_trajectory(&traj)?
+    } else {
+        let frames = swarmflow_scenario::output::read_trajectory_arrow(&arrow, PLOT_AGENTS)
+            .map_err(|e| Failure::Input(format!("{}: {e}", arrow.display())))?;
+        let stride = (frames.len() / PLOT_POINTS).max(1);
+        let last = frames.len().saturating_sub(1);
+        frames
+            .into_iter()
+            .enumerate()
+            .filter(|(i, _)| i % stride == 0 || *i == last)
+            .map(|(_, f)| f)
+            .collect()
+    };
     let metrics: Option<serde_json::Value> = std::fs::read_to_string(dir.join("metrics.json"))
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok());
