@@ -136,7 +136,7 @@ impl DiskIndex {
         }
         radii.sort_by(f64::total_cmp);
         let (w, h) = ((hi.re - lo.re).max(1e-300), (hi.im - lo.im).max(1e-300));
-        let mut cell = radii[radii.len() / 2].max(1e-300);
+        let mut cell = (0.5 * radii[radii.len() / 2]).max(1e-300);
         // Keep the grid at most a few cells per disk.
         let max_cells = 16 * disks.len() + 64;
         while ((w / cell).ceil() + 1.0) * ((h / cell).ceil() + 1.0) > max_cells as f64 {

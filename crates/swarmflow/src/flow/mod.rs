@@ -246,8 +246,12 @@ impl Field {
                 for &k in near {
                     let k = k as usize;
                     let o = &self.spec.obstacles[k];
-                    let r = crate::geometry::abs(z - o.center);
-                    let s = threshold_weight(r, influence * o.radius);
+                    let band = 2.0 * influence * o.radius;
+                    let r2 = (z - o.center).norm_sqr();
+                    if r2 >= band * band {
+                        continue;
+                    }
+                    let s = threshold_weight(r2.sqrt(), influence * o.radius);
                     if s > 0.0 {
                         let mut term = self.image_dw(z, o.center, self.a2[k]);
                         let c = self.circulation(k, t);
