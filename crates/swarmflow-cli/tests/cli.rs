@@ -442,3 +442,16 @@ fn bench_prints_a_table_and_json() {
     assert!(stdout(&o).contains("agent-steps/s"));
     assert_eq!(run(&["bench", "--connectivity", "telepathy"]).status.code(), Some(2));
 }
+
+#[test]
+fn mp4_without_ffmpeg_is_refused_before_running() {
+    if Command::new("ffmpeg").arg("-version").output().is_ok() {
+        return; // ffmpeg is installed here: nothing to refuse
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("o");
+    let o = run(&["run", "paper/fig03a", "--out", out.to_str().unwrap(), "-q", "--animate", "x.mp4"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("ffmpeg"), "{}", stderr(&o));
+    assert!(!out.exists(), "refused before anything was written");
+}
