@@ -290,13 +290,14 @@ fn gauss_seidel(p: &Problem, terms: &[usize]) -> Result<(Vec<usize>, Vec<Complex
 /// points, relative to `speed`.
 fn residual(field: &Field, terms: &[usize], speed: f64) -> f64 {
     let mut worst: f64 = 0.0;
+    let times = residual_times(field);
     for (k, o) in field.obstacles().iter().enumerate() {
         let m = 4 * (2 * terms[k] + 8) + 3;
         for j in 0..m {
             let theta = TAU * (j as f64 + 0.5) / m as f64;
             let n = Complex64::from_polar(1.0, theta);
             let z = o.center + o.radius * n;
-            for t in residual_times(field) {
+            for &t in &times {
                 let radial = (n * field.dw(z, t)).re;
                 worst = worst.max(radial.abs() / speed);
             }
@@ -305,16 +306,15 @@ fn residual(field: &Field, terms: &[usize], speed: f64) -> f64 {
     worst
 }
 
-fn residual_times(field: &Field) -> impl Iterator<Item = f64> {
-    // With escape the field is linear in sin(omega t): check sin = 0 and 1.
-    let times: &[f64] = match field.spec.escape {
-        Some(e) if e.omega != 0.0 => &[0.0, f64::NAN],
-        _ => &[0.0],
-    };
-    let omega = field.spec.escape.map_or(1.0, |e| e.omega);
-    times
-        .iter()
-        .map(move |&t| if t.is_nan() { std::f64::consts::FRAC_PI_2 / omega } else { t })
+/// The times at which the residual is measured. The normal velocity is
+/// `r0 + s r1` pointwise with `s = sin(omega t)`, so its values at `s = 0`
+/// and `s = 1` bound it at every time (by `3 max`); each of the two
+/// coefficient sets is also converged on its own.
+fn residual_times(field: &Field) -> Vec<f64> {
+    match field.spec.escape {
+        Some(e) if e.omega != 0.0 => vec![0.0, std::f64::consts::FRAC_PI_2 / e.omega],
+        _ => vec![0.0],
+    }
 }
 
 /// Initial term counts from the geometry: the series of disk `k` decays like
