@@ -71,6 +71,18 @@ fn scatter(n: usize, seed: u64, side: f64) -> Vec<Complex64> {
         .collect()
 }
 
+/// A world with the flow off and no obstacles, for swarm-only oracles.
+fn still_world(law: SwarmLaws) -> World<'static, Still> {
+    World {
+        flow: &Still,
+        obstacles: &[],
+        repellents: &[],
+        sinks: &[],
+        swarm: Some(law),
+        goal: None,
+    }
+}
+
 fn mean(x: &[f64]) -> f64 {
     x.iter().sum::<f64>() / x.len() as f64
 }
@@ -208,14 +220,7 @@ fn the_simulation_follows_one_partner_per_step() {
         std::ops::ControlFlow::Continue(())
     };
     // dt tiny so the agents barely move: the distances stay 1, 2, 4.
-    let world = World {
-        flow: &Still,
-        obstacles: &[],
-        repellents: &[],
-        sinks: &[],
-        swarm: Some(law),
-        goal: None,
-    };
+    let world = still_world(law);
     Simulation::new(world, config(1e-12, 30000), &starts)
         .unwrap()
         .run(&mut obs)
@@ -394,14 +399,7 @@ fn a_blow_up_is_caught_and_named() {
         },
         ..all_to_all()
     };
-    let world = World {
-        flow: &Still,
-        obstacles: &[],
-        repellents: &[],
-        sinks: &[],
-        swarm: Some(law),
-        goal: None,
-    };
+    let world = still_world(law);
     let err = match Simulation::new(world, config(3.0, 2000), &[c(0.0, 0.0), c(1.0, 0.0)])
         .unwrap()
         .run(&mut NoObserver)
