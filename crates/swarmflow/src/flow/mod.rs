@@ -111,6 +111,8 @@ pub struct Field {
     threshold_index: Option<DiskIndex>,
     /// `U e^{-i alpha}` (0 without a uniform flow), computed once.
     uniform_coef: Complex64,
+    /// Whether any obstacle has circulation or an escape vortex.
+    circulating: bool,
 }
 
 /// The value of a term's weight in the thresholded method, `s(r)`.
@@ -160,6 +162,7 @@ impl Field {
             )),
             _ => None,
         };
+        let circulating = spec.escape.is_some() || spec.obstacles.iter().any(|o| o.circulation != 0.0);
         let mut field = Field {
             spec,
             a2,
@@ -168,6 +171,7 @@ impl Field {
             speed_scale,
             threshold_index,
             uniform_coef: spec_uniform_coef,
+            circulating,
         };
         if matches!(field.spec.method, Method::Exact) && field.spec.obstacles.len() > 1 {
             field.exact = Some(exact::solve(&field)?);
@@ -217,11 +221,24 @@ impl Field {
     /// Circulation of obstacle `k` at time `t`: `C_k + K_k sin(omega t)`.
     #[inline]
     pub fn circulation(&self, k: usize, t: f64) -> f64 {
+        self.circulation_at(k, self.escape_factor(t))
+    }
+
+    /// Circulation of obstacle `k` for the escape factor `sin(omega t)`.
+    #[inline]
+    fn circulation_at(&self, k: usize, escape_factor: f64) -> f64 {
         let c = self.spec.obstacles[k].circulation;
         match self.spec.escape {
-            Some(e) => c + self.escape_amplitude[k] * (e.omega * t).sin(),
+            Some(_) => c + self.escape_amplitude[k] * escape_factor,
             None => c,
         }
+    }
+
+    /// The escape factor at `t`, once per evaluation; `None` when no
+    /// obstacle can circulate (then no vortex term is evaluated at all).
+    #[inline]
+    fn spin(&self, t: f64) -> Option<f64> {
+        self.circulating.then(|| self.escape_factor(t))
     }
 
     #[inline]
@@ -240,6 +257,7 @@ impl Field {
         for s in &f.sinks {
             d -= s.strength / (z - s.at);
         }
+        let spin = self.spin(t);
         match self.spec.method {
             Method::Thresholded { influence } => {
                 let near = self.threshold_index.as_ref().map_or(&[][..], |i| i.near(z));
@@ -254,9 +272,11 @@ impl Field {
                     let s = threshold_weight(r2.sqrt(), influence * o.radius);
                     if s > 0.0 {
                         let mut term = self.image_dw(z, o.center, self.a2[k]);
-                        let c = self.circulation(k, t);
-                        if c != 0.0 {
-                            term += I * c / (z - o.center);
+                        if let Some(e) = spin {
+                            let c = self.circulation_at(k, e);
+                            if c != 0.0 {
+                                term += I * c / (z - o.center);
+                            }
                         }
                         d += s * term;
                     }
@@ -265,9 +285,11 @@ impl Field {
             Method::Superposed | Method::Exact => {
                 for (k, o) in self.spec.obstacles.iter().enumerate() {
                     d += self.image_dw(z, o.center, self.a2[k]);
-                    let c = self.circulation(k, t);
-                    if c != 0.0 {
-                        d += I * c / (z - o.center);
+                    if let Some(e) = spin {
+                        let c = self.circulation_at(k, e);
+                        if c != 0.0 {
+                            d += I * c / (z - o.center);
+                        }
                     }
                 }
                 if let Some(c) = &self.exact {

@@ -6,6 +6,8 @@
 //! the full radius: about 40% fewer candidates): every agent within the
 //! search radius is found, in O(1) per agent at constant density.
 
+use std::ops::Range;
+
 /// Cells a query reaches on each side.
 const REACH: usize = 2;
 
@@ -138,6 +140,37 @@ impl NeighborGrid {
     /// The agents in cell order (slot to agent).
     pub fn order(&self) -> &[u32] {
         &self.index
+    }
+
+    /// Positions in cell order.
+    #[inline]
+    pub fn xs(&self) -> &[f64] {
+        &self.xs
+    }
+
+    /// Positions in cell order.
+    #[inline]
+    pub fn ys(&self) -> &[f64] {
+        &self.ys
+    }
+
+    /// The slots of the 5 x 5 cells around `(x, y)`, as one contiguous
+    /// range per row of cells (empty ranges past the grid's edge): every
+    /// agent within the search radius, and some farther.
+    #[inline]
+    pub fn rows(&self, x: f64, y: f64) -> [Range<usize>; 2 * REACH + 1] {
+        let (i, j) = self.cell_coords(x, y);
+        let j0 = j.saturating_sub(REACH);
+        let j1 = (j + REACH).min(self.ny - 1);
+        let i0 = i.saturating_sub(REACH);
+        let i1 = (i + REACH).min(self.nx - 1);
+        let mut rows = [0..0, 0..0, 0..0, 0..0, 0..0];
+        for (r, cj) in rows.iter_mut().zip(j0..=j1) {
+            // Cells i0..=i1 of a row are contiguous.
+            let row = cj * self.nx;
+            *r = self.start[row + i0] as usize..self.start[row + i1 + 1] as usize;
+        }
+        rows
     }
 
     /// Calls `f(j, xj, yj)` for every agent in the 5 x 5 cells around

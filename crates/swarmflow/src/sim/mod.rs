@@ -3,6 +3,7 @@
 pub mod config;
 pub mod grid;
 pub mod metrics;
+mod pass;
 pub mod rng;
 pub mod simulation;
 

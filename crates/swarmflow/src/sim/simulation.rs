@@ -20,11 +20,12 @@
 use super::config::{Goal, Integrator, SimConfig};
 use super::grid::NeighborGrid;
 use super::metrics::{DisjointSets, Metrics};
+use super::pass::{ChunkEvents, NO_PARTNER, Pass, Scratch};
 use super::rng::CounterRng;
 use crate::error::SimError;
 use crate::flow::{FlowField, Obstacle, Sink};
 use crate::geometry::DiskIndex;
-use crate::swarm::{Connectivity, Repellent, SwarmLaws, View, line_of_sight, neighbors, random_partner, switching};
+use crate::swarm::{Connectivity, Repellent, SwarmLaws, switching};
 use num_complex::Complex64;
 use rayon::prelude::*;
 use std::collections::BTreeSet;
@@ -33,7 +34,6 @@ use std::ops::ControlFlow;
 /// Agents per parallel task; fixed, so that chunked sums do not depend on
 /// the number of threads.
 const CHUNK: usize = 512;
-const NO_PARTNER: u32 = u32::MAX;
 
 /// Everything that acts on the agents.
 pub struct World<'a, F: FlowField + ?Sized> {
@@ -122,15 +122,6 @@ pub struct Outcome {
     pub y: Vec<f64>,
 }
 
-/// Per-chunk results of a velocity pass with events.
-#[derive(Default)]
-struct ChunkEvents {
-    min_pair: f64,
-    min_clearance: f64,
-    inside: Vec<u32>,
-    pairs: Vec<(u32, u32)>,
-}
-
 /// A simulation, ready to run.
 pub struct Simulation<'a, F: FlowField + ?Sized> {
     world: World<'a, F>,
@@ -160,167 +151,6 @@ struct Rk4Buffers {
     ay: Vec<f64>,
     kx: Vec<f64>,
     ky: Vec<f64>,
-}
-
-struct Pass<'p, F: FlowField + ?Sized> {
-    world: &'p World<'p, F>,
-    t: f64,
-    x: &'p [f64],
-    y: &'p [f64],
-    frozen: &'p [bool],
-    grid: &'p NeighborGrid,
-    index: &'p DiskIndex,
-    swarm_on: bool,
-    agent_radius: f64,
-}
-
-impl<'p, F: FlowField + ?Sized> Pass<'p, F> {
-    /// The velocity of agent `i`, and with `ev` the events of this state
-    /// (clearance, body collision, closest pair, close pairs), in one pass
-    /// over the candidate neighbours. `draw` chooses a random partner
-    /// (stage 1); otherwise `partner` is used as fixed.
-    #[inline]
-    fn agent(
-        &self,
-        slot: usize,
-        draw: Option<f64>,
-        partner: &mut u32,
-        buf: &mut Vec<(u32, f64)>,
-        mut ev: Option<&mut ChunkEvents>,
-    ) -> Complex64 {
-        let (i, x, y) = self.grid.slot(slot);
-        let i = i as usize;
-        let z = Complex64::new(x, y);
-        let near = self.index.near(z);
-        let obstacles = self.world.obstacles;
-        if let Some(ev) = ev.as_deref_mut() {
-            let mut inside = false;
-            for &k in near {
-                let o = &obstacles[k as usize];
-                let d2 = (z - o.center).norm_sqr();
-                let c = d2.sqrt() - o.body;
-                if c < ev.min_clearance {
-                    ev.min_clearance = c;
-                }
-                inside |= d2 < o.body * o.body;
-            }
-            if inside {
-                ev.inside.push(i as u32);
-            }
-        }
-        let frozen = self.frozen[i];
-        let mut v = Complex64::new(0.0, 0.0);
-        let mut v_flow = v;
-        if !frozen {
-            v_flow = self.world.flow.velocity(z, self.t);
-            v = v_flow;
-            for &k in near {
-                let k = k as usize;
-                if let Some(r) = &self.world.repellents[k] {
-                    let o = &obstacles[k];
-                    v += r.push(z, o.center, o.radius);
-                }
-            }
-        }
-        let laws = self.world.swarm.as_ref().filter(|_| !frozen && self.swarm_on);
-        let random = laws.is_some_and(|l| l.connectivity == Connectivity::Random);
-        // Stage 2-4 of RK4 with a fixed partner: no neighbour search.
-        let search = ev.is_some() || laws.is_some_and(|_| !random || draw.is_some());
-        if search {
-            let (range2, heading, los) = match laws {
-                Some(l) => (
-                    l.sensor_range * l.sensor_range,
-                    match l.view {
-                        View::Front => neighbors::heading(v_flow),
-                        View::All => None,
-                    },
-                    l.connectivity != Connectivity::All,
-                ),
-                None => (-1.0, None, false),
-            };
-            // The obstacles that can hide a neighbour in range: centre closer
-            // than a_k + range (exact, from the culled superset).
-            let mut hide = [0u32; 32];
-            let mut hiding = 0;
-            let mut overflow = false;
-            if los {
-                let range = range2.sqrt();
-                for &k in near {
-                    let o = &obstacles[k as usize];
-                    let reach = o.radius + range;
-                    if (z - o.center).norm_sqr() < reach * reach {
-                        if hiding < hide.len() {
-                            hide[hiding] = k;
-                            hiding += 1;
-                        } else {
-                            overflow = true;
-                        }
-                    }
-                }
-            }
-            let hiders: &[u32] = if overflow { near } else { &hide[..hiding] };
-            let los = los && !hiders.is_empty();
-            let visible = |zj: Complex64| -> bool {
-                neighbors::in_front(z, zj, heading)
-                    && !(los && line_of_sight::blocked(hiders.iter().map(|&k| &obstacles[k as usize]), z, zj))
-            };
-            let two_r2 = 4.0 * self.agent_radius * self.agent_radius;
-            let track = ev.is_some();
-            let mut best = f64::INFINITY;
-            let mut sum = Complex64::new(0.0, 0.0);
-            let mut pairs: Option<&mut Vec<(u32, u32)>> = ev.as_deref_mut().map(|e| &mut e.pairs);
-            if random {
-                buf.clear();
-            }
-            self.grid.for_each_candidate(z.re, z.im, |j, xj, yj| {
-                if j as usize == i {
-                    return;
-                }
-                let (dx, dy) = (xj - z.re, yj - z.im);
-                let d2 = dx * dx + dy * dy;
-                if track {
-                    if d2 < best {
-                        best = d2;
-                    }
-                    if (j as usize) > i
-                        && d2 < two_r2
-                        && let Some(p) = pairs.as_deref_mut()
-                    {
-                        p.push((i as u32, j));
-                    }
-                }
-                if d2 <= range2 {
-                    let zj = Complex64::new(xj, yj);
-                    if visible(zj) {
-                        if random {
-                            buf.push((j, d2.sqrt()));
-                        } else if let Some(l) = laws {
-                            sum += l.interaction.gazi_passino(z - zj);
-                        }
-                    }
-                }
-            });
-            if let Some(ev) = ev {
-                ev.min_pair = ev.min_pair.min(best.sqrt());
-            }
-            if random {
-                if let Some(u) = draw {
-                    buf.sort_unstable_by_key(|&(j, _)| j);
-                    *partner = random_partner::choose_with(buf, |c| c.1, u).map_or(NO_PARTNER, |m| buf[m].0);
-                }
-            } else {
-                v += sum;
-            }
-        }
-        if random
-            && let Some(l) = laws
-            && *partner != NO_PARTNER
-        {
-            let m = *partner as usize;
-            v += l.interaction.gazi_passino(z - Complex64::new(self.x[m], self.y[m]));
-        }
-        v
-    }
 }
 
 impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
@@ -472,17 +302,13 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
                     .zip(self.spartner.par_chunks_mut(CHUNK))
                     .enumerate()
                     .map(|(c, ((vx, vy), partner))| {
-                        let mut ev = ChunkEvents {
-                            min_pair: f64::INFINITY,
-                            min_clearance: f64::INFINITY,
-                            ..Default::default()
-                        };
-                        let mut buf = Vec::new();
+                        let mut ev = ChunkEvents::new();
+                        let mut scratch = Scratch::default();
                         for k in 0..vx.len() {
                             let slot = c * CHUNK + k;
                             let draw = random.then(|| rng.partner_draw(order[slot] as usize, step));
                             partner[k] = NO_PARTNER;
-                            let v = pass.agent(slot, draw, &mut partner[k], &mut buf, Some(&mut ev));
+                            let v = pass.agent(slot, draw, &mut partner[k], &mut scratch, Some(&mut ev));
                             vx[k] = v.re;
                             vy[k] = v.im;
                         }
@@ -647,11 +473,11 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
                 .zip(self.svy.par_chunks_mut(CHUNK))
                 .enumerate()
                 .for_each(|(ci, (kx, ky))| {
-                    let mut buf = Vec::new();
+                    let mut scratch = Scratch::default();
                     for k in 0..kx.len() {
                         let slot = ci * CHUNK + k;
                         let mut p = partners[order[slot] as usize];
-                        let v = pass.agent(slot, None, &mut p, &mut buf, None);
+                        let v = pass.agent(slot, None, &mut p, &mut scratch, None);
                         kx[k] = v.re;
                         ky[k] = v.im;
                     }

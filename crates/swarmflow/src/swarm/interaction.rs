@@ -29,7 +29,14 @@ impl Interaction {
     /// `g(y)` for `y = x_i - x_j`: the velocity agent `i` gets from `j`.
     #[inline]
     pub fn gazi_passino(&self, y: Complex64) -> Complex64 {
-        -y * (self.attraction - self.repulsion * (-y.norm_sqr() / self.spread).exp())
+        -y * self.weight(y.norm_sqr())
+    }
+
+    /// `k1 - k2 exp(-d^2 / k3)` for `d2 = |y|^2`, so that `g(y) = -y` times
+    /// it: positive beyond the equilibrium distance (attraction).
+    #[inline]
+    pub fn weight(&self, d2: f64) -> f64 {
+        self.attraction - self.repulsion * (-d2 / self.spread).exp()
     }
 
     /// The distance at which two agents are in equilibrium,

@@ -1,0 +1,531 @@
+//! The velocity pass: the velocity of one agent at one state, together with
+//! the events of that state (clearance, body hits, the closest pair, close
+//! pairs, the eq. 13 draw), from one look at its neighbourhood.
+//!
+//! An agent's neighbours are found in three tight loops over flat arrays,
+//! so that the common work is branch-free and no allocation happens once the
+//! scratch space has grown:
+//!
+//! 1. **scan**: every candidate of the grid (the 5 x 5 half-cells around the
+//!    agent, contiguous rows of the cell order); the closest pair and the
+//!    close pairs are taken here, and the candidates in range and in view
+//!    are kept, in candidate order;
+//! 2. **sight** (line of sight and random connectivity): the kept
+//!    neighbours hidden by an obstacle are dropped, tested only against the
+//!    obstacles that can hide anything in range, with a division-free
+//!    rejection for the common case;
+//! 3. **sum**: the Gazi-Passino terms of the neighbours left, added in
+//!    candidate order (the order the results are defined by, so that they do
+//!    not depend on the number of threads).
+
+use super::grid::NeighborGrid;
+use super::simulation::World;
+use crate::flow::FlowField;
+use crate::geometry::DiskIndex;
+use crate::swarm::{Connectivity, Interaction, View, neighbors, random_partner};
+use num_complex::Complex64;
+use std::ops::Range;
+use wide::f64x4;
+
+/// Lanes of the branch-free neighbour loop.
+const LANES: usize = 4;
+/// Hiders tested in lanes; more (rare) are tested one lane at a time.
+const MAX_LANE_HIDERS: usize = 8;
+
+/// No partner drawn (or none to draw).
+pub(super) const NO_PARTNER: u32 = u32::MAX;
+
+/// Per-task results of a velocity pass with events.
+#[derive(Default)]
+pub(super) struct ChunkEvents {
+    pub min_pair: f64,
+    pub min_clearance: f64,
+    pub inside: Vec<u32>,
+    pub pairs: Vec<(u32, u32)>,
+}
+
+impl ChunkEvents {
+    pub fn new() -> Self {
+        ChunkEvents {
+            min_pair: f64::INFINITY,
+            min_clearance: f64::INFINITY,
+            ..Default::default()
+        }
+    }
+}
+
+/// An obstacle that can hide a neighbour in range, seen from the agent.
+#[derive(Clone, Copy)]
+struct Hider {
+    /// Centre.
+    cx: f64,
+    cy: f64,
+    /// Centre minus the agent's position.
+    px: f64,
+    py: f64,
+    /// `a^2`.
+    a2: f64,
+    /// Whether the agent is inside the flow cylinder (then it sees no one).
+    inside: bool,
+}
+
+impl Hider {
+    /// Whether the segment from the agent to the neighbour at offset
+    /// `(dx, dy)`, `d2 = dx^2 + dy^2`, passes closer than `a` to the
+    /// centre: [`crate::swarm::line_of_sight::blocks`], with the same
+    /// arithmetic where it decides, and two shortcuts that cannot change the
+    /// answer (the centre behind the agent; the centre clearly farther than
+    /// `a` from the line).
+    #[inline]
+    fn blocks(&self, x: f64, y: f64, dx: f64, dy: f64, d2: f64) -> bool {
+        let s = self.px * dx + self.py * dy;
+        if s <= 0.0 {
+            // The closest point of the segment is the agent itself.
+            return self.inside;
+        }
+        let cross = self.px * dy - self.py * dx;
+        // The distance to the line bounds the distance to the segment from
+        // below; the margin covers the rounding of both formulas.
+        if cross * cross > self.a2 * d2 * (1.0 + 1e-9) {
+            return false;
+        }
+        let t = (s / d2).clamp(0.0, 1.0);
+        let ex = (x + dx * t) - self.cx;
+        let ey = (y + dy * t) - self.cy;
+        ex * ex + ey * ey < self.a2
+    }
+}
+
+/// A [`Hider`] in every lane.
+#[derive(Clone, Copy, Default)]
+struct HiderLanes {
+    cx: f64x4,
+    cy: f64x4,
+    px: f64x4,
+    py: f64x4,
+    a2: f64x4,
+    /// All bits set when the agent is inside.
+    inside: f64x4,
+}
+
+impl HiderLanes {
+    fn new(h: &Hider) -> Self {
+        HiderLanes {
+            cx: f64x4::splat(h.cx),
+            cy: f64x4::splat(h.cy),
+            px: f64x4::splat(h.px),
+            py: f64x4::splat(h.py),
+            a2: f64x4::splat(h.a2),
+            inside: if h.inside { f64x4::ZERO.simd_eq(f64x4::ZERO) } else { f64x4::ZERO },
+        }
+    }
+
+    /// [`Hider::blocks`] in four lanes (a mask), with the same arithmetic
+    /// where it decides.
+    #[inline]
+    fn blocks(&self, x: f64x4, y: f64x4, dx: f64x4, dy: f64x4, d2: f64x4) -> f64x4 {
+        let s = self.px * dx + self.py * dy;
+        let t = (s / d2).max(f64x4::ZERO).min(f64x4::ONE);
+        let ex = (x + dx * t) - self.cx;
+        let ey = (y + dy * t) - self.cy;
+        let near = (ex * ex + ey * ey).simd_lt(self.a2);
+        s.simd_le(f64x4::ZERO).select(self.inside, near)
+    }
+}
+
+/// `keep` with the lanes hidden by one of `hiders` cleared, one lane at a
+/// time (more hiders than [`MAX_LANE_HIDERS`]: obstacles packed tight).
+#[cold]
+fn lanes_hidden_by(hiders: &[Hider], x: f64, y: f64, dx: f64x4, dy: f64x4, d2: f64x4, keep: f64x4) -> f64x4 {
+    let (dx, dy, d2, mut k) = (dx.to_array(), dy.to_array(), d2.to_array(), keep.to_array());
+    for l in 0..LANES {
+        if hiders.iter().any(|h| h.blocks(x, y, dx[l], dy[l], d2[l])) {
+            k[l] = 0.0;
+        }
+    }
+    f64x4::new(k)
+}
+
+/// The state of [`Pass::sum`]'s loop: the agent, the laws in every lane,
+/// and the accumulators.
+struct Lanes<'h> {
+    x: f64,
+    y: f64,
+    xv: f64x4,
+    yv: f64x4,
+    /// The agent's slot (exact in f64 below 2^53).
+    slot: f64x4,
+    two_r2: f64x4,
+    range2: f64x4,
+    front: bool,
+    hx: f64x4,
+    hy: f64x4,
+    k1: f64x4,
+    k2: f64x4,
+    k3: f64x4,
+    hiders: &'h [HiderLanes],
+    extra_hiders: &'h [Hider],
+    best: f64x4,
+    close: f64x4,
+    sx: f64x4,
+    sy: f64x4,
+}
+
+impl Lanes<'_> {
+    /// Four candidates at positions `(px, py)`, in slots `k..k + 4`.
+    #[inline(always)]
+    fn group(&mut self, px: f64x4, py: f64x4, k: usize) {
+        let zero = f64x4::ZERO;
+        let dx = px - self.xv;
+        let dy = py - self.yv;
+        let d2 = dx * dx + dy * dy;
+        let kv = f64x4::splat(k as f64) + f64x4::new([0.0, 1.0, 2.0, 3.0]);
+        let other = kv.simd_ne(self.slot);
+        self.best = self.best.min(other.select(d2, f64x4::splat(f64::INFINITY)));
+        self.close |= other & d2.simd_lt(self.two_r2);
+        let mut keep = other & d2.simd_le(self.range2);
+        if self.front {
+            keep &= (dx * self.hx + dy * self.hy).simd_gt(zero);
+        }
+        if !keep.any() {
+            return;
+        }
+        for h in self.hiders {
+            keep &= !h.blocks(self.xv, self.yv, dx, dy, d2);
+        }
+        if !self.extra_hiders.is_empty() {
+            keep = lanes_hidden_by(self.extra_hiders, self.x, self.y, dx, dy, d2, keep);
+        }
+        // g(x_i - x_j) = (x_j - x_i) (k1 - k2 exp(-d^2 / k3)).
+        let w = self.k1 - self.k2 * ((-d2) / self.k3).exp();
+        self.sx += keep.select(dx * w, zero);
+        self.sy += keep.select(dy * w, zero);
+    }
+}
+
+/// Scratch space of one parallel task, reused from agent to agent.
+#[derive(Default)]
+pub(super) struct Scratch {
+    /// `hiders`, the first [`MAX_LANE_HIDERS`] of them in every lane.
+    lane_hiders: Vec<HiderLanes>,
+    /// Offsets `x_j - x_i` of the neighbours kept, in candidate order.
+    dx: Vec<f64>,
+    dy: Vec<f64>,
+    /// Their squared distances.
+    d2: Vec<f64>,
+    /// Their agent indices.
+    j: Vec<u32>,
+    hiders: Vec<Hider>,
+    /// The random partner's candidates `(agent, distance)`.
+    partners: Vec<(u32, f64)>,
+}
+
+impl Scratch {
+    /// Makes room for `n` neighbours (grows only).
+    fn room(&mut self, n: usize) {
+        if self.dx.len() < n {
+            self.dx.resize(n, 0.0);
+            self.dy.resize(n, 0.0);
+            self.d2.resize(n, 0.0);
+            self.j.resize(n, 0);
+        }
+    }
+}
+
+/// One velocity pass over a state.
+pub(super) struct Pass<'p, F: FlowField + ?Sized> {
+    pub world: &'p World<'p, F>,
+    pub t: f64,
+    /// Positions in agent order (for a fixed partner).
+    pub x: &'p [f64],
+    pub y: &'p [f64],
+    pub frozen: &'p [bool],
+    pub grid: &'p NeighborGrid,
+    pub index: &'p DiskIndex,
+    pub swarm_on: bool,
+    pub agent_radius: f64,
+}
+
+impl<F: FlowField + ?Sized> Pass<'_, F> {
+    /// The velocity of the agent in slot `slot` of the grid's cell order,
+    /// and with `ev` the events of this state. `draw` chooses a random
+    /// partner (stage 1); otherwise `partner` is used as fixed.
+    #[inline]
+    pub fn agent(&self, slot: usize, draw: Option<f64>, partner: &mut u32, s: &mut Scratch, mut ev: Option<&mut ChunkEvents>) -> Complex64 {
+        let (i, x, y) = self.grid.slot(slot);
+        let z = Complex64::new(x, y);
+        let near = self.index.near(z);
+        let obstacles = self.world.obstacles;
+        if let Some(ev) = ev.as_deref_mut() {
+            let mut inside = false;
+            for &k in near {
+                let o = &obstacles[k as usize];
+                let d2 = (z - o.center).norm_sqr();
+                let c = d2.sqrt() - o.body;
+                if c < ev.min_clearance {
+                    ev.min_clearance = c;
+                }
+                inside |= d2 < o.body * o.body;
+            }
+            if inside {
+                ev.inside.push(i);
+            }
+        }
+        let frozen = self.frozen[i as usize];
+        let mut v = Complex64::new(0.0, 0.0);
+        let mut v_flow = v;
+        if !frozen {
+            v_flow = self.world.flow.velocity(z, self.t);
+            v = v_flow;
+            for &k in near {
+                let k = k as usize;
+                if let Some(r) = &self.world.repellents[k] {
+                    let o = &obstacles[k];
+                    v += r.push(z, o.center, o.radius);
+                }
+            }
+        }
+        let laws = self.world.swarm.as_ref().filter(|_| !frozen && self.swarm_on);
+        let random = laws.is_some_and(|l| l.connectivity == Connectivity::Random);
+        // Stages 2-4 of RK4 with a fixed partner need no neighbour search.
+        let search = ev.is_some() || laws.is_some_and(|_| !random || draw.is_some());
+        if search {
+            let (range2, heading) = match laws {
+                Some(l) => (
+                    l.sensor_range * l.sensor_range,
+                    match l.view {
+                        View::Front => neighbors::heading(v_flow),
+                        View::All => None,
+                    },
+                ),
+                None => (-1.0, None),
+            };
+            s.hiders.clear();
+            if let Some(l) = laws.filter(|l| l.connectivity != Connectivity::All) {
+                self.find_hiders(near, x, y, l.sensor_range, &mut s.hiders);
+            }
+            if random {
+                let kept = self.scan(slot, i, x, y, range2, heading, s, ev);
+                let kept = self.sight(x, y, kept, s);
+                if let Some(u) = draw {
+                    s.partners.clear();
+                    s.partners.extend((0..kept).map(|m| (s.j[m], s.d2[m].sqrt())));
+                    s.partners.sort_unstable_by_key(|&(j, _)| j);
+                    let p = &s.partners;
+                    *partner = random_partner::choose_with(p, |c| c.1, u).map_or(NO_PARTNER, |m| p[m].0);
+                }
+            } else {
+                v += self.sum(slot, i, x, y, range2, heading, laws.map(|l| &l.interaction), s, ev);
+            }
+        }
+        if random
+            && let Some(l) = laws
+            && *partner != NO_PARTNER
+        {
+            let m = *partner as usize;
+            v += l.interaction.gazi_passino(z - Complex64::new(self.x[m], self.y[m]));
+        }
+        v
+    }
+
+    /// Loop 1: every candidate of the grid around slot `slot` (agent `i` at
+    /// `(x, y)`). Takes the closest pair and the close pairs into `ev`, and
+    /// keeps the candidates within `sqrt(range2)` and in front of `heading`
+    /// in `s`; returns how many.
+    #[inline]
+    fn scan(
+        &self,
+        slot: usize,
+        i: u32,
+        x: f64,
+        y: f64,
+        range2: f64,
+        heading: Option<Complex64>,
+        s: &mut Scratch,
+        ev: Option<&mut ChunkEvents>,
+    ) -> usize {
+        let grid = self.grid;
+        let rows = grid.rows(x, y);
+        s.room(rows.iter().map(|r| r.len()).sum());
+        let (front, hx, hy) = match heading {
+            Some(h) => (true, h.re, h.im),
+            None => (false, 0.0, 0.0),
+        };
+        let two_r2 = 4.0 * self.agent_radius * self.agent_radius;
+        let (xs, ys, index) = (grid.xs(), grid.ys(), grid.order());
+        let mut best = f64::INFINITY;
+        let mut close = false;
+        let mut m = 0;
+        for r in &rows {
+            for k in r.clone() {
+                let (dx, dy) = (xs[k] - x, ys[k] - y);
+                let d2 = dx * dx + dy * dy;
+                let other = k != slot;
+                let d2o = if other { d2 } else { f64::INFINITY };
+                best = if d2o < best { d2o } else { best };
+                close |= d2o < two_r2;
+                let keep = other & (d2 <= range2) & (!front | (dx * hx + dy * hy > 0.0));
+                s.dx[m] = dx;
+                s.dy[m] = dy;
+                s.d2[m] = d2;
+                s.j[m] = index[k];
+                m += keep as usize;
+            }
+        }
+        if let Some(ev) = ev {
+            ev.min_pair = ev.min_pair.min(best.sqrt());
+            if close {
+                self.close_pairs(i, x, y, &rows, ev);
+            }
+        }
+        m
+    }
+
+    /// The obstacles that can hide a neighbour within `range` of `(x, y)`:
+    /// those whose centre is closer than `a_k + range`.
+    #[inline]
+    fn find_hiders(&self, near: &[u32], x: f64, y: f64, range: f64, hiders: &mut Vec<Hider>) {
+        for &k in near {
+            let o = &self.world.obstacles[k as usize];
+            let (px, py) = (o.center.re - x, o.center.im - y);
+            let pp = px * px + py * py;
+            let reach = o.radius + range;
+            if pp < reach * reach {
+                let a2 = o.radius * o.radius;
+                hiders.push(Hider {
+                    cx: o.center.re,
+                    cy: o.center.im,
+                    px,
+                    py,
+                    a2,
+                    inside: pp < a2,
+                });
+            }
+        }
+    }
+
+    /// Loop 2 (random connectivity): drops the first `kept` neighbours in
+    /// `s` that one of `s.hiders` hides from `(x, y)` (paper section 5.2),
+    /// keeping the order; returns how many are left.
+    #[inline]
+    fn sight(&self, x: f64, y: f64, kept: usize, s: &mut Scratch) -> usize {
+        if s.hiders.is_empty() {
+            return kept;
+        }
+        let mut m = 0;
+        for n in 0..kept {
+            let (dx, dy, d2) = (s.dx[n], s.dy[n], s.d2[n]);
+            let hidden = s.hiders.iter().any(|h| h.blocks(x, y, dx, dy, d2));
+            s.dx[m] = dx;
+            s.dy[m] = dy;
+            s.d2[m] = d2;
+            s.j[m] = s.j[n];
+            m += !hidden as usize;
+        }
+        m
+    }
+
+    /// All connectivities but random: the Gazi-Passino sum over the
+    /// neighbours of the agent in slot `slot` (agent `i` at `(x, y)`) within
+    /// `sqrt(range2)`, in front of `heading` and not hidden by one of
+    /// `s.hiders`, with the events of the state into `ev`; 0 without `g`.
+    ///
+    /// Branch-free over the candidates, four lanes at a time, straight from
+    /// the grid's rows (the lanes past a row's end hold NaN, which every
+    /// comparison rejects, and the agent's own lane is masked by its slot).
+    /// Every lane computes every test, and the sum is of lane partial sums
+    /// in a fixed order.
+    #[inline]
+    fn sum(
+        &self,
+        slot: usize,
+        i: u32,
+        x: f64,
+        y: f64,
+        range2: f64,
+        heading: Option<Complex64>,
+        g: Option<&Interaction>,
+        s: &mut Scratch,
+        ev: Option<&mut ChunkEvents>,
+    ) -> Complex64 {
+        let grid = self.grid;
+        let (xs, ys) = (grid.xs(), grid.ys());
+        s.lane_hiders.clear();
+        s.lane_hiders.extend(s.hiders.iter().take(MAX_LANE_HIDERS).map(HiderLanes::new));
+        let zero = f64x4::ZERO;
+        let (hx, hy) = heading.map_or((zero, zero), |h| (f64x4::splat(h.re), f64x4::splat(h.im)));
+        let (k1, k2, k3) = g.map_or((zero, zero, f64x4::ONE), |g| {
+            (f64x4::splat(g.attraction), f64x4::splat(g.repulsion), f64x4::splat(g.spread))
+        });
+        let mut lanes = Lanes {
+            x,
+            y,
+            xv: f64x4::splat(x),
+            yv: f64x4::splat(y),
+            slot: f64x4::splat(slot as f64),
+            two_r2: f64x4::splat(4.0 * self.agent_radius * self.agent_radius),
+            range2: f64x4::splat(if g.is_some() { range2 } else { -1.0 }),
+            front: heading.is_some(),
+            hx,
+            hy,
+            k1,
+            k2,
+            k3,
+            hiders: &s.lane_hiders,
+            extra_hiders: s.hiders.get(MAX_LANE_HIDERS..).unwrap_or(&[]),
+            best: f64x4::splat(f64::INFINITY),
+            close: zero,
+            sx: zero,
+            sy: zero,
+        };
+        let rows = grid.rows(x, y);
+        for r in &rows {
+            let mut k = r.start;
+            while k + LANES <= r.end {
+                let px = f64x4::new([xs[k], xs[k + 1], xs[k + 2], xs[k + 3]]);
+                let py = f64x4::new([ys[k], ys[k + 1], ys[k + 2], ys[k + 3]]);
+                lanes.group(px, py, k);
+                k += LANES;
+            }
+            if k < r.end {
+                let (mut px, mut py) = ([f64::NAN; LANES], [f64::NAN; LANES]);
+                // At most three: a loop, not a call to memcpy.
+                #[allow(clippy::manual_memcpy)]
+                for l in 0..r.end - k {
+                    px[l] = xs[k + l];
+                    py[l] = ys[k + l];
+                }
+                lanes.group(f64x4::new(px), f64x4::new(py), k);
+            }
+        }
+        if let Some(ev) = ev {
+            let b = lanes.best.to_array();
+            ev.min_pair = ev.min_pair.min(b[0].min(b[1]).min(b[2].min(b[3])).sqrt());
+            if lanes.close.any() {
+                self.close_pairs(i, x, y, &rows, ev);
+            }
+        }
+        if g.is_none() {
+            return Complex64::new(0.0, 0.0);
+        }
+        let (a, b) = (lanes.sx.to_array(), lanes.sy.to_array());
+        Complex64::new((a[0] + a[1]) + (a[2] + a[3]), (b[0] + b[1]) + (b[2] + b[3]))
+    }
+
+    /// The pairs `(i, j)`, `j > i`, closer than twice the agent radius
+    /// (rare: a second look at the candidates, in candidate order).
+    #[cold]
+    fn close_pairs(&self, i: u32, x: f64, y: f64, rows: &[Range<usize>], ev: &mut ChunkEvents) {
+        let two_r2 = 4.0 * self.agent_radius * self.agent_radius;
+        let (xs, ys, index) = (self.grid.xs(), self.grid.ys(), self.grid.order());
+        for r in rows {
+            for k in r.clone() {
+                let (dx, dy) = (xs[k] - x, ys[k] - y);
+                let j = index[k];
+                if j > i && dx * dx + dy * dy < two_r2 {
+                    ev.pairs.push((i, j));
+                }
+            }
+        }
+    }
+}
