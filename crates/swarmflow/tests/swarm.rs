@@ -409,3 +409,112 @@ fn a_blow_up_is_caught_and_named() {
     };
     assert!(err.contains("agent 0") && err.contains("dt"), "{err}");
 }
+
+/// MODEL.md section 5 written out the slow way: every pair, every obstacle.
+fn brute_force_velocity(field: &Field, obstacles: &[Obstacle], repellents: &[Option<Repellent>], law: &SwarmLaws, z: &[Complex64], i: usize) -> (Complex64, f64) {
+    use swarmflow::swarm::{line_of_sight, neighbors};
+    let zi = z[i];
+    let flow = field.velocity(zi, 0.0);
+    let mut v = flow;
+    for (o, r) in obstacles.iter().zip(repellents) {
+        if let Some(r) = r {
+            v += r.push(zi, o.center, o.radius);
+        }
+    }
+    let heading = match law.view {
+        View::Front => neighbors::heading(flow),
+        View::All => None,
+    };
+    let mut scale = v.norm();
+    for (j, &zj) in z.iter().enumerate() {
+        let d = (zj - zi).norm();
+        if j == i || d > law.sensor_range || !neighbors::in_front(zi, zj, heading) {
+            continue;
+        }
+        if law.connectivity != Connectivity::All && line_of_sight::blocked(obstacles, zi, zj) {
+            continue;
+        }
+        let g = law.interaction.gazi_passino(zi - zj);
+        scale += g.norm();
+        v += g;
+    }
+    (v, scale)
+}
+
+/// The velocity pass (grid, culled obstacles, four lanes) against the
+/// brute-force model for both views, both deterministic connectivities,
+/// finite and unlimited range; and its events against brute force.
+#[test]
+fn the_velocity_pass_matches_brute_force() {
+    let obstacles: Vec<Obstacle> = (0..9)
+        .map(|k| Obstacle::new(c(-9.0 + 9.0 * (k % 3) as f64, -9.0 + 9.0 * (k / 3) as f64), 1.2 + 0.1 * k as f64))
+        .collect();
+    let repellents: Vec<Option<Repellent>> = (0..obstacles.len())
+        .map(|k| {
+            (k % 2 == 0).then_some(Repellent {
+                strength: 5.0,
+                width: 1.0,
+                reach: 1.5,
+            })
+        })
+        .collect();
+    let field = uniform_field(obstacles.clone(), 0.3);
+    // A loose field and a tight clump, so that some pairs are close.
+    let mut starts: Vec<Complex64> = scatter(700, 11, 28.0).into_iter().filter(|z| field.in_domain(*z)).collect();
+    starts.extend(scatter(60, 12, 1.5).into_iter().map(|z| z + c(4.5, 4.5)));
+    let agent_radius = 0.03;
+    for (range, view, connectivity) in [
+        (3.0, View::Front, Connectivity::LineOfSight),
+        (3.0, View::All, Connectivity::LineOfSight),
+        (3.0, View::Front, Connectivity::All),
+        (2.2, View::All, Connectivity::All),
+        (f64::INFINITY, View::Front, Connectivity::LineOfSight),
+        (f64::INFINITY, View::All, Connectivity::All),
+    ] {
+        let law = SwarmLaws {
+            sensor_range: range,
+            view,
+            connectivity,
+            ..all_to_all()
+        };
+        let world = World {
+            flow: &field,
+            obstacles: &obstacles,
+            repellents: &repellents,
+            sinks: &[],
+            swarm: Some(law),
+            goal: None,
+        };
+        let mut cfg = config(0.01, 0);
+        cfg.agent_radius = agent_radius;
+        let mut v0: Vec<Complex64> = Vec::new();
+        let mut obs = |f: &Frame| {
+            v0 = f.vx.iter().zip(f.vy).map(|(&x, &y)| c(x, y)).collect();
+            std::ops::ControlFlow::Continue(())
+        };
+        let out = Simulation::new(world, cfg, &starts).unwrap().run(&mut obs).unwrap();
+        for i in 0..starts.len() {
+            let (want, scale) = brute_force_velocity(&field, &obstacles, &repellents, &law, &starts, i);
+            let err = (v0[i] - want).norm();
+            assert!(
+                err <= 1e-12 * (1.0 + scale),
+                "{range} {view:?} {connectivity:?}: agent {i} got {} want {want} (error {err:e})",
+                v0[i]
+            );
+        }
+        let n = starts.len();
+        let mut min_pair = f64::INFINITY;
+        let mut close = 0;
+        for i in 0..n {
+            for j in i + 1..n {
+                let d = (starts[i] - starts[j]).norm();
+                min_pair = min_pair.min(d);
+                close += usize::from(d < 2.0 * agent_radius);
+            }
+        }
+        assert!(close > 0, "the clump should give close pairs");
+        let m = &out.metrics;
+        assert!((m.min_agent_distance.unwrap() - min_pair).abs() <= 1e-12, "{:?} vs {min_pair}", m.min_agent_distance);
+        assert_eq!(m.agent_agent_collisions, close);
+    }
+}
