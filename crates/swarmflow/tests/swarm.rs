@@ -411,7 +411,14 @@ fn a_blow_up_is_caught_and_named() {
 }
 
 /// MODEL.md section 5 written out the slow way: every pair, every obstacle.
-fn brute_force_velocity(field: &Field, obstacles: &[Obstacle], repellents: &[Option<Repellent>], law: &SwarmLaws, z: &[Complex64], i: usize) -> (Complex64, f64) {
+fn brute_force_velocity(
+    field: &Field,
+    obstacles: &[Obstacle],
+    repellents: &[Option<Repellent>],
+    law: &SwarmLaws,
+    z: &[Complex64],
+    i: usize,
+) -> (Complex64, f64) {
     use swarmflow::swarm::{line_of_sight, neighbors};
     let zi = z[i];
     let flow = field.velocity(zi, 0.0);
@@ -514,7 +521,11 @@ fn the_velocity_pass_matches_brute_force() {
         }
         assert!(close > 0, "the clump should give close pairs");
         let m = &out.metrics;
-        assert!((m.min_agent_distance.unwrap() - min_pair).abs() <= 1e-12, "{:?} vs {min_pair}", m.min_agent_distance);
+        assert!(
+            (m.min_agent_distance.unwrap() - min_pair).abs() <= 1e-12,
+            "{:?} vs {min_pair}",
+            m.min_agent_distance
+        );
         assert_eq!(m.agent_agent_collisions, close);
     }
 }

@@ -6,6 +6,7 @@
 //! the full radius: about 40% fewer candidates): every agent within the
 //! search radius is found, in O(1) per agent at constant density.
 
+use super::metrics::DisjointSets;
 use std::ops::Range;
 
 /// Cells a query reaches on each side.
@@ -30,6 +31,8 @@ pub struct NeighborGrid {
     pub(crate) xs: Vec<f64>,
     /// Positions in cell order.
     pub(crate) ys: Vec<f64>,
+    /// Slot of each agent (the inverse of `index`).
+    slot_of: Vec<u32>,
     cell_of: Vec<u32>,
     fill: Vec<u32>,
 }
@@ -95,6 +98,7 @@ impl NeighborGrid {
             self.start[k] += self.start[k - 1];
         }
         self.index.resize(n, 0);
+        self.slot_of.resize(n, 0);
         self.xs.resize(n, 0.0);
         self.ys.resize(n, 0.0);
         // Scatter in index order: each cell lists its agents in increasing index.
@@ -105,6 +109,7 @@ impl NeighborGrid {
             let slot = self.fill[c] as usize;
             self.fill[c] += 1;
             self.index[slot] = i as u32;
+            self.slot_of[i] = slot as u32;
             self.xs[slot] = xs[i];
             self.ys[slot] = ys[i];
         }
@@ -142,6 +147,11 @@ impl NeighborGrid {
         &self.index
     }
 
+    /// The slot of each agent (agent to slot).
+    pub fn slots(&self) -> &[u32] {
+        &self.slot_of
+    }
+
     /// Positions in cell order.
     #[inline]
     pub fn xs(&self) -> &[f64] {
@@ -171,6 +181,71 @@ impl NeighborGrid {
             *r = self.start[row + i0] as usize..self.start[row + i1 + 1] as usize;
         }
         rows
+    }
+
+    /// The number of connected components of the graph that links agents
+    /// at most `range` apart, for a grid built with a search radius of at
+    /// least `range`.
+    ///
+    /// When a cell's diagonal is within `range` (the usual half-range
+    /// cells), the agents of a cell are all linked, so the sets are of
+    /// cells: two neighbouring cells are joined by the first linked pair
+    /// found, and not looked at once they are in one set.
+    pub fn components(&self, range: f64) -> usize {
+        let n = self.index.len();
+        if n == 0 {
+            return 0;
+        }
+        let r2 = range * range;
+        let linked = |a: usize, b: usize| {
+            let (dx, dy) = (self.xs[a] - self.xs[b], self.ys[a] - self.ys[b]);
+            dx * dx + dy * dy <= r2
+        };
+        if !(self.cell * std::f64::consts::SQRT_2 <= range) {
+            // Agent by agent, in cell order.
+            let mut sets = DisjointSets::new(n);
+            for a in 0..n {
+                for r in self.rows(self.xs[a], self.ys[a]) {
+                    for b in r.filter(|&b| b > a) {
+                        if linked(a, b) {
+                            sets.union(a as u32, b as u32);
+                        }
+                    }
+                }
+            }
+            return sets.count();
+        }
+        let cells = self.nx * self.ny;
+        let mut sets = DisjointSets::new(cells);
+        let cell = |c: usize| self.start[c] as usize..self.start[c + 1] as usize;
+        for c in 0..cells {
+            let here = cell(c);
+            if here.is_empty() {
+                continue;
+            }
+            let (ci, cj) = (c % self.nx, c / self.nx);
+            // The stencil's cells after this one (the rest see it from theirs).
+            for dj in 0..=REACH {
+                let j = cj + dj;
+                if j >= self.ny {
+                    break;
+                }
+                let i0 = if dj == 0 { ci + 1 } else { ci.saturating_sub(REACH) };
+                for i in i0..=(ci + REACH).min(self.nx - 1) {
+                    let d = j * self.nx + i;
+                    let there = cell(d);
+                    if there.is_empty() || sets.find(c as u32) == sets.find(d as u32) {
+                        continue;
+                    }
+                    if here.clone().any(|a| there.clone().any(|b| linked(a, b))) {
+                        sets.union(c as u32, d as u32);
+                    }
+                }
+            }
+        }
+        (0..cells)
+            .filter(|&c| !cell(c).is_empty() && sets.find(c as u32) == c as u32)
+            .count()
     }
 
     /// Calls `f(j, xj, yj)` for every agent in the 5 x 5 cells around
@@ -221,6 +296,38 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn components_match_brute_force() {
+        let mut s = 99u64;
+        let mut r = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        // Dense and sparse fields, and a few far-flung agents that make the
+        // grid coarsen its cells (the agent-by-agent path).
+        for &(n, side, range, outliers) in &[(400, 30.0, 1.5, 0), (400, 60.0, 2.0, 0), (300, 20.0, 1.0, 3), (50, 10.0, 0.8, 0)] {
+            let mut xs: Vec<f64> = (0..n).map(|_| side * r()).collect();
+            let mut ys: Vec<f64> = (0..n).map(|_| side * r()).collect();
+            for k in 0..outliers {
+                xs.push(1e5 * (k + 1) as f64);
+                ys.push(-3e4 * k as f64);
+            }
+            let m = xs.len();
+            let mut sets = DisjointSets::new(m);
+            for i in 0..m {
+                for j in i + 1..m {
+                    if (xs[i] - xs[j]).powi(2) + (ys[i] - ys[j]).powi(2) <= range * range {
+                        sets.union(i as u32, j as u32);
+                    }
+                }
+            }
+            let want = sets.count();
+            let mut g = NeighborGrid::default();
+            g.build(&xs, &ys, range);
+            assert_eq!(g.components(range), want, "n {n} side {side} range {range} outliers {outliers}");
         }
     }
 }

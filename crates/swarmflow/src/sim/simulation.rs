@@ -19,7 +19,7 @@
 
 use super::config::{Goal, Integrator, SimConfig};
 use super::grid::NeighborGrid;
-use super::metrics::{DisjointSets, Metrics};
+use super::metrics::Metrics;
 use super::pass::{ChunkEvents, NO_PARTNER, Pass, Scratch};
 use super::rng::CounterRng;
 use crate::error::SimError;
@@ -256,7 +256,8 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
             let t = step as f64 * cfg.dt;
             last_step = step;
             // 1. Arrivals.
-            for i in 0..n {
+            let arriving = self.world.goal.is_some() || self.world.sinks.iter().any(|s| s.capture > 0.0);
+            for i in (0..n).filter(|_| arriving) {
                 if arrival[i].is_some() && (self.frozen[i] || self.world.goal.is_none()) {
                     continue;
                 }
@@ -315,10 +316,11 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
                         ev
                     })
                     .collect();
-                for (k, &i) in order.iter().enumerate() {
-                    self.vx[i as usize] = self.svx[k];
-                    self.vy[i as usize] = self.svy[k];
-                    self.partner[i as usize] = self.spartner[k];
+                let (svx, svy, spartner) = (&self.svx, &self.svy, &self.spartner);
+                gather(self.grid.slots(), &mut self.vx, svx);
+                gather(self.grid.slots(), &mut self.vy, svy);
+                if random {
+                    gather(self.grid.slots(), &mut self.partner, spartner);
                 }
                 chunks
             };
@@ -482,10 +484,8 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
                         ky[k] = v.im;
                     }
                 });
-            for (k, &i) in order.iter().enumerate() {
-                rk.kx[i as usize] = self.svx[k];
-                rk.ky[i as usize] = self.svy[k];
-            }
+            gather(self.grid.slots(), &mut rk.kx, &self.svx);
+            gather(self.grid.slots(), &mut rk.ky, &self.svy);
             if let Some(i) = (0..n).find(|&i| !(rk.kx[i].is_finite() && rk.ky[i].is_finite())) {
                 self.rk = Some(rk);
                 return Err(self.non_finite(i, step, t, stage + 2));
@@ -505,7 +505,9 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
 
     fn check_finite(&self, step: u64, t: f64) -> Result<(), SimError> {
         match (0..self.x.len())
-            .find(|&i| !(self.vx[i].is_finite() && self.vy[i].is_finite() && self.x[i].is_finite() && self.y[i].is_finite()))
+            .into_par_iter()
+            .with_min_len(CHUNK)
+            .find_first(|&i| !(self.vx[i].is_finite() && self.vy[i].is_finite() && self.x[i].is_finite() && self.y[i].is_finite()))
         {
             Some(i) => Err(self.non_finite(i, step, t, 1)),
             None => Ok(()),
@@ -588,21 +590,16 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
             return 1;
         }
         self.grid.build(&self.x, &self.y, range);
-        let mut sets = DisjointSets::new(n);
-        let r2 = range * range;
-        for i in 0..n {
-            let (xi, yi) = (self.x[i], self.y[i]);
-            let grid = &self.grid;
-            let mut links: Vec<u32> = Vec::new();
-            grid.for_each_candidate(xi, yi, |j, xj, yj| {
-                if (j as usize) > i && (xj - xi).powi(2) + (yj - yi).powi(2) <= r2 {
-                    links.push(j);
-                }
-            });
-            for j in links {
-                sets.union(i as u32, j);
-            }
-        }
-        sets.count()
+        self.grid.components(range)
     }
+}
+
+/// `out[i] = from[slot[i]]` for every agent `i`, in parallel: results in
+/// cell order back to agent order.
+fn gather<T: Copy + Send + Sync>(slot: &[u32], out: &mut [T], from: &[T]) {
+    out.par_chunks_mut(CHUNK).zip(slot.par_chunks(CHUNK)).for_each(|(out, slot)| {
+        for (o, &k) in out.iter_mut().zip(slot) {
+            *o = from[k as usize];
+        }
+    });
 }
