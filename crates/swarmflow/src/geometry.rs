@@ -200,7 +200,8 @@ impl DiskIndex {
         if !(fi >= 0.0 && fj >= 0.0) || fi >= self.nx as f64 || fj >= self.ny as f64 {
             return &[];
         }
-        let c = fj as usize * self.nx + fi as usize;
+        // Through i64: one instruction (f64 to u64 is several); both are >= 0.
+        let c = fj as i64 as usize * self.nx + fi as i64 as usize;
         &self.items[self.start[c] as usize..self.start[c + 1] as usize]
     }
 

@@ -9,6 +9,10 @@
 use super::metrics::DisjointSets;
 use std::ops::Range;
 
+/// NaN entries after the positions, so that a query can read a whole group
+/// of lanes from any slot.
+pub const PAD: usize = 4;
+
 /// Cells a query reaches on each side.
 const REACH: usize = 2;
 
@@ -99,8 +103,11 @@ impl NeighborGrid {
         }
         self.index.resize(n, 0);
         self.slot_of.resize(n, 0);
-        self.xs.resize(n, 0.0);
-        self.ys.resize(n, 0.0);
+        // NaN past the end, so that a query may read whole lane groups.
+        self.xs.clear();
+        self.ys.clear();
+        self.xs.resize(n + PAD, f64::NAN);
+        self.ys.resize(n + PAD, f64::NAN);
         // Scatter in index order: each cell lists its agents in increasing index.
         self.fill.clear();
         self.fill.extend_from_slice(&self.start[..nx * ny]);
@@ -119,8 +126,10 @@ impl NeighborGrid {
     fn cell_coords(&self, x: f64, y: f64) -> (usize, usize) {
         let fi = ((x - self.min_x) * self.inv_cell).max(0.0);
         let fj = ((y - self.min_y) * self.inv_cell).max(0.0);
-        let i = if fi.is_finite() { (fi as usize).min(self.nx - 1) } else { 0 };
-        let j = if fj.is_finite() { (fj as usize).min(self.ny - 1) } else { 0 };
+        // Through i64 (one instruction; f64 to u64 is several): both are
+        // >= 0, and the cast saturates at infinity.
+        let i = (fi as i64 as usize).min(self.nx - 1);
+        let j = (fj as i64 as usize).min(self.ny - 1);
         (i, j)
     }
 
@@ -155,12 +164,24 @@ impl NeighborGrid {
     /// Positions in cell order.
     #[inline]
     pub fn xs(&self) -> &[f64] {
-        &self.xs
+        &self.xs[..self.index.len()]
     }
 
     /// Positions in cell order.
     #[inline]
     pub fn ys(&self) -> &[f64] {
+        &self.ys[..self.index.len()]
+    }
+
+    /// Positions in cell order, followed by [`PAD`] NaN.
+    #[inline]
+    pub fn padded_xs(&self) -> &[f64] {
+        &self.xs
+    }
+
+    /// Positions in cell order, followed by [`PAD`] NaN.
+    #[inline]
+    pub fn padded_ys(&self) -> &[f64] {
         &self.ys
     }
 

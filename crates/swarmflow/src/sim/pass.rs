@@ -2,21 +2,25 @@
 //! the events of that state (clearance, body hits, the closest pair, close
 //! pairs, the eq. 13 draw), from one look at its neighbourhood.
 //!
-//! An agent's neighbours are found in three tight loops over flat arrays,
-//! so that the common work is branch-free and no allocation happens once the
-//! scratch space has grown:
+//! An agent's neighbours are found in two tight loops over flat arrays, so
+//! that the common work is branch-free, runs four `f64` lanes at a time, and
+//! allocates nothing once the scratch space has grown:
 //!
-//! 1. **scan**: every candidate of the grid (the 5 x 5 half-cells around the
-//!    agent, contiguous rows of the cell order); the closest pair and the
-//!    close pairs are taken here, and the candidates in range and in view
-//!    are kept, in candidate order;
-//! 2. **sight** (line of sight and random connectivity): the kept
-//!    neighbours hidden by an obstacle are dropped, tested only against the
-//!    obstacles that can hide anything in range, with a division-free
-//!    rejection for the common case;
-//! 3. **sum**: the Gazi-Passino terms of the neighbours left, added in
-//!    candidate order (the order the results are defined by, so that they do
-//!    not depend on the number of threads).
+//! 1. **scan**: every candidate of the grid (the 5 x 5 half-cells around
+//!    the agent: five contiguous rows of the cell order, read in whole lane
+//!    groups, the lanes past a row's end masked). The closest pair
+//!    and the close pairs are taken here, and the candidates in range and in
+//!    view are kept, in candidate order;
+//! 2. **sum** over the kept neighbours: those that an obstacle hides are
+//!    masked (line of sight, tested only against the obstacles that can hide
+//!    anything in range, with the arithmetic of
+//!    [`crate::swarm::line_of_sight::blocks`]), and the Gazi-Passino terms
+//!    of the rest are added as four lane sums, combined in a fixed order.
+//!
+//! Random connectivity takes the kept list instead, drops the hidden ones
+//! one by one and draws its partner from what is left (paper eq. 13).
+//! Every order involved is the grid's, which depends only on the state, so
+//! results do not depend on the number of threads.
 
 use super::grid::NeighborGrid;
 use super::simulation::World;
@@ -96,6 +100,13 @@ impl Hider {
     }
 }
 
+/// Four values from a slice of four.
+#[inline(always)]
+fn lanes(v: &[f64]) -> f64x4 {
+    let a: [f64; LANES] = v.try_into().expect("four lanes");
+    f64x4::new(a)
+}
+
 /// A [`Hider`] in every lane.
 #[derive(Clone, Copy, Default)]
 struct HiderLanes {
@@ -146,88 +157,33 @@ fn lanes_hidden_by(hiders: &[Hider], x: f64, y: f64, dx: f64x4, dy: f64x4, d2: f
     f64x4::new(k)
 }
 
-/// The state of [`Pass::sum`]'s loop: the agent, the laws in every lane,
-/// and the accumulators.
-struct Lanes<'h> {
-    x: f64,
-    y: f64,
-    xv: f64x4,
-    yv: f64x4,
-    /// The agent's slot (exact in f64 below 2^53).
-    slot: f64x4,
-    two_r2: f64x4,
-    range2: f64x4,
-    front: bool,
-    hx: f64x4,
-    hy: f64x4,
-    k1: f64x4,
-    k2: f64x4,
-    k3: f64x4,
-    hiders: &'h [HiderLanes],
-    extra_hiders: &'h [Hider],
-    best: f64x4,
-    close: f64x4,
-    sx: f64x4,
-    sy: f64x4,
-}
-
-impl Lanes<'_> {
-    /// Four candidates at positions `(px, py)`, in slots `k..k + 4`.
-    #[inline(always)]
-    fn group(&mut self, px: f64x4, py: f64x4, k: usize) {
-        let zero = f64x4::ZERO;
-        let dx = px - self.xv;
-        let dy = py - self.yv;
-        let d2 = dx * dx + dy * dy;
-        let kv = f64x4::splat(k as f64) + f64x4::new([0.0, 1.0, 2.0, 3.0]);
-        let other = kv.simd_ne(self.slot);
-        self.best = self.best.min(other.select(d2, f64x4::splat(f64::INFINITY)));
-        self.close |= other & d2.simd_lt(self.two_r2);
-        let mut keep = other & d2.simd_le(self.range2);
-        if self.front {
-            keep &= (dx * self.hx + dy * self.hy).simd_gt(zero);
-        }
-        if !keep.any() {
-            return;
-        }
-        for h in self.hiders {
-            keep &= !h.blocks(self.xv, self.yv, dx, dy, d2);
-        }
-        if !self.extra_hiders.is_empty() {
-            keep = lanes_hidden_by(self.extra_hiders, self.x, self.y, dx, dy, d2, keep);
-        }
-        // g(x_i - x_j) = (x_j - x_i) (k1 - k2 exp(-d^2 / k3)).
-        let w = self.k1 - self.k2 * ((-d2) / self.k3).exp();
-        self.sx += keep.select(dx * w, zero);
-        self.sy += keep.select(dy * w, zero);
-    }
-}
-
 /// Scratch space of one parallel task, reused from agent to agent.
 #[derive(Default)]
 pub(super) struct Scratch {
-    /// `hiders`, the first [`MAX_LANE_HIDERS`] of them in every lane.
-    lane_hiders: Vec<HiderLanes>,
-    /// Offsets `x_j - x_i` of the neighbours kept, in candidate order.
+    /// Offsets `x_j - x_i` of the kept neighbours, in candidate order (and
+    /// NaN in the lanes past the last).
     dx: Vec<f64>,
     dy: Vec<f64>,
     /// Their squared distances.
     d2: Vec<f64>,
-    /// Their agent indices.
-    j: Vec<u32>,
+    /// Their slots.
+    k: Vec<u32>,
     hiders: Vec<Hider>,
+    /// `hiders`, the first [`MAX_LANE_HIDERS`] of them in every lane.
+    lane_hiders: Vec<HiderLanes>,
     /// The random partner's candidates `(agent, distance)`.
     partners: Vec<(u32, f64)>,
 }
 
 impl Scratch {
-    /// Makes room for `n` neighbours (grows only).
+    /// Makes room for `n` neighbours and a lane group past them (grows only).
     fn room(&mut self, n: usize) {
+        let n = n + LANES;
         if self.dx.len() < n {
             self.dx.resize(n, 0.0);
             self.dy.resize(n, 0.0);
             self.d2.resize(n, 0.0);
-            self.j.resize(n, 0);
+            self.k.resize(n, 0);
         }
     }
 }
@@ -304,18 +260,23 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
             if let Some(l) = laws.filter(|l| l.connectivity != Connectivity::All) {
                 self.find_hiders(near, x, y, l.sensor_range, &mut s.hiders);
             }
+            let kept = if random {
+                self.scan::<true>(slot, i, x, y, range2, heading, s, ev)
+            } else {
+                self.scan::<false>(slot, i, x, y, range2, heading, s, ev)
+            };
             if random {
-                let kept = self.scan(slot, i, x, y, range2, heading, s, ev);
                 let kept = self.sight(x, y, kept, s);
                 if let Some(u) = draw {
+                    let order = self.grid.order();
                     s.partners.clear();
-                    s.partners.extend((0..kept).map(|m| (s.j[m], s.d2[m].sqrt())));
+                    s.partners.extend((0..kept).map(|m| (order[s.k[m] as usize], s.d2[m].sqrt())));
                     s.partners.sort_unstable_by_key(|&(j, _)| j);
                     let p = &s.partners;
                     *partner = random_partner::choose_with(p, |c| c.1, u).map_or(NO_PARTNER, |m| p[m].0);
                 }
-            } else {
-                v += self.sum(slot, i, x, y, range2, heading, laws.map(|l| &l.interaction), s, ev);
+            } else if let Some(l) = laws {
+                v += self.sum(x, y, kept, &l.interaction, s);
             }
         }
         if random
@@ -329,11 +290,14 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
     }
 
     /// Loop 1: every candidate of the grid around slot `slot` (agent `i` at
-    /// `(x, y)`). Takes the closest pair and the close pairs into `ev`, and
-    /// keeps the candidates within `sqrt(range2)` and in front of `heading`
-    /// in `s`; returns how many.
+    /// `(x, y)`), four lanes at a time straight from the grid's rows (the
+    /// lanes past a row's end and the agent's own lane are masked by their
+    /// slots). Takes the closest pair
+    /// and the close pairs into `ev`, and keeps the candidates within
+    /// `sqrt(range2)` and in front of `heading` in `s`, in candidate order
+    /// (with their slots if `SLOTS`); returns how many.
     #[inline]
-    fn scan(
+    fn scan<const SLOTS: bool>(
         &self,
         slot: usize,
         i: u32,
@@ -345,40 +309,113 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
         ev: Option<&mut ChunkEvents>,
     ) -> usize {
         let grid = self.grid;
+        let (xs, ys) = (grid.padded_xs(), grid.padded_ys());
         let rows = grid.rows(x, y);
         s.room(rows.iter().map(|r| r.len()).sum());
+        let zero = f64x4::ZERO;
+        let (xv, yv) = (f64x4::splat(x), f64x4::splat(y));
         let (front, hx, hy) = match heading {
-            Some(h) => (true, h.re, h.im),
-            None => (false, 0.0, 0.0),
+            Some(h) => (true, f64x4::splat(h.re), f64x4::splat(h.im)),
+            None => (false, zero, zero),
         };
-        let two_r2 = 4.0 * self.agent_radius * self.agent_radius;
-        let (xs, ys, index) = (grid.xs(), grid.ys(), grid.order());
-        let mut best = f64::INFINITY;
-        let mut close = false;
+        let range2 = f64x4::splat(range2);
+        let two_r2 = f64x4::splat(4.0 * self.agent_radius * self.agent_radius);
+        let step = f64x4::splat(LANES as f64);
+        let lane = f64x4::new([0.0, 1.0, 2.0, 3.0]);
+        let mut best = f64x4::splat(f64::INFINITY);
+        let mut close = zero;
         let mut m = 0;
+        // Plain slices: their lengths and pointers stay in registers.
+        let (kdx, kdy, kd2, kk) = (&mut s.dx[..], &mut s.dy[..], &mut s.d2[..], &mut s.k[..]);
         for r in &rows {
-            for k in r.clone() {
-                let (dx, dy) = (xs[k] - x, ys[k] - y);
+            // Each lane's slot minus the agent's, exact in f64 (and through
+            // i64, one instruction): 0 marks the agent, and lanes at or past
+            // the row's end are not candidates (they may hold the next
+            // cells' agents, or the grid's NaN padding).
+            let rel = |k: usize| (k as i64 - slot as i64) as f64;
+            let mut off = f64x4::splat(rel(r.start)) + lane;
+            let end = f64x4::splat(rel(r.end));
+            let mut k = r.start;
+            while k < r.end {
+                let px = lanes(&xs[k..k + LANES]);
+                let py = lanes(&ys[k..k + LANES]);
+                let dx = px - xv;
+                let dy = py - yv;
                 let d2 = dx * dx + dy * dy;
-                let other = k != slot;
-                let d2o = if other { d2 } else { f64::INFINITY };
-                best = if d2o < best { d2o } else { best };
-                close |= d2o < two_r2;
-                let keep = other & (d2 <= range2) & (!front | (dx * hx + dy * hy > 0.0));
-                s.dx[m] = dx;
-                s.dy[m] = dy;
-                s.d2[m] = d2;
-                s.j[m] = index[k];
-                m += keep as usize;
+                let other = off.simd_ne(zero) & off.simd_lt(end);
+                best = best.min(other.select(d2, f64x4::splat(f64::INFINITY)));
+                close |= other & d2.simd_lt(two_r2);
+                let mut keep = other & d2.simd_le(range2);
+                if front {
+                    keep &= (dx * hx + dy * hy).simd_gt(zero);
+                }
+                let bits = keep.to_bitmask();
+                if bits != 0 {
+                    // Compaction into a window of four: each lane goes after
+                    // the kept ones before it; a dropped lane is overwritten.
+                    let (ax, ay, a2) = (dx.to_array(), dy.to_array(), d2.to_array());
+                    let (wx, wy, w2) = (&mut kdx[m..m + LANES], &mut kdy[m..m + LANES], &mut kd2[m..m + LANES]);
+                    let mut p = 0;
+                    for l in 0..LANES {
+                        wx[p & 3] = ax[l];
+                        wy[p & 3] = ay[l];
+                        w2[p & 3] = a2[l];
+                        if SLOTS {
+                            kk[m + (p & 3)] = (k + l) as u32;
+                        }
+                        p += (bits >> l) as usize & 1;
+                    }
+                    m += p;
+                }
+                off += step;
+                k += LANES;
             }
         }
+        // The lanes past the last kept neighbour.
+        kdx[m..m + LANES].fill(f64::NAN);
+        kdy[m..m + LANES].fill(f64::NAN);
+        kd2[m..m + LANES].fill(f64::NAN);
         if let Some(ev) = ev {
-            ev.min_pair = ev.min_pair.min(best.sqrt());
-            if close {
+            let b = best.to_array();
+            ev.min_pair = ev.min_pair.min(b[0].min(b[1]).min(b[2].min(b[3])).sqrt());
+            if close.any() {
                 self.close_pairs(i, x, y, &rows, ev);
             }
         }
         m
+    }
+
+    /// Loop 2 (all connectivities but random): the Gazi-Passino sum over
+    /// the first `kept` neighbours in `s` that no obstacle of `s.hiders`
+    /// hides from `(x, y)`, four lanes at a time.
+    #[inline]
+    fn sum(&self, x: f64, y: f64, kept: usize, g: &Interaction, s: &mut Scratch) -> Complex64 {
+        s.lane_hiders.clear();
+        s.lane_hiders.extend(s.hiders.iter().take(MAX_LANE_HIDERS).map(HiderLanes::new));
+        let extra = s.hiders.get(MAX_LANE_HIDERS..).unwrap_or(&[]);
+        let zero = f64x4::ZERO;
+        let (xv, yv) = (f64x4::splat(x), f64x4::splat(y));
+        let (k1, k2, k3) = (f64x4::splat(g.attraction), f64x4::splat(g.repulsion), f64x4::splat(g.spread));
+        let (mut sx, mut sy) = (zero, zero);
+        for m in (0..kept).step_by(LANES) {
+            let dx = lanes(&s.dx[m..m + LANES]);
+            let dy = lanes(&s.dy[m..m + LANES]);
+            let d2 = lanes(&s.d2[m..m + LANES]);
+            // Not NaN: a kept lane.
+            let mut keep = d2.simd_eq(d2);
+            for h in &s.lane_hiders {
+                keep &= !h.blocks(xv, yv, dx, dy, d2);
+            }
+            if !extra.is_empty() {
+                keep = lanes_hidden_by(extra, x, y, dx, dy, d2, keep);
+            }
+            // g(x_i - x_j) = (x_j - x_i) (k1 - k2 exp(-d^2 / k3)).
+            let w = k1 - k2 * ((-d2) / k3).exp();
+            sx += keep.select(dx * w, zero);
+            sy += keep.select(dy * w, zero);
+        }
+        let (a, b) = (sx.to_array(), sy.to_array());
+        Complex64::new((a[0] + a[1]) + (a[2] + a[3]), (b[0] + b[1]) + (b[2] + b[3]))
     }
 
     /// The obstacles that can hide a neighbour within `range` of `(x, y)`:
@@ -404,9 +441,9 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
         }
     }
 
-    /// Loop 2 (random connectivity): drops the first `kept` neighbours in
-    /// `s` that one of `s.hiders` hides from `(x, y)` (paper section 5.2),
-    /// keeping the order; returns how many are left.
+    /// Random connectivity: drops the first `kept` neighbours in `s` that
+    /// one of `s.hiders` hides from `(x, y)` (paper section 5.2), keeping
+    /// the order; returns how many are left.
     #[inline]
     fn sight(&self, x: f64, y: f64, kept: usize, s: &mut Scratch) -> usize {
         if s.hiders.is_empty() {
@@ -419,97 +456,10 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
             s.dx[m] = dx;
             s.dy[m] = dy;
             s.d2[m] = d2;
-            s.j[m] = s.j[n];
+            s.k[m] = s.k[n];
             m += !hidden as usize;
         }
         m
-    }
-
-    /// All connectivities but random: the Gazi-Passino sum over the
-    /// neighbours of the agent in slot `slot` (agent `i` at `(x, y)`) within
-    /// `sqrt(range2)`, in front of `heading` and not hidden by one of
-    /// `s.hiders`, with the events of the state into `ev`; 0 without `g`.
-    ///
-    /// Branch-free over the candidates, four lanes at a time, straight from
-    /// the grid's rows (the lanes past a row's end hold NaN, which every
-    /// comparison rejects, and the agent's own lane is masked by its slot).
-    /// Every lane computes every test, and the sum is of lane partial sums
-    /// in a fixed order.
-    #[inline]
-    fn sum(
-        &self,
-        slot: usize,
-        i: u32,
-        x: f64,
-        y: f64,
-        range2: f64,
-        heading: Option<Complex64>,
-        g: Option<&Interaction>,
-        s: &mut Scratch,
-        ev: Option<&mut ChunkEvents>,
-    ) -> Complex64 {
-        let grid = self.grid;
-        let (xs, ys) = (grid.xs(), grid.ys());
-        s.lane_hiders.clear();
-        s.lane_hiders.extend(s.hiders.iter().take(MAX_LANE_HIDERS).map(HiderLanes::new));
-        let zero = f64x4::ZERO;
-        let (hx, hy) = heading.map_or((zero, zero), |h| (f64x4::splat(h.re), f64x4::splat(h.im)));
-        let (k1, k2, k3) = g.map_or((zero, zero, f64x4::ONE), |g| {
-            (f64x4::splat(g.attraction), f64x4::splat(g.repulsion), f64x4::splat(g.spread))
-        });
-        let mut lanes = Lanes {
-            x,
-            y,
-            xv: f64x4::splat(x),
-            yv: f64x4::splat(y),
-            slot: f64x4::splat(slot as f64),
-            two_r2: f64x4::splat(4.0 * self.agent_radius * self.agent_radius),
-            range2: f64x4::splat(if g.is_some() { range2 } else { -1.0 }),
-            front: heading.is_some(),
-            hx,
-            hy,
-            k1,
-            k2,
-            k3,
-            hiders: &s.lane_hiders,
-            extra_hiders: s.hiders.get(MAX_LANE_HIDERS..).unwrap_or(&[]),
-            best: f64x4::splat(f64::INFINITY),
-            close: zero,
-            sx: zero,
-            sy: zero,
-        };
-        let rows = grid.rows(x, y);
-        for r in &rows {
-            let mut k = r.start;
-            while k + LANES <= r.end {
-                let px = f64x4::new([xs[k], xs[k + 1], xs[k + 2], xs[k + 3]]);
-                let py = f64x4::new([ys[k], ys[k + 1], ys[k + 2], ys[k + 3]]);
-                lanes.group(px, py, k);
-                k += LANES;
-            }
-            if k < r.end {
-                let (mut px, mut py) = ([f64::NAN; LANES], [f64::NAN; LANES]);
-                // At most three: a loop, not a call to memcpy.
-                #[allow(clippy::manual_memcpy)]
-                for l in 0..r.end - k {
-                    px[l] = xs[k + l];
-                    py[l] = ys[k + l];
-                }
-                lanes.group(f64x4::new(px), f64x4::new(py), k);
-            }
-        }
-        if let Some(ev) = ev {
-            let b = lanes.best.to_array();
-            ev.min_pair = ev.min_pair.min(b[0].min(b[1]).min(b[2].min(b[3])).sqrt());
-            if lanes.close.any() {
-                self.close_pairs(i, x, y, &rows, ev);
-            }
-        }
-        if g.is_none() {
-            return Complex64::new(0.0, 0.0);
-        }
-        let (a, b) = (lanes.sx.to_array(), lanes.sy.to_array());
-        Complex64::new((a[0] + a[1]) + (a[2] + a[3]), (b[0] + b[1]) + (b[2] + b[3]))
     }
 
     /// The pairs `(i, j)`, `j > i`, closer than twice the agent radius
