@@ -7,11 +7,19 @@
 //! search radius is found, in O(1) per agent at constant density.
 
 use super::metrics::DisjointSets;
+use rayon::prelude::*;
+use std::marker::PhantomData;
 use std::ops::Range;
 
 /// NaN entries after the positions, so that a query can read a whole group
 /// of lanes from any slot.
 pub const PAD: usize = 4;
+
+/// Below this many agents the grid is built on one thread.
+const PARALLEL_MIN: usize = 32_768;
+
+/// Agents per parallel task of the build.
+const CHUNK: usize = 4096;
 
 /// Cells a query reaches on each side.
 const REACH: usize = 2;
@@ -49,13 +57,23 @@ impl NeighborGrid {
     /// pairs.
     pub fn build(&mut self, xs: &[f64], ys: &[f64], radius: f64) {
         let n = xs.len();
-        let (mut lx, mut ly, mut hx, mut hy) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-        for (&x, &y) in xs.iter().zip(ys) {
-            lx = lx.min(x);
-            ly = ly.min(y);
-            hx = hx.max(x);
-            hy = hy.max(y);
-        }
+        let parallel = n >= PARALLEL_MIN && rayon::current_num_threads() > 1;
+        let bounds = |xs: &[f64], ys: &[f64]| {
+            let mut b = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+            for (&x, &y) in xs.iter().zip(ys) {
+                b = (b.0.min(x), b.1.min(y), b.2.max(x), b.3.max(y));
+            }
+            b
+        };
+        // Minima and maxima are exact: the same in any order.
+        let (lx, ly, hx, hy) = if parallel {
+            xs.par_chunks(CHUNK).zip(ys.par_chunks(CHUNK)).map(|(x, y)| bounds(x, y)).reduce(
+                || (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY),
+                |a, b| (a.0.min(b.0), a.1.min(b.1), a.2.max(b.2), a.3.max(b.3)),
+            )
+        } else {
+            bounds(xs, ys)
+        };
         let (w, h) = ((hx - lx).max(0.0), (hy - ly).max(0.0));
         let radius = if radius.is_nan() {
             let a = (w * h).max(w * w).max(h * h);
@@ -90,9 +108,21 @@ impl NeighborGrid {
         self.min_y = if ly.is_finite() { ly } else { 0.0 };
         self.nx = nx;
         self.ny = ny;
+        let cells = nx * ny;
         self.start.clear();
-        self.start.resize(nx * ny + 1, 0);
+        self.start.resize(cells + 1, 0);
         self.cell_of.resize(n, 0);
+        self.index.resize(n, 0);
+        self.slot_of.resize(n, 0);
+        // NaN past the end, so that a query may read whole lane groups.
+        self.xs.clear();
+        self.ys.clear();
+        self.xs.resize(n + PAD, f64::NAN);
+        self.ys.resize(n + PAD, f64::NAN);
+        if parallel {
+            self.fill_parallel(xs, ys);
+            return;
+        }
         for i in 0..n {
             let cidx = self.cell_index(xs[i], ys[i]);
             self.cell_of[i] = cidx as u32;
@@ -101,16 +131,9 @@ impl NeighborGrid {
         for k in 1..self.start.len() {
             self.start[k] += self.start[k - 1];
         }
-        self.index.resize(n, 0);
-        self.slot_of.resize(n, 0);
-        // NaN past the end, so that a query may read whole lane groups.
-        self.xs.clear();
-        self.ys.clear();
-        self.xs.resize(n + PAD, f64::NAN);
-        self.ys.resize(n + PAD, f64::NAN);
         // Scatter in index order: each cell lists its agents in increasing index.
         self.fill.clear();
-        self.fill.extend_from_slice(&self.start[..nx * ny]);
+        self.fill.extend_from_slice(&self.start[..cells]);
         for i in 0..n {
             let c = self.cell_of[i] as usize;
             let slot = self.fill[c] as usize;
@@ -120,6 +143,76 @@ impl NeighborGrid {
             self.xs[slot] = xs[i];
             self.ys[slot] = ys[i];
         }
+    }
+
+    /// The counting sort of [`build`](Self::build) on every core, with the
+    /// same result (each cell lists its agents in increasing index): the
+    /// agents are split into contiguous blocks, each block counts its cells,
+    /// the counts give every (block, cell) its own run of slots, in block
+    /// order within a cell, and each block fills its runs.
+    fn fill_parallel(&mut self, xs: &[f64], ys: &[f64]) {
+        let n = xs.len();
+        let cells = self.nx * self.ny;
+        let blocks = rayon::current_num_threads().clamp(1, 8);
+        let per = n.div_ceil(blocks);
+        let mut cell_of = std::mem::take(&mut self.cell_of);
+        cell_of
+            .par_chunks_mut(CHUNK)
+            .zip(xs.par_chunks(CHUNK).zip(ys.par_chunks(CHUNK)))
+            .for_each(|(c, (x, y))| {
+                for ((c, &x), &y) in c.iter_mut().zip(x).zip(y) {
+                    *c = self.cell_index(x, y) as u32;
+                }
+            });
+        self.cell_of = cell_of;
+        self.fill.clear();
+        self.fill.resize(blocks * cells, 0);
+        let cell_of = &self.cell_of;
+        self.fill
+            .par_chunks_mut(cells)
+            .zip(cell_of.par_chunks(per))
+            .for_each(|(count, block)| {
+                for &c in block {
+                    count[c as usize] += 1;
+                }
+            });
+        // Counts to first slots: cell by cell, block by block.
+        let mut next = 0u32;
+        for c in 0..cells {
+            self.start[c] = next;
+            for b in 0..blocks {
+                let k = b * cells + c;
+                let count = self.fill[k];
+                self.fill[k] = next;
+                next += count;
+            }
+        }
+        self.start[cells] = next;
+        let index = DisjointWrites::new(&mut self.index);
+        let sx = DisjointWrites::new(&mut self.xs);
+        let sy = DisjointWrites::new(&mut self.ys);
+        self.fill
+            .par_chunks_mut(cells)
+            .zip(self.slot_of.par_chunks_mut(per))
+            .enumerate()
+            .for_each(|(b, (slots, slot_of))| {
+                let first = b * per;
+                for (k, slot_of) in slot_of.iter_mut().enumerate() {
+                    let i = first + k;
+                    let c = cell_of[i] as usize;
+                    let slot = slots[c] as usize;
+                    slots[c] += 1;
+                    *slot_of = slot as u32;
+                    // SAFETY: the runs of slots of the (block, cell) pairs
+                    // are disjoint and each block fills only its own, so
+                    // every slot is written once, by one thread.
+                    unsafe {
+                        index.write(slot, i as u32);
+                        sx.write(slot, xs[i]);
+                        sy.write(slot, ys[i]);
+                    }
+                }
+            });
     }
 
     #[inline]
@@ -289,6 +382,38 @@ impl NeighborGrid {
     }
 }
 
+/// A slice that several threads write, each at indices no other touches.
+struct DisjointWrites<'a, T> {
+    ptr: *mut T,
+    len: usize,
+    _borrow: PhantomData<&'a mut [T]>,
+}
+
+// SAFETY: the writes go to distinct indices (the caller's promise at each
+// `write`), so sharing the pointer between threads is sound for `T: Send`.
+unsafe impl<T: Send> Sync for DisjointWrites<'_, T> {}
+
+impl<'a, T: Copy> DisjointWrites<'a, T> {
+    fn new(s: &'a mut [T]) -> Self {
+        DisjointWrites {
+            ptr: s.as_mut_ptr(),
+            len: s.len(),
+            _borrow: PhantomData,
+        }
+    }
+
+    /// Writes `v` at `i` (checked against the length).
+    ///
+    /// # Safety
+    /// No other thread reads or writes index `i` while `self` lives.
+    #[inline]
+    unsafe fn write(&self, i: usize, v: T) {
+        assert!(i < self.len, "index {i} out of {}", self.len);
+        // SAFETY: in bounds (checked), and exclusive by the caller's promise.
+        unsafe { self.ptr.add(i).write(v) }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -349,6 +474,36 @@ mod tests {
             let mut g = NeighborGrid::default();
             g.build(&xs, &ys, range);
             assert_eq!(g.components(range), want, "n {n} side {side} range {range} outliers {outliers}");
+        }
+    }
+
+    #[test]
+    fn the_parallel_build_is_the_serial_one() {
+        let n = 3 * PARALLEL_MIN;
+        let mut s = 7u64;
+        let mut r = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        // Clumped, so that cells hold agents of every block.
+        let xs: Vec<f64> = (0..n).map(|_| 200.0 * r() * r()).collect();
+        let ys: Vec<f64> = (0..n).map(|_| 150.0 * r()).collect();
+        let build = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let mut g = NeighborGrid::default();
+                g.build(&xs, &ys, 3.0);
+                g
+            })
+        };
+        let (one, four) = (build(1), build(4));
+        assert_eq!(one.start, four.start);
+        assert_eq!(one.index, four.index);
+        assert_eq!(one.slot_of, four.slot_of);
+        assert!(one.xs.iter().zip(&four.xs).all(|(a, b)| a.to_bits() == b.to_bits()));
+        assert!(one.ys.iter().zip(&four.ys).all(|(a, b)| a.to_bits() == b.to_bits()));
+        for (k, &i) in one.index.iter().enumerate() {
+            assert_eq!(one.slot_of[i as usize] as usize, k);
         }
     }
 }
