@@ -426,6 +426,9 @@ fn bench_prints_a_table_and_json() {
     for r in rows {
         assert!(r["agent_steps_per_second"].as_f64().unwrap() > 0.0);
         assert_eq!(r["agents"], 500);
+        // A share where /proc/stat exists, null elsewhere.
+        let steal = &r["cpu_steal_fraction"];
+        assert!(steal.is_null() || (0.0..=1.0).contains(&steal.as_f64().unwrap()), "{steal}");
     }
     let o = run(&[
         "bench",

@@ -41,6 +41,19 @@ struct Row {
     threads: usize,
     steps: u64,
     seconds: f64,
+    /// The share of CPU time the hypervisor took during the measurement.
+    steal: Option<f64>,
+}
+
+/// The machine's CPU time counters (`/proc/stat`, Linux): `(steal, total)`
+/// in ticks; `None` elsewhere.
+fn cpu_ticks() -> Option<(u64, u64)> {
+    let stat = std::fs::read_to_string("/proc/stat").ok()?;
+    let line = stat.lines().find(|l| l.starts_with("cpu "))?;
+    let v: Vec<u64> = line.split_whitespace().skip(1).map(|t| t.parse().ok()).collect::<Option<_>>()?;
+    // user nice system idle iowait irq softirq steal (guest counted in user)
+    let total = v.iter().take(8).sum();
+    Some((*v.get(7)?, total))
 }
 
 impl Row {
@@ -61,6 +74,7 @@ fn measure(agents: usize, connectivity: &str, method: &str, threads: usize, step
     // Short runs, repeated: long ones would let the swarm clump and change
     // the density the table is about.
     let repeats = (work / (agents as u64 * cfg.steps)).max(1);
+    let ticks = cpu_ticks();
     let seconds = pool.install(|| -> Result<f64> {
         let mut total = 0.0;
         for _ in 0..repeats {
@@ -71,6 +85,10 @@ fn measure(agents: usize, connectivity: &str, method: &str, threads: usize, step
         }
         Ok(total)
     })?;
+    let steal = match (ticks, cpu_ticks()) {
+        (Some((s0, t0)), Some((s1, t1))) if t1 > t0 => Some((s1 - s0) as f64 / (t1 - t0) as f64),
+        _ => None,
+    };
     let steps = steps * repeats;
     // The run evaluates steps + 1 states; count the steps taken.
     Ok(Row {
@@ -79,6 +97,7 @@ fn measure(agents: usize, connectivity: &str, method: &str, threads: usize, step
         threads,
         steps,
         seconds,
+        steal,
     })
 }
 
@@ -120,8 +139,8 @@ pub fn bench(args: &BenchArgs) -> Result {
             std::thread::available_parallelism().map_or(1, |n| n.get())
         );
         println!(
-            "{:>9} {:>14} {:>7} {:>6} {:>14} {:>12} {:>9}",
-            "agents", "connectivity", "threads", "steps", "agent-steps/s", "ns/agent-step", "speed-up"
+            "{:>9} {:>14} {:>7} {:>6} {:>14} {:>12} {:>9} {:>6}",
+            "agents", "connectivity", "threads", "steps", "agent-steps/s", "ns/agent-step", "speed-up", "steal"
         );
     }
     for &n in &agents {
@@ -135,26 +154,35 @@ pub fn bench(args: &BenchArgs) -> Result {
                 }
                 if !args.json {
                     println!(
-                        "{:>9} {:>14} {:>7} {:>6} {:>14.0} {:>12.1} {:>8.2}x",
+                        "{:>9} {:>14} {:>7} {:>6} {:>14.0} {:>12.1} {:>8.2}x {:>6}",
                         r.agents,
                         r.connectivity,
                         r.threads,
                         r.steps,
                         r.rate(),
                         1e9 / r.rate(),
-                        speedup
+                        speedup,
+                        r.steal.map_or("-".to_string(), |s| format!("{:.0}%", 100.0 * s))
                     );
                 }
                 rows.push((r, speedup));
             }
         }
     }
+    let worst = rows.iter().filter_map(|(r, _)| r.steal).fold(0.0, f64::max);
+    if !args.json && worst > 0.05 {
+        println!(
+            "note: the hypervisor took up to {:.0}% of this machine's CPU time during these measurements (steal); times and speed-ups are unreliable",
+            100.0 * worst
+        );
+    }
     if args.json {
         let out: Vec<_> = rows
             .iter()
             .map(|(r, s)| {
                 json!({"agents": r.agents, "connectivity": r.connectivity, "threads": r.threads, "steps": r.steps, "seconds": r.seconds,
-                       "agent_steps_per_second": r.rate(), "ns_per_agent_step": 1e9 / r.rate(), "speedup_over_first_thread_count": s})
+                       "agent_steps_per_second": r.rate(), "ns_per_agent_step": 1e9 / r.rate(), "speedup_over_first_thread_count": s,
+                       "cpu_steal_fraction": r.steal})
             })
             .collect();
         println!(
