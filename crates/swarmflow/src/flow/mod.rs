@@ -269,7 +269,13 @@ impl Field {
                     if r2 >= band * band {
                         continue;
                     }
-                    let s = threshold_weight(r2.sqrt(), influence * o.radius);
+                    let big_r = influence * o.radius;
+                    // Well inside the inner disk the weight is 1: no square root.
+                    let s = if r2 < big_r * big_r * (1.0 - 1e-12) {
+                        1.0
+                    } else {
+                        threshold_weight(r2.sqrt(), big_r)
+                    };
                     if s > 0.0 {
                         let mut term = self.image_dw(z, o.center, self.a2[k]);
                         if let Some(e) = spin {

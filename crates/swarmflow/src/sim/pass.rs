@@ -196,6 +196,8 @@ pub(super) struct Pass<'p, F: FlowField + ?Sized> {
     pub x: &'p [f64],
     pub y: &'p [f64],
     pub frozen: &'p [bool],
+    /// Whether any agent is frozen (most runs: none, and no lookup).
+    pub any_frozen: bool,
     pub grid: &'p NeighborGrid,
     pub index: &'p DiskIndex,
     pub swarm_on: bool,
@@ -217,9 +219,14 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
             for &k in near {
                 let o = &obstacles[k as usize];
                 let d2 = (z - o.center).norm_sqr();
-                let c = d2.sqrt() - o.body;
-                if c < ev.min_clearance {
-                    ev.min_clearance = c;
+                // The square root only where it can lower the minimum (the
+                // margin covers rounding; the test after it is exact).
+                let lim = ev.min_clearance + o.body;
+                if !(lim <= 0.0) && !(d2 > lim * lim * (1.0 + 1e-12)) {
+                    let c = d2.sqrt() - o.body;
+                    if c < ev.min_clearance {
+                        ev.min_clearance = c;
+                    }
                 }
                 inside |= d2 < o.body * o.body;
             }
@@ -227,7 +234,7 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
                 ev.inside.push(i);
             }
         }
-        let frozen = self.frozen[i as usize];
+        let frozen = self.any_frozen && self.frozen[i as usize];
         let mut v = Complex64::new(0.0, 0.0);
         let mut v_flow = v;
         if !frozen {
