@@ -29,7 +29,7 @@ use crate::geometry::DiskIndex;
 use crate::swarm::{Connectivity, Interaction, View, neighbors, random_partner};
 use num_complex::Complex64;
 use std::ops::Range;
-use wide::f64x4;
+use wide::{f64x4, u8x32};
 
 /// Lanes of the branch-free neighbour loop.
 const LANES: usize = 4;
@@ -105,6 +105,37 @@ impl Hider {
 fn lanes(v: &[f64]) -> f64x4 {
     let a: [f64; LANES] = v.try_into().expect("four lanes");
     f64x4::new(a)
+}
+
+/// For each mask of kept lanes, the byte shuffle that moves the kept 8-byte
+/// lanes to the front, in order (the rest repeat lane 0: never read).
+const TO_FRONT: [[u8; 32]; 16] = {
+    let mut t = [[0u8; 32]; 16];
+    let mut mask = 0;
+    while mask < 16 {
+        let mut to = 0;
+        let mut lane = 0;
+        while lane < LANES {
+            if mask >> lane & 1 == 1 {
+                let mut b = 0;
+                while b < 8 {
+                    t[mask][to * 8 + b] = (lane * 8 + b) as u8;
+                    b += 1;
+                }
+                to += 1;
+            }
+            lane += 1;
+        }
+        mask += 1;
+    }
+    t
+};
+
+/// The lanes of `v` picked by a [`TO_FRONT`] shuffle.
+#[inline(always)]
+fn compress(v: f64x4, to_front: u8x32) -> [f64; LANES] {
+    let bytes: u8x32 = bytemuck::cast(v);
+    bytemuck::cast(bytes.shuffle(to_front))
 }
 
 /// A [`Hider`] in every lane.
@@ -356,23 +387,22 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
                 if front {
                     keep &= (dx * hx + dy * hy).simd_gt(zero);
                 }
-                let bits = keep.to_bitmask();
+                let bits = keep.to_bitmask() as usize;
                 if bits != 0 {
-                    // Compaction into a window of four: each lane goes after
-                    // the kept ones before it; a dropped lane is overwritten.
-                    let (ax, ay, a2) = (dx.to_array(), dy.to_array(), d2.to_array());
-                    let (wx, wy, w2) = (&mut kdx[m..m + LANES], &mut kdy[m..m + LANES], &mut kd2[m..m + LANES]);
-                    let mut p = 0;
-                    for l in 0..LANES {
-                        wx[p & 3] = ax[l];
-                        wy[p & 3] = ay[l];
-                        w2[p & 3] = a2[l];
-                        if SLOTS {
-                            kk[m + (p & 3)] = (k + l) as u32;
+                    // The kept lanes moved to the front, written whole at
+                    // `m`; the lanes after them are overwritten next.
+                    let to_front = u8x32::new(TO_FRONT[bits]);
+                    kdx[m..m + LANES].copy_from_slice(&compress(dx, to_front));
+                    kdy[m..m + LANES].copy_from_slice(&compress(dy, to_front));
+                    kd2[m..m + LANES].copy_from_slice(&compress(d2, to_front));
+                    if SLOTS {
+                        let mut p = m;
+                        for l in (0..LANES).filter(|l| bits >> l & 1 == 1) {
+                            kk[p] = (k + l) as u32;
+                            p += 1;
                         }
-                        p += (bits >> l) as usize & 1;
                     }
-                    m += p;
+                    m += bits.count_ones() as usize;
                 }
                 off += step;
                 k += LANES;
