@@ -396,10 +396,8 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
                     kdy[m..m + LANES].copy_from_slice(&compress(dy, to_front));
                     kd2[m..m + LANES].copy_from_slice(&compress(d2, to_front));
                     if SLOTS {
-                        let mut p = m;
-                        for l in (0..LANES).filter(|l| bits >> l & 1 == 1) {
+                        for (p, l) in (m..).zip((0..LANES).filter(|l| bits >> l & 1 == 1)) {
                             kk[p] = (k + l) as u32;
-                            p += 1;
                         }
                     }
                     m += bits.count_ones() as usize;
