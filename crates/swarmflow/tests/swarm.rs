@@ -295,6 +295,120 @@ fn results_do_not_depend_on_the_thread_count() {
     assert_eq!(a.metrics, b.metrics);
 }
 
+/// The lane loop (line of sight, front view) and the parallel grid build
+/// (above 32k agents) give the same bits on 1 and 3 threads.
+#[test]
+fn line_of_sight_results_do_not_depend_on_the_thread_count() {
+    let obstacles: Vec<Obstacle> = (0..64)
+        .map(|k| Obstacle::new(c(-100.0 + 25.0 * (k % 8) as f64, -100.0 + 25.0 * (k / 8) as f64), 1.5))
+        .collect();
+    let repellents = vec![
+        Some(Repellent {
+            strength: 5.0,
+            width: 1.0,
+            reach: 1.5
+        });
+        obstacles.len()
+    ];
+    let field = uniform_field(obstacles.clone(), 0.2);
+    let starts: Vec<Complex64> = scatter(40_000, 21, 240.0).into_iter().filter(|z| field.in_domain(*z)).collect();
+    let law = SwarmLaws {
+        sensor_range: 3.0,
+        view: View::Front,
+        connectivity: Connectivity::LineOfSight,
+        ..all_to_all()
+    };
+    let world = World {
+        flow: &field,
+        obstacles: &obstacles,
+        repellents: &repellents,
+        sinks: &[],
+        swarm: Some(law),
+        goal: None,
+    };
+    let mut cfg = config(0.01, 6);
+    cfg.agent_radius = 0.05;
+    let on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| Simulation::new(world, cfg, &starts).unwrap().run(&mut NoObserver).unwrap())
+    };
+    let (a, b) = (on(1), on(3));
+    assert!(a.x.len() > 35_000);
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&a.x), bits(&b.x));
+    assert_eq!(bits(&a.y), bits(&b.y));
+    assert_eq!(a.metrics, b.metrics);
+}
+
+/// A golden run of the lane loop (line of sight, front view, repellents).
+/// Its exponential is `wide`'s, whose last bit depends on whether the
+/// build fuses multiply-adds (`target-cpu`), so this one is pinned to a
+/// tolerance, not to the bits; the thread-count tests pin the bits.
+#[test]
+fn golden_line_of_sight_run() {
+    let obstacles: Vec<Obstacle> = (0..9)
+        .map(|k| Obstacle::new(c(-20.0 + 20.0 * (k % 3) as f64, -20.0 + 20.0 * (k / 3) as f64), 2.0))
+        .collect();
+    let repellents = vec![
+        Some(Repellent {
+            strength: 5.0,
+            width: 1.0,
+            reach: 1.5
+        });
+        obstacles.len()
+    ];
+    let field = uniform_field(obstacles.clone(), 0.1);
+    let starts: Vec<Complex64> = scatter(2000, 5, 60.0).into_iter().filter(|z| field.in_domain(*z)).collect();
+    let law = SwarmLaws {
+        sensor_range: 3.0,
+        view: View::Front,
+        connectivity: Connectivity::LineOfSight,
+        ..all_to_all()
+    };
+    let out = run_with_repellents(&field, &obstacles, &repellents, law, config(0.01, 20), &starts);
+    let n = out.x.len() as f64;
+    let got = [
+        out.x.iter().sum::<f64>() / n,
+        out.y.iter().sum::<f64>() / n,
+        out.x[0],
+        out.y[0],
+        out.x[1000],
+        out.y[1000],
+    ];
+    let want = GOLDEN_LOS;
+    for (g, w) in got.iter().zip(want) {
+        assert!((g - w).abs() <= 1e-9 * (1.0 + w.abs()), "got {got:?}, want {want:?}");
+    }
+}
+
+const GOLDEN_LOS: [f64; 6] = [
+    2.2013035314789873,
+    0.45789310178880743,
+    5.407910947556662,
+    2.5503287878897436,
+    29.480441583339303,
+    -11.220953640604561,
+];
+
+fn run_with_repellents(
+    field: &Field,
+    obstacles: &[Obstacle],
+    repellents: &[Option<Repellent>],
+    law: SwarmLaws,
+    cfg: SimConfig,
+    starts: &[Complex64],
+) -> Outcome {
+    let world = World {
+        flow: field,
+        obstacles,
+        repellents,
+        sinks: &[],
+        swarm: Some(law),
+        goal: None,
+    };
+    Simulation::new(world, cfg, starts).unwrap().run(&mut NoObserver).unwrap()
+}
+
 /// FNV-1a over the bits of the final state: a fixed-seed run must never
 /// change silently. If a deliberate change of the model moves it, update
 /// `golden_digest.txt` and say why in the commit.
