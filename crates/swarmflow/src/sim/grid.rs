@@ -8,7 +8,6 @@
 
 use super::metrics::DisjointSets;
 use rayon::prelude::*;
-use std::marker::PhantomData;
 use std::ops::Range;
 
 /// NaN entries after the positions, so that a query can read a whole group
@@ -120,13 +119,26 @@ impl NeighborGrid {
         self.xs.resize(n + PAD, f64::NAN);
         self.ys.resize(n + PAD, f64::NAN);
         if parallel {
-            self.fill_parallel(xs, ys);
-            return;
+            let mut cell_of = std::mem::take(&mut self.cell_of);
+            cell_of
+                .par_chunks_mut(CHUNK)
+                .zip(xs.par_chunks(CHUNK).zip(ys.par_chunks(CHUNK)))
+                .for_each(|(c, (x, y))| {
+                    for ((c, &x), &y) in c.iter_mut().zip(x).zip(y) {
+                        *c = self.cell_index(x, y) as u32;
+                    }
+                });
+            self.cell_of = cell_of;
+        } else {
+            for i in 0..n {
+                self.cell_of[i] = self.cell_index(xs[i], ys[i]) as u32;
+            }
         }
-        for i in 0..n {
-            let cidx = self.cell_index(xs[i], ys[i]);
-            self.cell_of[i] = cidx as u32;
-            self.start[cidx + 1] += 1;
+        // The counting sort stays on one thread: split by agents, the runs
+        // of slots of a cell would be written by several threads into the
+        // same cache lines (measured slower than this at 10^5 agents).
+        for &c in &self.cell_of {
+            self.start[c as usize + 1] += 1;
         }
         for k in 1..self.start.len() {
             self.start[k] += self.start[k - 1];
@@ -143,76 +155,6 @@ impl NeighborGrid {
             self.xs[slot] = xs[i];
             self.ys[slot] = ys[i];
         }
-    }
-
-    /// The counting sort of [`build`](Self::build) on every core, with the
-    /// same result (each cell lists its agents in increasing index): the
-    /// agents are split into contiguous blocks, each block counts its cells,
-    /// the counts give every (block, cell) its own run of slots, in block
-    /// order within a cell, and each block fills its runs.
-    fn fill_parallel(&mut self, xs: &[f64], ys: &[f64]) {
-        let n = xs.len();
-        let cells = self.nx * self.ny;
-        let blocks = rayon::current_num_threads().clamp(1, 8);
-        let per = n.div_ceil(blocks);
-        let mut cell_of = std::mem::take(&mut self.cell_of);
-        cell_of
-            .par_chunks_mut(CHUNK)
-            .zip(xs.par_chunks(CHUNK).zip(ys.par_chunks(CHUNK)))
-            .for_each(|(c, (x, y))| {
-                for ((c, &x), &y) in c.iter_mut().zip(x).zip(y) {
-                    *c = self.cell_index(x, y) as u32;
-                }
-            });
-        self.cell_of = cell_of;
-        self.fill.clear();
-        self.fill.resize(blocks * cells, 0);
-        let cell_of = &self.cell_of;
-        self.fill
-            .par_chunks_mut(cells)
-            .zip(cell_of.par_chunks(per))
-            .for_each(|(count, block)| {
-                for &c in block {
-                    count[c as usize] += 1;
-                }
-            });
-        // Counts to first slots: cell by cell, block by block.
-        let mut next = 0u32;
-        for c in 0..cells {
-            self.start[c] = next;
-            for b in 0..blocks {
-                let k = b * cells + c;
-                let count = self.fill[k];
-                self.fill[k] = next;
-                next += count;
-            }
-        }
-        self.start[cells] = next;
-        let index = DisjointWrites::new(&mut self.index);
-        let sx = DisjointWrites::new(&mut self.xs);
-        let sy = DisjointWrites::new(&mut self.ys);
-        self.fill
-            .par_chunks_mut(cells)
-            .zip(self.slot_of.par_chunks_mut(per))
-            .enumerate()
-            .for_each(|(b, (slots, slot_of))| {
-                let first = b * per;
-                for (k, slot_of) in slot_of.iter_mut().enumerate() {
-                    let i = first + k;
-                    let c = cell_of[i] as usize;
-                    let slot = slots[c] as usize;
-                    slots[c] += 1;
-                    *slot_of = slot as u32;
-                    // SAFETY: the runs of slots of the (block, cell) pairs
-                    // are disjoint and each block fills only its own, so
-                    // every slot is written once, by one thread.
-                    unsafe {
-                        index.write(slot, i as u32);
-                        sx.write(slot, xs[i]);
-                        sy.write(slot, ys[i]);
-                    }
-                }
-            });
     }
 
     #[inline]
@@ -379,38 +321,6 @@ impl NeighborGrid {
                 f(self.index[k], self.xs[k], self.ys[k]);
             }
         }
-    }
-}
-
-/// A slice that several threads write, each at indices no other touches.
-struct DisjointWrites<'a, T> {
-    ptr: *mut T,
-    len: usize,
-    _borrow: PhantomData<&'a mut [T]>,
-}
-
-// SAFETY: the writes go to distinct indices (the caller's promise at each
-// `write`), so sharing the pointer between threads is sound for `T: Send`.
-unsafe impl<T: Send> Sync for DisjointWrites<'_, T> {}
-
-impl<'a, T: Copy> DisjointWrites<'a, T> {
-    fn new(s: &'a mut [T]) -> Self {
-        DisjointWrites {
-            ptr: s.as_mut_ptr(),
-            len: s.len(),
-            _borrow: PhantomData,
-        }
-    }
-
-    /// Writes `v` at `i` (checked against the length).
-    ///
-    /// # Safety
-    /// No other thread reads or writes index `i` while `self` lives.
-    #[inline]
-    unsafe fn write(&self, i: usize, v: T) {
-        assert!(i < self.len, "index {i} out of {}", self.len);
-        // SAFETY: in bounds (checked), and exclusive by the caller's promise.
-        unsafe { self.ptr.add(i).write(v) }
     }
 }
 
