@@ -225,7 +225,16 @@ impl NeighborGrid {
     /// agent within the search radius, and some farther.
     #[inline]
     pub fn rows(&self, x: f64, y: f64) -> [Range<usize>; 2 * REACH + 1] {
+        self.rows_and_cell(x, y).0
+    }
+
+    /// [`rows`](Self::rows), and the slots of the cell of `(x, y)` itself
+    /// (every agent there has the same rows).
+    #[inline]
+    pub fn rows_and_cell(&self, x: f64, y: f64) -> ([Range<usize>; 2 * REACH + 1], Range<usize>) {
         let (i, j) = self.cell_coords(x, y);
+        let c = j * self.nx + i;
+        let cell = self.start[c] as usize..self.start[c + 1] as usize;
         let j0 = j.saturating_sub(REACH);
         let j1 = (j + REACH).min(self.ny - 1);
         let i0 = i.saturating_sub(REACH);
@@ -236,7 +245,7 @@ impl NeighborGrid {
             let row = cj * self.nx;
             *r = self.start[row + i0] as usize..self.start[row + i1 + 1] as usize;
         }
-        rows
+        (rows, cell)
     }
 
     /// The number of connected components of the graph that links agents

@@ -204,9 +204,30 @@ pub(super) struct Scratch {
     lane_hiders: Vec<HiderLanes>,
     /// The random partner's candidates `(agent, distance)`.
     partners: Vec<(u32, f64)>,
+    /// The slots of the last agent's cell, and its rows.
+    cell: Range<usize>,
+    rows: [Range<usize>; 5],
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
 }
 
 impl Scratch {
+    /// Runs `f` with this thread's scratch space (grown once, then reused:
+    /// no allocation in the step loop), its cell cache cleared. If the
+    /// thread's space is in use (a user's flow that runs rayon work of its
+    /// own can make this thread pick up another chunk), a fresh one.
+    pub fn with<R>(f: impl FnOnce(&mut Scratch) -> R) -> R {
+        SCRATCH.with(|cell| match cell.try_borrow_mut() {
+            Ok(mut s) => {
+                s.cell = 0..0;
+                f(&mut s)
+            }
+            Err(_) => f(&mut Scratch::default()),
+        })
+    }
+
     /// Makes room for `n` neighbours and a lane group past them (grows only).
     fn room(&mut self, n: usize) {
         let n = n + LANES;
@@ -348,7 +369,11 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
     ) -> usize {
         let grid = self.grid;
         let (xs, ys) = (grid.padded_xs(), grid.padded_ys());
-        let rows = grid.rows(x, y);
+        // Agents come in cell order, and those of one cell share their rows.
+        if !s.cell.contains(&slot) {
+            (s.rows, s.cell) = grid.rows_and_cell(x, y);
+        }
+        let rows = s.rows.clone();
         s.room(rows.iter().map(|r| r.len()).sum());
         let zero = f64x4::ZERO;
         let (xv, yv) = (f64x4::splat(x), f64x4::splat(y));

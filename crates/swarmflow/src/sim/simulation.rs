@@ -305,15 +305,16 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
                     .enumerate()
                     .map(|(c, ((vx, vy), partner))| {
                         let mut ev = ChunkEvents::new();
-                        let mut scratch = Scratch::default();
-                        for k in 0..vx.len() {
-                            let slot = c * CHUNK + k;
-                            let draw = random.then(|| rng.partner_draw(order[slot] as usize, step));
-                            partner[k] = NO_PARTNER;
-                            let v = pass.agent(slot, draw, &mut partner[k], &mut scratch, Some(&mut ev));
-                            vx[k] = v.re;
-                            vy[k] = v.im;
-                        }
+                        Scratch::with(|scratch| {
+                            for k in 0..vx.len() {
+                                let slot = c * CHUNK + k;
+                                let draw = random.then(|| rng.partner_draw(order[slot] as usize, step));
+                                partner[k] = NO_PARTNER;
+                                let v = pass.agent(slot, draw, &mut partner[k], scratch, Some(&mut ev));
+                                vx[k] = v.re;
+                                vy[k] = v.im;
+                            }
+                        });
                         ev
                     })
                     .collect();
@@ -477,14 +478,15 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
                 .zip(self.svy.par_chunks_mut(CHUNK))
                 .enumerate()
                 .for_each(|(ci, (kx, ky))| {
-                    let mut scratch = Scratch::default();
-                    for k in 0..kx.len() {
-                        let slot = ci * CHUNK + k;
-                        let mut p = partners[order[slot] as usize];
-                        let v = pass.agent(slot, None, &mut p, &mut scratch, None);
-                        kx[k] = v.re;
-                        ky[k] = v.im;
-                    }
+                    Scratch::with(|scratch| {
+                        for k in 0..kx.len() {
+                            let slot = ci * CHUNK + k;
+                            let mut p = partners[order[slot] as usize];
+                            let v = pass.agent(slot, None, &mut p, scratch, None);
+                            kx[k] = v.re;
+                            ky[k] = v.im;
+                        }
+                    });
                 });
             gather(self.grid.slots(), &mut rk.kx, &self.svx);
             gather(self.grid.slots(), &mut rk.ky, &self.svy);
