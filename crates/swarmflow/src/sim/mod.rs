@@ -1,4 +1,6 @@
-//! The simulation: state, integrators, the step loop, events and metrics.
+//! The simulation: state, integrators, the step loop, events and metrics;
+//! the neighbour grid and the velocity pass (`pass`, private: four `f64`
+//! lanes over each agent's candidates) that the step loop runs on every core.
 
 pub mod config;
 pub mod grid;
