@@ -377,9 +377,10 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
         s.room(rows.iter().map(|r| r.len()).sum());
         let zero = f64x4::ZERO;
         let (xv, yv) = (f64x4::splat(x), f64x4::splat(y));
-        let (front, hx, hy) = match heading {
-            Some(h) => (true, f64x4::splat(h.re), f64x4::splat(h.im)),
-            None => (false, zero, zero),
+        // In front: (x_j - x_i) . h > 0; without a heading, 0 > -inf (all).
+        let (ahead, hx, hy) = match heading {
+            Some(h) => (zero, f64x4::splat(h.re), f64x4::splat(h.im)),
+            None => (f64x4::splat(f64::NEG_INFINITY), zero, zero),
         };
         let range2 = f64x4::splat(range2);
         let two_r2 = f64x4::splat(4.0 * self.agent_radius * self.agent_radius);
@@ -406,12 +407,10 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
                 let dy = py - yv;
                 let d2 = dx * dx + dy * dy;
                 let other = off.simd_ne(zero) & off.simd_lt(end);
-                best = best.min(other.select(d2, f64x4::splat(f64::INFINITY)));
+                // No NaN reaches the minimum (masked lanes are infinity).
+                best = best.fast_min(other.select(d2, f64x4::splat(f64::INFINITY)));
                 close |= other & d2.simd_lt(two_r2);
-                let mut keep = other & d2.simd_le(range2);
-                if front {
-                    keep &= (dx * hx + dy * hy).simd_gt(zero);
-                }
+                let keep = other & d2.simd_le(range2) & (dx * hx + dy * hy).simd_gt(ahead);
                 let bits = keep.to_bitmask() as usize;
                 if bits != 0 {
                     // The kept lanes moved to the front, written whole at
