@@ -295,44 +295,75 @@ fn results_do_not_depend_on_the_thread_count() {
     assert_eq!(a.metrics, b.metrics);
 }
 
+/// A line-of-sight swarm (front view, range 3) among a `side` x `side`
+/// lattice of obstacles `spacing` apart from `(origin, origin)`, all with
+/// repellents, in a uniform flow at `angle`, `agents` scattered over a box
+/// `spread` wide: the field, obstacles, repellents, starts and laws.
+struct LosWorld {
+    field: Field,
+    obstacles: Vec<Obstacle>,
+    repellents: Vec<Option<Repellent>>,
+    starts: Vec<Complex64>,
+    law: SwarmLaws,
+}
+
+impl LosWorld {
+    fn new(side: usize, origin: f64, spacing: f64, radius: f64, angle: f64, agents: usize, spread: f64, seed: u64) -> Self {
+        let obstacles: Vec<Obstacle> = (0..side * side)
+            .map(|k| {
+                Obstacle::new(
+                    c(origin + spacing * (k % side) as f64, origin + spacing * (k / side) as f64),
+                    radius,
+                )
+            })
+            .collect();
+        let repellents = vec![
+            Some(Repellent {
+                strength: 5.0,
+                width: 1.0,
+                reach: 1.5
+            });
+            obstacles.len()
+        ];
+        let field = uniform_field(obstacles.clone(), angle);
+        let starts = scatter(agents, seed, spread).into_iter().filter(|z| field.in_domain(*z)).collect();
+        let law = SwarmLaws {
+            sensor_range: 3.0,
+            view: View::Front,
+            connectivity: Connectivity::LineOfSight,
+            ..all_to_all()
+        };
+        LosWorld {
+            field,
+            obstacles,
+            repellents,
+            starts,
+            law,
+        }
+    }
+
+    fn run(&self, cfg: SimConfig, threads: usize) -> Outcome {
+        let world = World {
+            flow: &self.field,
+            obstacles: &self.obstacles,
+            repellents: &self.repellents,
+            sinks: &[],
+            swarm: Some(self.law),
+            goal: None,
+        };
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| Simulation::new(world, cfg, &self.starts).unwrap().run(&mut NoObserver).unwrap())
+    }
+}
+
 /// The lane loop (line of sight, front view) and the parallel grid build
 /// (above 32k agents) give the same bits on 1 and 3 threads.
 #[test]
 fn line_of_sight_results_do_not_depend_on_the_thread_count() {
-    let obstacles: Vec<Obstacle> = (0..64)
-        .map(|k| Obstacle::new(c(-100.0 + 25.0 * (k % 8) as f64, -100.0 + 25.0 * (k / 8) as f64), 1.5))
-        .collect();
-    let repellents = vec![
-        Some(Repellent {
-            strength: 5.0,
-            width: 1.0,
-            reach: 1.5
-        });
-        obstacles.len()
-    ];
-    let field = uniform_field(obstacles.clone(), 0.2);
-    let starts: Vec<Complex64> = scatter(40_000, 21, 240.0).into_iter().filter(|z| field.in_domain(*z)).collect();
-    let law = SwarmLaws {
-        sensor_range: 3.0,
-        view: View::Front,
-        connectivity: Connectivity::LineOfSight,
-        ..all_to_all()
-    };
-    let world = World {
-        flow: &field,
-        obstacles: &obstacles,
-        repellents: &repellents,
-        sinks: &[],
-        swarm: Some(law),
-        goal: None,
-    };
+    let w = LosWorld::new(8, -100.0, 25.0, 1.5, 0.2, 40_000, 240.0, 21);
     let mut cfg = config(0.01, 6);
     cfg.agent_radius = 0.05;
-    let on = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| Simulation::new(world, cfg, &starts).unwrap().run(&mut NoObserver).unwrap())
-    };
-    let (a, b) = (on(1), on(3));
+    let (a, b) = (w.run(cfg, 1), w.run(cfg, 3));
     assert!(a.x.len() > 35_000);
     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&a.x), bits(&b.x));
@@ -346,26 +377,7 @@ fn line_of_sight_results_do_not_depend_on_the_thread_count() {
 /// tolerance, not to the bits; the thread-count tests pin the bits.
 #[test]
 fn golden_line_of_sight_run() {
-    let obstacles: Vec<Obstacle> = (0..9)
-        .map(|k| Obstacle::new(c(-20.0 + 20.0 * (k % 3) as f64, -20.0 + 20.0 * (k / 3) as f64), 2.0))
-        .collect();
-    let repellents = vec![
-        Some(Repellent {
-            strength: 5.0,
-            width: 1.0,
-            reach: 1.5
-        });
-        obstacles.len()
-    ];
-    let field = uniform_field(obstacles.clone(), 0.1);
-    let starts: Vec<Complex64> = scatter(2000, 5, 60.0).into_iter().filter(|z| field.in_domain(*z)).collect();
-    let law = SwarmLaws {
-        sensor_range: 3.0,
-        view: View::Front,
-        connectivity: Connectivity::LineOfSight,
-        ..all_to_all()
-    };
-    let out = run_with_repellents(&field, &obstacles, &repellents, law, config(0.01, 20), &starts);
+    let out = LosWorld::new(3, -20.0, 20.0, 2.0, 0.1, 2000, 60.0, 5).run(config(0.01, 20), 2);
     let n = out.x.len() as f64;
     let got = [
         out.x.iter().sum::<f64>() / n,
@@ -389,25 +401,6 @@ const GOLDEN_LOS: [f64; 6] = [
     29.480441583339303,
     -11.220953640604561,
 ];
-
-fn run_with_repellents(
-    field: &Field,
-    obstacles: &[Obstacle],
-    repellents: &[Option<Repellent>],
-    law: SwarmLaws,
-    cfg: SimConfig,
-    starts: &[Complex64],
-) -> Outcome {
-    let world = World {
-        flow: field,
-        obstacles,
-        repellents,
-        sinks: &[],
-        swarm: Some(law),
-        goal: None,
-    };
-    Simulation::new(world, cfg, starts).unwrap().run(&mut NoObserver).unwrap()
-}
 
 /// FNV-1a over the bits of the final state: a fixed-seed run must never
 /// change silently. If a deliberate change of the model moves it, update
