@@ -20,6 +20,9 @@ const PARALLEL_MIN: usize = 32_768;
 /// Agents per parallel task of the build.
 const CHUNK: usize = 4096;
 
+/// The slots a query reads: one contiguous range per row of cells.
+pub type Rows = [Range<usize>; 2 * REACH + 1];
+
 /// Cells a query reaches on each side.
 const REACH: usize = 2;
 
@@ -224,14 +227,14 @@ impl NeighborGrid {
     /// range per row of cells (empty ranges past the grid's edge): every
     /// agent within the search radius, and some farther.
     #[inline]
-    pub fn rows(&self, x: f64, y: f64) -> [Range<usize>; 2 * REACH + 1] {
+    pub fn rows(&self, x: f64, y: f64) -> Rows {
         self.rows_and_cell(x, y).0
     }
 
     /// [`rows`](Self::rows), and the slots of the cell of `(x, y)` itself
     /// (every agent there has the same rows).
     #[inline]
-    pub fn rows_and_cell(&self, x: f64, y: f64) -> ([Range<usize>; 2 * REACH + 1], Range<usize>) {
+    pub fn rows_and_cell(&self, x: f64, y: f64) -> (Rows, Range<usize>) {
         let (i, j) = self.cell_coords(x, y);
         let c = j * self.nx + i;
         let cell = self.start[c] as usize..self.start[c + 1] as usize;
@@ -317,16 +320,8 @@ impl NeighborGrid {
     /// `(x, y)`: every agent within the search radius, and some farther.
     #[inline]
     pub fn for_each_candidate(&self, x: f64, y: f64, mut f: impl FnMut(u32, f64, f64)) {
-        let (i, j) = self.cell_coords(x, y);
-        let j0 = j.saturating_sub(REACH);
-        let j1 = (j + REACH).min(self.ny - 1);
-        let i0 = i.saturating_sub(REACH);
-        let i1 = (i + REACH).min(self.nx - 1);
-        for cj in j0..=j1 {
-            // Cells i0..=i1 of a row are contiguous.
-            let a = self.start[cj * self.nx + i0] as usize;
-            let b = self.start[cj * self.nx + i1 + 1] as usize;
-            for k in a..b {
+        for r in self.rows(x, y) {
+            for k in r {
                 f(self.index[k], self.xs[k], self.ys[k]);
             }
         }

@@ -22,7 +22,7 @@
 //! Every order involved is the grid's, which depends only on the state, so
 //! results do not depend on the number of threads.
 
-use super::grid::NeighborGrid;
+use super::grid::{NeighborGrid, Rows};
 use super::simulation::World;
 use crate::flow::FlowField;
 use crate::geometry::DiskIndex;
@@ -33,8 +33,6 @@ use wide::{f64x4, u8x32};
 
 /// Lanes of the branch-free neighbour loop.
 const LANES: usize = 4;
-/// Hiders tested in lanes; more (rare) are tested one lane at a time.
-const MAX_LANE_HIDERS: usize = 8;
 
 /// No partner drawn (or none to draw).
 pub(super) const NO_PARTNER: u32 = u32::MAX;
@@ -175,19 +173,6 @@ impl HiderLanes {
     }
 }
 
-/// `keep` with the lanes hidden by one of `hiders` cleared, one lane at a
-/// time (more hiders than [`MAX_LANE_HIDERS`]: obstacles packed tight).
-#[cold]
-fn lanes_hidden_by(hiders: &[Hider], x: f64, y: f64, dx: f64x4, dy: f64x4, d2: f64x4, keep: f64x4) -> f64x4 {
-    let (dx, dy, d2, mut k) = (dx.to_array(), dy.to_array(), d2.to_array(), keep.to_array());
-    for l in 0..LANES {
-        if hiders.iter().any(|h| h.blocks(x, y, dx[l], dy[l], d2[l])) {
-            k[l] = 0.0;
-        }
-    }
-    f64x4::new(k)
-}
-
 /// Scratch space of one parallel task, reused from agent to agent.
 #[derive(Default)]
 pub(super) struct Scratch {
@@ -200,13 +185,13 @@ pub(super) struct Scratch {
     /// Their slots.
     k: Vec<u32>,
     hiders: Vec<Hider>,
-    /// `hiders`, the first [`MAX_LANE_HIDERS`] of them in every lane.
+    /// `hiders`, each in every lane.
     lane_hiders: Vec<HiderLanes>,
     /// The random partner's candidates `(agent, distance)`.
     partners: Vec<(u32, f64)>,
     /// The slots of the last agent's cell, and its rows.
     cell: Range<usize>,
-    rows: [Range<usize>; 5],
+    rows: Rows,
 }
 
 thread_local! {
@@ -450,8 +435,7 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
     #[inline]
     fn sum(&self, x: f64, y: f64, kept: usize, g: &Interaction, s: &mut Scratch) -> Complex64 {
         s.lane_hiders.clear();
-        s.lane_hiders.extend(s.hiders.iter().take(MAX_LANE_HIDERS).map(HiderLanes::new));
-        let extra = s.hiders.get(MAX_LANE_HIDERS..).unwrap_or(&[]);
+        s.lane_hiders.extend(s.hiders.iter().map(HiderLanes::new));
         let zero = f64x4::ZERO;
         let (xv, yv) = (f64x4::splat(x), f64x4::splat(y));
         let (k1, k2, k3) = (f64x4::splat(g.attraction), f64x4::splat(g.repulsion), f64x4::splat(g.spread));
@@ -464,9 +448,6 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
             let mut keep = d2.simd_eq(d2);
             for h in &s.lane_hiders {
                 keep &= !h.blocks(xv, yv, dx, dy, d2);
-            }
-            if !extra.is_empty() {
-                keep = lanes_hidden_by(extra, x, y, dx, dy, d2, keep);
             }
             // g(x_i - x_j) = (x_j - x_i) (k1 - k2 exp(-d^2 / k3)).
             let w = k1 - k2 * ((-d2) / k3).exp();
@@ -535,6 +516,79 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
                     ev.pairs.push((i, j));
                 }
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::flow::Obstacle;
+    use crate::swarm::line_of_sight;
+
+    fn rng(seed: u64) -> impl FnMut() -> f64 {
+        let mut s = seed;
+        move || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// The scalar and lane tests of a hider, shortcuts included, agree with
+    /// `line_of_sight::blocks` on random segments, grazing ones among them.
+    #[test]
+    fn hiders_decide_like_line_of_sight() {
+        let mut r = rng(17);
+        let mut grazing = 0;
+        for _ in 0..200_000 {
+            let o = Obstacle::new(Complex64::new(40.0 * r() - 20.0, 40.0 * r() - 20.0), 0.2 + 2.0 * r());
+            let (x, y) = (40.0 * r() - 20.0, 40.0 * r() - 20.0);
+            // Some segments end on or near the circle, some pass it at a hair.
+            let q = if r() < 0.3 {
+                let th = std::f64::consts::TAU * r();
+                o.center + Complex64::from_polar(o.radius * (1.0 + 1e-12 * (r() - 0.5)), th)
+            } else {
+                Complex64::new(x + 8.0 * r() - 4.0, y + 8.0 * r() - 4.0)
+            };
+            let z = Complex64::new(x, y);
+            let want = line_of_sight::blocks(&o, z, q);
+            let (dx, dy) = (q.re - x, q.im - y);
+            let d2 = dx * dx + dy * dy;
+            let (px, py) = (o.center.re - x, o.center.im - y);
+            let a2 = o.radius * o.radius;
+            let h = Hider {
+                cx: o.center.re,
+                cy: o.center.im,
+                px,
+                py,
+                a2,
+                inside: px * px + py * py < a2,
+            };
+            assert_eq!(h.blocks(x, y, dx, dy, d2), want, "{o:?} from {z} to {q}");
+            let lane = HiderLanes::new(&h).blocks(
+                f64x4::splat(x),
+                f64x4::splat(y),
+                f64x4::splat(dx),
+                f64x4::splat(dy),
+                f64x4::splat(d2),
+            );
+            assert_eq!(lane.to_bitmask() == 0b1111, want, "{o:?} from {z} to {q} (lanes)");
+            grazing += usize::from((crate::geometry::segment_point_distance(z, q, o.center) - o.radius).abs() < 1e-9);
+        }
+        assert!(grazing > 100, "only {grazing} grazing segments");
+    }
+
+    /// `wide`'s exponential, as the Gaussian uses it, is within 2 ulp of the
+    /// C library's where the result is a normal number.
+    #[test]
+    fn lane_exp_is_within_two_ulp() {
+        let mut r = rng(3);
+        for k in 0..100_000 {
+            let x = if k % 2 == 0 { -60.0 * r() } else { -708.0 * r() };
+            let got = f64x4::splat(x).exp().to_array()[0];
+            let want = x.exp();
+            let ulps = (got.to_bits() as i64 - want.to_bits() as i64).unsigned_abs();
+            assert!(ulps <= 2, "exp({x}) = {got:e}, libm {want:e}: {ulps} ulp");
         }
     }
 }
