@@ -426,6 +426,10 @@ fn bench_prints_a_table_and_json() {
     for r in rows {
         assert!(r["agent_steps_per_second"].as_f64().unwrap() > 0.0);
         assert_eq!(r["agents"], 500);
+        // The steps are timed inside their runs: 10 steps a run.
+        let (steady, whole) = (r["seconds"].as_f64().unwrap(), r["run_seconds"].as_f64().unwrap());
+        assert!(steady > 0.0 && steady <= whole, "{steady} s of steps in {whole} s of runs");
+        assert_eq!(r["steps"].as_u64().unwrap(), 10 * r["runs"].as_u64().unwrap());
         // A share where /proc/stat exists, null elsewhere.
         let steal = &r["cpu_steal_fraction"];
         assert!(steal.is_null() || (0.0..=1.0).contains(&steal.as_f64().unwrap()), "{steal}");

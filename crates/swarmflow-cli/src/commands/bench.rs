@@ -6,7 +6,7 @@
 use crate::failure::{Failure, Result};
 use serde_json::json;
 use std::time::Instant;
-use swarmflow::sim::{NoObserver, Simulation};
+use swarmflow::sim::{Frame, Simulation};
 use swarmflow_scenario::synthetic::constant_density;
 
 /// Arguments of `swarmflow bench`.
@@ -24,7 +24,7 @@ pub struct BenchArgs {
     /// The flow method of the field.
     #[arg(long, default_value = "thresholded")]
     pub method: String,
-    /// About this many agent-steps per measurement (runs of 10 steps, repeated).
+    /// About this many agent-steps per measurement (runs of 10 steps, repeated; each timed from its first state to its last).
     #[arg(long, default_value_t = 4_000_000)]
     pub work: u64,
     /// Print JSON.
@@ -39,8 +39,14 @@ struct Row {
     agents: usize,
     connectivity: String,
     threads: usize,
+    /// Steps timed, over all runs.
     steps: u64,
+    /// The time of those steps.
     seconds: f64,
+    /// The time of the whole runs (with the first state and the final
+    /// metrics).
+    run_seconds: f64,
+    runs: u64,
     /// The share of CPU time the hypervisor took during the measurement.
     steal: Option<f64>,
 }
@@ -75,28 +81,48 @@ fn measure(agents: usize, connectivity: &str, method: &str, threads: usize, step
     // the density the table is about.
     let repeats = (work / (agents as u64 * cfg.steps)).max(1);
     let ticks = cpu_ticks();
-    let seconds = pool.install(|| -> Result<f64> {
-        let mut total = 0.0;
+    // Each run is timed from its first state to its last, both seen by the
+    // observer once their velocities are known: exactly `steps` whole steps
+    // (move, grid, velocity pass with every event, stuck tracking, swarm
+    // radius), as a long run takes them. Building the simulation, the first
+    // state's pass and the end-of-run metrics are timed apart.
+    let (seconds, run_seconds) = pool.install(|| -> Result<(f64, f64)> {
+        let (mut steady, mut whole) = (0.0, 0.0);
         for _ in 0..repeats {
             let sim = Simulation::new(world, cfg, starts).map_err(|e| Failure::Run(e.to_string()))?;
+            let mut first = None;
+            let mut last = None;
+            let mut watch = |f: &Frame| {
+                if f.step == 0 {
+                    first = Some(Instant::now());
+                }
+                if f.last {
+                    last = Some(Instant::now());
+                }
+                std::ops::ControlFlow::Continue(())
+            };
             let t0 = Instant::now();
-            sim.run(&mut NoObserver).map_err(|e| Failure::Run(e.to_string()))?;
-            total += t0.elapsed().as_secs_f64();
+            sim.run(&mut watch).map_err(|e| Failure::Run(e.to_string()))?;
+            whole += t0.elapsed().as_secs_f64();
+            match (first, last) {
+                (Some(a), Some(b)) => steady += (b - a).as_secs_f64(),
+                _ => return Err(Failure::Run("the run ended before its last state".into())),
+            }
         }
-        Ok(total)
+        Ok((steady, whole))
     })?;
     let steal = match (ticks, cpu_ticks()) {
         (Some((s0, t0)), Some((s1, t1))) if t1 > t0 => Some((s1 - s0) as f64 / (t1 - t0) as f64),
         _ => None,
     };
-    let steps = steps * repeats;
-    // The run evaluates steps + 1 states; count the steps taken.
     Ok(Row {
         agents,
         connectivity: connectivity.to_string(),
         threads,
-        steps,
+        steps: steps * repeats,
         seconds,
+        run_seconds,
+        runs: repeats,
         steal,
     })
 }
@@ -181,6 +207,7 @@ pub fn bench(args: &BenchArgs) -> Result {
             .iter()
             .map(|(r, s)| {
                 json!({"agents": r.agents, "connectivity": r.connectivity, "threads": r.threads, "steps": r.steps, "seconds": r.seconds,
+                       "runs": r.runs, "run_seconds": r.run_seconds,
                        "agent_steps_per_second": r.rate(), "ns_per_agent_step": 1e9 / r.rate(), "speedup_over_first_thread_count": s,
                        "cpu_steal_fraction": r.steal})
             })
