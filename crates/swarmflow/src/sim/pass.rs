@@ -29,7 +29,7 @@ use crate::geometry::DiskIndex;
 use crate::swarm::{Connectivity, Interaction, View, neighbors, random_partner};
 use num_complex::Complex64;
 use std::ops::Range;
-use wide::{f64x4, u8x32};
+use wide::{f64x4, u32x8};
 
 /// Lanes of the branch-free neighbour loop.
 const LANES: usize = 4;
@@ -105,21 +105,19 @@ fn lanes(v: &[f64]) -> f64x4 {
     f64x4::new(a)
 }
 
-/// For each mask of kept lanes, the byte shuffle that moves the kept 8-byte
-/// lanes to the front, in order (the rest repeat lane 0: never read).
-const TO_FRONT: [[u8; 32]; 16] = {
-    let mut t = [[0u8; 32]; 16];
+/// For each mask of kept lanes, the 32-bit permutation that moves the kept
+/// `f64` lanes to the front, in order (the rest repeat lane 0: never read).
+/// One `vpermd` with AVX2.
+const TO_FRONT: [[u32; 2 * LANES]; 16] = {
+    let mut t = [[0u32; 2 * LANES]; 16];
     let mut mask = 0;
     while mask < 16 {
         let mut to = 0;
         let mut lane = 0;
         while lane < LANES {
             if mask >> lane & 1 == 1 {
-                let mut b = 0;
-                while b < 8 {
-                    t[mask][to * 8 + b] = (lane * 8 + b) as u8;
-                    b += 1;
-                }
+                t[mask][2 * to] = 2 * lane as u32;
+                t[mask][2 * to + 1] = 2 * lane as u32 + 1;
                 to += 1;
             }
             lane += 1;
@@ -129,11 +127,11 @@ const TO_FRONT: [[u8; 32]; 16] = {
     t
 };
 
-/// The lanes of `v` picked by a [`TO_FRONT`] shuffle.
+/// The lanes of `v` picked by a [`TO_FRONT`] permutation.
 #[inline(always)]
-fn compress(v: f64x4, to_front: u8x32) -> [f64; LANES] {
-    let bytes: u8x32 = bytemuck::cast(v);
-    bytemuck::cast(bytes.shuffle(to_front))
+fn compress(v: f64x4, to_front: u32x8) -> [f64; LANES] {
+    let words: u32x8 = bytemuck::cast(v);
+    bytemuck::cast(words.shuffle(to_front))
 }
 
 /// A [`Hider`] in every lane.
@@ -180,7 +178,7 @@ pub(super) struct Scratch {
     /// NaN in the lanes past the last).
     dx: Vec<f64>,
     dy: Vec<f64>,
-    /// Their squared distances.
+    /// Their squared distances (random connectivity only).
     d2: Vec<f64>,
     /// Their slots.
     k: Vec<u32>,
@@ -396,21 +394,20 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
                 best = best.fast_min(other.select(d2, f64x4::splat(f64::INFINITY)));
                 close |= other & d2.simd_lt(two_r2);
                 let keep = other & d2.simd_le(range2) & (dx * hx + dy * hy).simd_gt(ahead);
+                // The kept lanes moved to the front and written whole at
+                // `m` (always: no branch to mispredict); the lanes after
+                // them are overwritten next.
                 let bits = keep.to_bitmask() as usize;
-                if bits != 0 {
-                    // The kept lanes moved to the front, written whole at
-                    // `m`; the lanes after them are overwritten next.
-                    let to_front = u8x32::new(TO_FRONT[bits]);
-                    kdx[m..m + LANES].copy_from_slice(&compress(dx, to_front));
-                    kdy[m..m + LANES].copy_from_slice(&compress(dy, to_front));
+                let to_front = u32x8::new(TO_FRONT[bits]);
+                kdx[m..m + LANES].copy_from_slice(&compress(dx, to_front));
+                kdy[m..m + LANES].copy_from_slice(&compress(dy, to_front));
+                if SLOTS {
                     kd2[m..m + LANES].copy_from_slice(&compress(d2, to_front));
-                    if SLOTS {
-                        for (p, l) in (m..).zip((0..LANES).filter(|l| bits >> l & 1 == 1)) {
-                            kk[p] = (k + l) as u32;
-                        }
+                    for (p, l) in (m..).zip((0..LANES).filter(|l| bits >> l & 1 == 1)) {
+                        kk[p] = (k + l) as u32;
                     }
-                    m += bits.count_ones() as usize;
                 }
+                m += bits.count_ones() as usize;
                 off += step;
                 k += LANES;
             }
@@ -443,7 +440,8 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
         for m in (0..kept).step_by(LANES) {
             let dx = lanes(&s.dx[m..m + LANES]);
             let dy = lanes(&s.dy[m..m + LANES]);
-            let d2 = lanes(&s.d2[m..m + LANES]);
+            // As the scan computed it: the same bits.
+            let d2 = dx * dx + dy * dy;
             // Not NaN: a kept lane.
             let mut keep = d2.simd_eq(d2);
             for h in &s.lane_hiders {
