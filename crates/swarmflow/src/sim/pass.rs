@@ -249,11 +249,33 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
         let z = Complex64::new(x, y);
         let near = self.index.near(z);
         let obstacles = self.world.obstacles;
-        if let Some(ev) = ev.as_deref_mut() {
-            let mut inside = false;
-            for &k in near {
-                let o = &obstacles[k as usize];
-                let d2 = (z - o.center).norm_sqr();
+        let frozen = self.any_frozen && self.frozen[i as usize];
+        let v_flow = if frozen {
+            Complex64::new(0.0, 0.0)
+        } else {
+            self.world.flow.velocity(z, self.t)
+        };
+        let laws = self.world.swarm.as_ref().filter(|_| !frozen && self.swarm_on);
+        let random = laws.is_some_and(|l| l.connectivity == Connectivity::Random);
+        // Stages 2-4 of RK4 with a fixed partner need no neighbour search.
+        let search = ev.is_some() || laws.is_some_and(|_| !random || draw.is_some());
+        // Line of sight: the obstacles that can hide a neighbour in range,
+        // those whose centre is closer than `a_k + range`.
+        let hide_reach = laws
+            .filter(|l| search && l.connectivity != Connectivity::All)
+            .map(|l| l.sensor_range);
+        s.hiders.clear();
+        // One look at each obstacle near the agent (one loop: its exit is a
+        // branch to mispredict): the events' clearance and body hits, the
+        // repellents' push (added in the order of `near`) and the hiders.
+        let mut v = v_flow;
+        let mut inside = false;
+        for &k in near {
+            let k = k as usize;
+            let o = &obstacles[k];
+            let (px, py) = (o.center.re - x, o.center.im - y);
+            let d2 = px * px + py * py;
+            if let Some(ev) = ev.as_deref_mut() {
                 // The square root only where it can lower the minimum (the
                 // margin covers rounding; the test after it is exact).
                 let lim = ev.min_clearance + o.body;
@@ -265,28 +287,27 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
                 }
                 inside |= d2 < o.body * o.body;
             }
-            if inside {
-                ev.inside.push(i);
+            if !frozen && let Some(r) = &self.world.repellents[k] {
+                v += r.push(z, o.center, o.radius);
             }
-        }
-        let frozen = self.any_frozen && self.frozen[i as usize];
-        let mut v = Complex64::new(0.0, 0.0);
-        let mut v_flow = v;
-        if !frozen {
-            v_flow = self.world.flow.velocity(z, self.t);
-            v = v_flow;
-            for &k in near {
-                let k = k as usize;
-                if let Some(r) = &self.world.repellents[k] {
-                    let o = &obstacles[k];
-                    v += r.push(z, o.center, o.radius);
+            if let Some(range) = hide_reach {
+                let reach = o.radius + range;
+                if d2 < reach * reach {
+                    let a2 = o.radius * o.radius;
+                    s.hiders.push(Hider {
+                        cx: o.center.re,
+                        cy: o.center.im,
+                        px,
+                        py,
+                        a2,
+                        inside: d2 < a2,
+                    });
                 }
             }
         }
-        let laws = self.world.swarm.as_ref().filter(|_| !frozen && self.swarm_on);
-        let random = laws.is_some_and(|l| l.connectivity == Connectivity::Random);
-        // Stages 2-4 of RK4 with a fixed partner need no neighbour search.
-        let search = ev.is_some() || laws.is_some_and(|_| !random || draw.is_some());
+        if inside && let Some(ev) = ev.as_deref_mut() {
+            ev.inside.push(i);
+        }
         if search {
             let (range2, heading) = match laws {
                 Some(l) => (
@@ -298,10 +319,6 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
                 ),
                 None => (-1.0, None),
             };
-            s.hiders.clear();
-            if let Some(l) = laws.filter(|l| l.connectivity != Connectivity::All) {
-                self.find_hiders(near, x, y, l.sensor_range, &mut s.hiders);
-            }
             let kept = if random {
                 self.scan::<true>(slot, i, x, y, range2, heading, s, ev)
             } else {
@@ -454,29 +471,6 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
         }
         let (a, b) = (sx.to_array(), sy.to_array());
         Complex64::new((a[0] + a[1]) + (a[2] + a[3]), (b[0] + b[1]) + (b[2] + b[3]))
-    }
-
-    /// The obstacles that can hide a neighbour within `range` of `(x, y)`:
-    /// those whose centre is closer than `a_k + range`.
-    #[inline]
-    fn find_hiders(&self, near: &[u32], x: f64, y: f64, range: f64, hiders: &mut Vec<Hider>) {
-        for &k in near {
-            let o = &self.world.obstacles[k as usize];
-            let (px, py) = (o.center.re - x, o.center.im - y);
-            let pp = px * px + py * py;
-            let reach = o.radius + range;
-            if pp < reach * reach {
-                let a2 = o.radius * o.radius;
-                hiders.push(Hider {
-                    cx: o.center.re,
-                    cy: o.center.im,
-                    px,
-                    py,
-                    a2,
-                    inside: pp < a2,
-                });
-            }
-        }
     }
 
     /// Random connectivity: drops the first `kept` neighbours in `s` that
