@@ -149,14 +149,37 @@ impl NeighborGrid {
         // Scatter in index order: each cell lists its agents in increasing index.
         self.fill.clear();
         self.fill.extend_from_slice(&self.start[..cells]);
-        for i in 0..n {
-            let c = self.cell_of[i] as usize;
-            let slot = self.fill[c] as usize;
-            self.fill[c] += 1;
-            self.index[slot] = i as u32;
-            self.slot_of[i] = slot as u32;
-            self.xs[slot] = xs[i];
-            self.ys[slot] = ys[i];
+        if parallel {
+            for i in 0..n {
+                let c = self.cell_of[i] as usize;
+                let slot = self.fill[c] as usize;
+                self.fill[c] += 1;
+                self.index[slot] = i as u32;
+                self.slot_of[i] = slot as u32;
+            }
+            // The positions follow in parallel, gathered slot by slot (each
+            // task writes its own slots).
+            let index = &self.index;
+            self.xs[..n]
+                .par_chunks_mut(CHUNK)
+                .zip(self.ys[..n].par_chunks_mut(CHUNK))
+                .zip(index.par_chunks(CHUNK))
+                .for_each(|((px, py), index)| {
+                    for ((px, py), &i) in px.iter_mut().zip(py.iter_mut()).zip(index) {
+                        *px = xs[i as usize];
+                        *py = ys[i as usize];
+                    }
+                });
+        } else {
+            for i in 0..n {
+                let c = self.cell_of[i] as usize;
+                let slot = self.fill[c] as usize;
+                self.fill[c] += 1;
+                self.index[slot] = i as u32;
+                self.slot_of[i] = slot as u32;
+                self.xs[slot] = xs[i];
+                self.ys[slot] = ys[i];
+            }
         }
     }
 
