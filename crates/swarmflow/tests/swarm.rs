@@ -517,6 +517,46 @@ fn a_blow_up_is_caught_and_named() {
     assert!(err.contains("agent 0") && err.contains("dt"), "{err}");
 }
 
+/// Infinite to the right of x = 1000, still elsewhere.
+struct Wall;
+
+impl FlowField for Wall {
+    fn velocity(&self, z: Complex64, _: f64) -> Complex64 {
+        if z.re >= 1000.0 {
+            Complex64::new(f64::INFINITY, 0.0)
+        } else {
+            Complex64::new(0.0, 0.0)
+        }
+    }
+}
+
+#[test]
+fn the_chokepoint_names_the_first_bad_agent_of_a_large_swarm() {
+    // Bad agents in two different chunks of the check, on several threads:
+    // the lowest index is named, whichever thread finds its chunk first.
+    let mut starts: Vec<Complex64> = (0..3000).map(|i| c(i as f64 * 0.1, 0.0)).collect();
+    starts[1700] = c(1000.5, 0.0);
+    starts[2900] = c(1000.0, 1.0);
+    for threads in [1, 3] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let world = World {
+            flow: &Wall,
+            obstacles: &[],
+            repellents: &[],
+            sinks: &[],
+            swarm: None,
+            goal: None,
+        };
+        let err = pool.install(
+            || match Simulation::new(world, config(0.1, 5), &starts).unwrap().run(&mut NoObserver) {
+                Err(e) => e.to_string(),
+                Ok(_) => panic!("no error"),
+            },
+        );
+        assert!(err.contains("agent 1700 ") && err.contains("step 0"), "{threads} threads: {err}");
+    }
+}
+
 /// MODEL.md section 5 written out the slow way: every pair, every obstacle.
 fn brute_force_velocity(
     field: &Field,

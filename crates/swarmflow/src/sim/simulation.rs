@@ -508,12 +508,21 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
     }
 
     fn check_finite(&self, step: u64, t: f64) -> Result<(), SimError> {
-        match (0..self.x.len())
-            .into_par_iter()
-            .with_min_len(CHUNK)
-            .find_first(|&i| !(self.vx[i].is_finite() && self.vy[i].is_finite() && self.x[i].is_finite() && self.y[i].is_finite()))
-        {
-            Some(i) => Err(self.non_finite(i, step, t, 1)),
+        let n = self.x.len();
+        let bad = |i: usize| !(self.vx[i].is_finite() && self.vy[i].is_finite() && self.x[i].is_finite() && self.y[i].is_finite());
+        // A whole chunk at once (no branch per agent: the common case is
+        // that every value is finite), the first bad chunk searched for in
+        // parallel and the first bad agent in it: always the lowest index.
+        let chunk_bad = |c: usize| {
+            let r = c * CHUNK..((c + 1) * CHUNK).min(n);
+            let finite = |v: &[f64]| v.iter().fold(true, |a, v| a & v.is_finite());
+            !(finite(&self.vx[r.clone()]) && finite(&self.vy[r.clone()]) && finite(&self.x[r.clone()]) && finite(&self.y[r]))
+        };
+        match (0..n.div_ceil(CHUNK)).into_par_iter().find_first(|&c| chunk_bad(c)) {
+            Some(c) => {
+                let i = (c * CHUNK..n).find(|&i| bad(i)).expect("a non-finite value in the chunk");
+                Err(self.non_finite(i, step, t, 1))
+            }
             None => Ok(()),
         }
     }
