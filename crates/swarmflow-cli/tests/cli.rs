@@ -423,6 +423,12 @@ fn bench_prints_a_table_and_json() {
     let v = json(&o);
     let rows = v["results"].as_array().unwrap();
     assert_eq!(rows.len(), 2);
+    // The machine's own ceiling, for each thread count against the first.
+    let ceiling = v["ceiling"].as_array().unwrap();
+    assert_eq!(ceiling.len(), 2);
+    assert_eq!(ceiling[0]["speedup_over_first_thread_count"], 1.0);
+    assert_eq!(ceiling[1]["threads"], 2);
+    assert!(ceiling[1]["speedup_over_first_thread_count"].as_f64().unwrap() > 0.0);
     for r in rows {
         assert!(r["agent_steps_per_second"].as_f64().unwrap() > 0.0);
         assert_eq!(r["agents"], 500);

@@ -127,6 +127,50 @@ fn measure(agents: usize, connectivity: &str, method: &str, threads: usize, step
     })
 }
 
+/// Iterations of the ceiling's arithmetic loop (about 0.15 s on one core).
+const CEILING_ITERATIONS: u64 = 40_000_000;
+
+/// The throughput of `copies` threads each running the same independent
+/// arithmetic loop (no memory, no sharing), in loops per second.
+fn arithmetic_throughput(copies: usize) -> f64 {
+    fn arithmetic() -> f64 {
+        // Sixteen independent chains: bound by the floating-point units.
+        let mut x = [0.0f64; 16];
+        for (k, v) in x.iter_mut().enumerate() {
+            *v = std::hint::black_box(k as f64);
+        }
+        let (a, b) = (std::hint::black_box(0.999_999_9), std::hint::black_box(1e-7));
+        for _ in 0..CEILING_ITERATIONS {
+            for v in &mut x {
+                *v = *v * a + b;
+            }
+        }
+        x.iter().sum()
+    }
+    let t0 = Instant::now();
+    std::thread::scope(|s| {
+        for _ in 0..copies {
+            s.spawn(|| std::hint::black_box(arithmetic()));
+        }
+    });
+    copies as f64 / t0.elapsed().as_secs_f64()
+}
+
+/// What `threads[k]` threads can gain over `threads[0]` on this machine at
+/// best: independent copies of an arithmetic loop, best of three, so that a
+/// reader can tell a program that does not scale from a machine that does
+/// not (a virtual machine's cores may share a physical one, or be taken by
+/// the hypervisor).
+fn ceiling(threads: &[usize]) -> Vec<(usize, f64)> {
+    let mut best = vec![0.0f64; threads.len()];
+    for _ in 0..3 {
+        for (b, &t) in best.iter_mut().zip(threads) {
+            *b = b.max(arithmetic_throughput(t));
+        }
+    }
+    threads.iter().zip(&best).map(|(&t, &b)| (t, b / best[0])).collect()
+}
+
 pub fn bench(args: &BenchArgs) -> Result {
     let agents = if args.agents.is_empty() {
         vec![1_000, 10_000, 100_000, 1_000_000]
@@ -195,6 +239,15 @@ pub fn bench(args: &BenchArgs) -> Result {
             }
         }
     }
+    let ceiling = if threads.len() > 1 { ceiling(&threads) } else { Vec::new() };
+    if !args.json && !ceiling.is_empty() {
+        let gains: Vec<String> = ceiling.iter().skip(1).map(|(t, g)| format!("{t} threads {g:.2}x")).collect();
+        println!(
+            "ceiling: independent arithmetic on this machine now runs {} the speed of {} thread(s); the speed-ups above cannot go much past it",
+            gains.join(", "),
+            threads[0]
+        );
+    }
     let worst = rows.iter().filter_map(|(r, _)| r.steal).fold(0.0, f64::max);
     if !args.json && worst > 0.05 {
         println!(
@@ -214,7 +267,8 @@ pub fn bench(args: &BenchArgs) -> Result {
             .collect();
         println!(
             "{}",
-            json!({"method": args.method, "density": 0.7, "sensor_range": 3.0, "results": out})
+            json!({"method": args.method, "density": 0.7, "sensor_range": 3.0, "results": out,
+                   "ceiling": ceiling.iter().map(|(t, g)| json!({"threads": t, "speedup_over_first_thread_count": g})).collect::<Vec<_>>()})
         );
     }
     Ok(())
