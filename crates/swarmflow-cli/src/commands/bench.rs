@@ -131,29 +131,34 @@ fn measure(agents: usize, connectivity: &str, method: &str, threads: usize, step
 const CEILING_ITERATIONS: u64 = 40_000_000;
 
 /// The throughput of `copies` threads each running the same independent
-/// arithmetic loop (no memory, no sharing), in loops per second.
-fn arithmetic_throughput(copies: usize) -> f64 {
-    fn arithmetic() -> f64 {
+/// arithmetic loop (no memory, no sharing), in iterations per second. More
+/// copies than cores share the work of as many as there are cores.
+fn arithmetic_throughput(copies: usize) -> Option<f64> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let iterations = CEILING_ITERATIONS * cores as u64 / copies.max(cores) as u64;
+    let arithmetic = || -> f64 {
         // Sixteen independent chains: bound by the floating-point units.
         let mut x = [0.0f64; 16];
         for (k, v) in x.iter_mut().enumerate() {
             *v = std::hint::black_box(k as f64);
         }
         let (a, b) = (std::hint::black_box(0.999_999_9), std::hint::black_box(1e-7));
-        for _ in 0..CEILING_ITERATIONS {
+        for _ in 0..iterations {
             for v in &mut x {
                 *v = *v * a + b;
             }
         }
         x.iter().sum()
-    }
+    };
     let t0 = Instant::now();
-    std::thread::scope(|s| {
-        for _ in 0..copies {
-            s.spawn(|| std::hint::black_box(arithmetic()));
-        }
+    let spawned = std::thread::scope(|s| {
+        (0..copies).all(|_| {
+            std::thread::Builder::new()
+                .spawn_scoped(s, || std::hint::black_box(arithmetic()))
+                .is_ok()
+        })
     });
-    copies as f64 / t0.elapsed().as_secs_f64()
+    spawned.then(|| (copies as u64 * iterations) as f64 / t0.elapsed().as_secs_f64())
 }
 
 /// What `threads[k]` threads can gain over `threads[0]` on this machine at
@@ -165,7 +170,11 @@ fn ceiling(threads: &[usize]) -> Vec<(usize, f64)> {
     let mut best = vec![0.0f64; threads.len()];
     for _ in 0..3 {
         for (b, &t) in best.iter_mut().zip(threads) {
-            *b = b.max(arithmetic_throughput(t));
+            // A thread the system refuses: no ceiling rather than a wrong one.
+            let Some(r) = arithmetic_throughput(t) else {
+                return Vec::new();
+            };
+            *b = b.max(r);
         }
     }
     threads.iter().zip(&best).map(|(&t, &b)| (t, b / best[0])).collect()
