@@ -82,10 +82,12 @@ fn measure(agents: usize, connectivity: &str, method: &str, threads: usize, step
     let repeats = (work / (agents as u64 * cfg.steps)).max(1);
     let ticks = cpu_ticks();
     // Each run is timed from its first state to its last, both seen by the
-    // observer once their velocities are known: exactly `steps` whole steps
-    // (move, grid, velocity pass with every event, stuck tracking, swarm
-    // radius), as a long run takes them. Building the simulation, the first
-    // state's pass and the end-of-run metrics are timed apart.
+    // observer once their velocities are known: with the scenario's Euler
+    // steps, exactly `cfg.steps` whole steps (move, grid, velocity pass with
+    // every event, NaN check, stuck tracking, swarm radius), as a long run
+    // takes them. (RK4 would run step 0's stages before the first frame.)
+    // Building the simulation, the first state's pass and the end-of-run
+    // metrics are timed apart.
     let (seconds, run_seconds) = pool.install(|| -> Result<(f64, f64)> {
         let (mut steady, mut whole) = (0.0, 0.0);
         for _ in 0..repeats {
@@ -119,7 +121,7 @@ fn measure(agents: usize, connectivity: &str, method: &str, threads: usize, step
         agents,
         connectivity: connectivity.to_string(),
         threads,
-        steps: steps * repeats,
+        steps: cfg.steps * repeats,
         seconds,
         run_seconds,
         runs: repeats,
@@ -248,11 +250,18 @@ pub fn bench(args: &BenchArgs) -> Result {
             }
         }
     }
+    // After the table: a moment of its own, with its own steal reading.
+    let ticks = cpu_ticks();
     let ceiling = if threads.len() > 1 { ceiling(&threads) } else { Vec::new() };
+    let ceiling_steal = match (ticks, cpu_ticks()) {
+        (Some((s0, t0)), Some((s1, t1))) if t1 > t0 => Some((s1 - s0) as f64 / (t1 - t0) as f64),
+        _ => None,
+    };
     if !args.json && !ceiling.is_empty() {
         let gains: Vec<String> = ceiling.iter().skip(1).map(|(t, g)| format!("{t} threads {g:.2}x")).collect();
         println!(
-            "ceiling: independent arithmetic on this machine now runs {} the speed of {} thread(s); the speed-ups above cannot go much past it",
+            "ceiling, measured after the table (steal {}): independent arithmetic on this machine runs {} the speed of {} thread(s); the speed-ups above cannot go much past it",
+            ceiling_steal.map_or("-".to_string(), |s| format!("{:.0}%", 100.0 * s)),
             gains.join(", "),
             threads[0]
         );
@@ -277,7 +286,8 @@ pub fn bench(args: &BenchArgs) -> Result {
         println!(
             "{}",
             json!({"method": args.method, "density": 0.7, "sensor_range": 3.0, "results": out,
-                   "ceiling": ceiling.iter().map(|(t, g)| json!({"threads": t, "speedup_over_first_thread_count": g})).collect::<Vec<_>>()})
+                   "ceiling": ceiling.iter().map(|(t, g)| json!({"threads": t, "speedup_over_first_thread_count": g})).collect::<Vec<_>>(),
+                   "ceiling_cpu_steal_fraction": ceiling_steal})
         );
     }
     Ok(())

@@ -106,7 +106,7 @@ fn lanes(v: &[f64]) -> f64x4 {
 }
 
 /// For each mask of kept lanes, the 32-bit permutation that moves the kept
-/// `f64` lanes to the front, in order (the rest repeat lane 0: never read).
+/// `f64` lanes to the front, in order (the rest: whatever, never read).
 /// One `vpermd` with AVX2.
 const TO_FRONT: [[u32; 2 * LANES]; 16] = {
     let mut t = [[0u32; 2 * LANES]; 16];
@@ -432,7 +432,9 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
         // The lanes past the last kept neighbour.
         kdx[m..m + LANES].fill(f64::NAN);
         kdy[m..m + LANES].fill(f64::NAN);
-        kd2[m..m + LANES].fill(f64::NAN);
+        if SLOTS {
+            kd2[m..m + LANES].fill(f64::NAN);
+        }
         if let Some(ev) = ev {
             let b = best.to_array();
             ev.min_pair = ev.min_pair.min(b[0].min(b[1]).min(b[2].min(b[3])).sqrt());
