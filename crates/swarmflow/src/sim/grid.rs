@@ -49,6 +49,17 @@ pub struct NeighborGrid {
     slot_of: Vec<u32>,
     cell_of: Vec<u32>,
     fill: Vec<u32>,
+    /// The parallel sort's space: the band of each agent (bands of
+    /// `2^band_shift` rows of cells), the start of each (block, band) run
+    /// and of each band, the agents by band, each agent's place there and
+    /// the slot of each place.
+    band_shift: u32,
+    band_of: Vec<u32>,
+    run_start: Vec<u32>,
+    band_start: Vec<u32>,
+    by_band: Vec<u32>,
+    band_pos: Vec<u32>,
+    slot_by_pos: Vec<u32>,
 }
 
 impl NeighborGrid {
@@ -122,65 +133,205 @@ impl NeighborGrid {
         self.xs.resize(n + PAD, f64::NAN);
         self.ys.resize(n + PAD, f64::NAN);
         if parallel {
-            let mut cell_of = std::mem::take(&mut self.cell_of);
+            // Bands of 2^shift rows of cells for the parallel sort: no more
+            // than a few per thread.
+            let parts = 4 * rayon::current_num_threads();
+            let mut shift = 0;
+            while ny.div_ceil(1 << shift) > parts {
+                shift += 1;
+            }
+            self.band_shift = shift;
+            let (mut cell_of, mut band_of) = (std::mem::take(&mut self.cell_of), std::mem::take(&mut self.band_of));
+            band_of.resize(n, 0);
             cell_of
                 .par_chunks_mut(CHUNK)
+                .zip(band_of.par_chunks_mut(CHUNK))
                 .zip(xs.par_chunks(CHUNK).zip(ys.par_chunks(CHUNK)))
-                .for_each(|(c, (x, y))| {
-                    for ((c, &x), &y) in c.iter_mut().zip(x).zip(y) {
-                        *c = self.cell_index(x, y) as u32;
+                .for_each(|((c, band), (x, y))| {
+                    for (((c, band), &x), &y) in c.iter_mut().zip(band).zip(x).zip(y) {
+                        let (i, j) = self.cell_coords(x, y);
+                        *c = (j * nx + i) as u32;
+                        *band = (j >> shift) as u32;
                     }
                 });
-            self.cell_of = cell_of;
+            (self.cell_of, self.band_of) = (cell_of, band_of);
         } else {
             for i in 0..n {
                 self.cell_of[i] = self.cell_index(xs[i], ys[i]) as u32;
             }
         }
-        // The counting sort stays on one thread: split by agents, the runs
-        // of slots of a cell would be written by several threads into the
-        // same cache lines (measured slower than this at 10^5 agents).
+        if parallel {
+            self.sort_in_parallel(xs, ys);
+        } else {
+            self.sort(xs, ys);
+        }
+    }
+
+    /// The stable counting sort of the agents by cell (each cell lists its
+    /// agents in increasing index), on one thread.
+    fn sort(&mut self, xs: &[f64], ys: &[f64]) {
+        let cells = self.nx * self.ny;
         for &c in &self.cell_of {
             self.start[c as usize + 1] += 1;
         }
         for k in 1..self.start.len() {
             self.start[k] += self.start[k - 1];
         }
-        // Scatter in index order: each cell lists its agents in increasing index.
         self.fill.clear();
         self.fill.extend_from_slice(&self.start[..cells]);
-        if parallel {
-            for i in 0..n {
-                let c = self.cell_of[i] as usize;
-                let slot = self.fill[c] as usize;
-                self.fill[c] += 1;
-                self.index[slot] = i as u32;
-                self.slot_of[i] = slot as u32;
-            }
-            // The positions follow in parallel, gathered slot by slot (each
-            // task writes its own slots).
-            let index = &self.index;
-            self.xs[..n]
-                .par_chunks_mut(CHUNK)
-                .zip(self.ys[..n].par_chunks_mut(CHUNK))
-                .zip(index.par_chunks(CHUNK))
-                .for_each(|((px, py), index)| {
-                    for ((px, py), &i) in px.iter_mut().zip(py.iter_mut()).zip(index) {
-                        *px = xs[i as usize];
-                        *py = ys[i as usize];
-                    }
-                });
-        } else {
-            for i in 0..n {
-                let c = self.cell_of[i] as usize;
-                let slot = self.fill[c] as usize;
-                self.fill[c] += 1;
-                self.index[slot] = i as u32;
-                self.slot_of[i] = slot as u32;
-                self.xs[slot] = xs[i];
-                self.ys[slot] = ys[i];
+        for i in 0..xs.len() {
+            let c = self.cell_of[i] as usize;
+            let slot = self.fill[c] as usize;
+            self.fill[c] += 1;
+            self.index[slot] = i as u32;
+            self.slot_of[i] = slot as u32;
+            self.xs[slot] = xs[i];
+            self.ys[slot] = ys[i];
+        }
+    }
+
+    /// The same sort on every core, in two stable passes, so that no two
+    /// threads write into the same stretch of memory (a single pass split
+    /// by agents would have the threads interleave their slots within each
+    /// cell: measured slower than one thread):
+    ///
+    /// 1. the agents are distributed into bands of rows of cells, block by
+    ///    block of agents (few bands: each block writes a few long runs);
+    /// 2. each band, on its own, is sorted into its cells, which are a
+    ///    contiguous range of the cell order, as [`Self::sort`] does.
+    ///
+    /// A stable sort has one result, so this one is [`Self::sort`]'s,
+    /// whatever the number of bands and blocks (tested).
+    fn sort_in_parallel(&mut self, xs: &[f64], ys: &[f64]) {
+        let n = xs.len();
+        let cells = self.nx * self.ny;
+        let band_cells = self.nx << self.band_shift;
+        let bands = cells.div_ceil(band_cells);
+        let parts = 4 * rayon::current_num_threads();
+        let block = n.div_ceil(parts).max(1);
+        let blocks = n.div_ceil(block);
+        let (cell_of, band_of) = (&self.cell_of, &self.band_of);
+        // 1a. Agents per (block, band).
+        let run_start = &mut self.run_start;
+        run_start.clear();
+        run_start.resize(blocks * bands, 0);
+        run_start
+            .par_chunks_mut(bands)
+            .zip(band_of.par_chunks(block))
+            .for_each(|(count, band_of)| {
+                for &band in band_of {
+                    count[band as usize] += 1;
+                }
+            });
+        // 1b. Where each (block, band) run starts: band by band, and block
+        // by block within a band (the stable order).
+        let band_start = &mut self.band_start;
+        band_start.clear();
+        band_start.resize(bands + 1, 0);
+        let mut at = 0u32;
+        for band in 0..bands {
+            band_start[band] = at;
+            for b in 0..blocks {
+                let count = run_start[b * bands + band];
+                run_start[b * bands + band] = at;
+                at += count;
             }
         }
+        band_start[bands] = at;
+        let (run_start, band_start) = (&*run_start, &*band_start);
+        // 1c. Each block writes its agents into its runs of `by_band`, and
+        // where it put each of them into `band_pos`.
+        self.by_band.resize(n, 0);
+        self.band_pos.resize(n, 0);
+        let mut runs: Vec<Vec<&mut [u32]>> = (0..blocks).map(|_| Vec::with_capacity(bands)).collect();
+        let mut rest = &mut self.by_band[..];
+        for band in 0..bands {
+            for (b, block_runs) in runs.iter_mut().enumerate() {
+                let end = if b + 1 < blocks {
+                    run_start[(b + 1) * bands + band]
+                } else {
+                    band_start[band + 1]
+                };
+                let (run, tail) = std::mem::take(&mut rest).split_at_mut((end - run_start[b * bands + band]) as usize);
+                block_runs.push(run);
+                rest = tail;
+            }
+        }
+        runs.into_par_iter()
+            .zip(band_of.par_chunks(block).zip(self.band_pos.par_chunks_mut(block)))
+            .enumerate()
+            .for_each(|(b, (mut runs, (band_of, pos)))| {
+                let mut used = vec![0u32; bands];
+                for (k, (&band, pos)) in band_of.iter().zip(pos).enumerate() {
+                    let band = band as usize;
+                    let u = used[band];
+                    runs[band][u as usize] = (b * block + k) as u32;
+                    *pos = run_start[b * bands + band] + u;
+                    used[band] = u + 1;
+                }
+            });
+        // 2. Each band into its cells: the start of each cell, the agent of
+        // each slot, and the slot of each agent in `by_band`'s order.
+        self.fill.resize(cells, 0);
+        self.slot_by_pos.resize(n, 0);
+        let mut bands_work = Vec::with_capacity(bands);
+        let (mut start, mut fill) = (&mut self.start[..cells], &mut self.fill[..]);
+        let (mut index, mut slot_by_pos, mut agents) = (&mut self.index[..], &mut self.slot_by_pos[..], &self.by_band[..]);
+        for band in 0..bands {
+            let nc = band_cells.min(cells - band * band_cells);
+            let na = (band_start[band + 1] - band_start[band]) as usize;
+            let (s, s_rest) = std::mem::take(&mut start).split_at_mut(nc);
+            let (f, f_rest) = std::mem::take(&mut fill).split_at_mut(nc);
+            let (ix, ix_rest) = std::mem::take(&mut index).split_at_mut(na);
+            let (sp, sp_rest) = std::mem::take(&mut slot_by_pos).split_at_mut(na);
+            let (ag, ag_rest) = agents.split_at(na);
+            (start, fill, index, slot_by_pos, agents) = (s_rest, f_rest, ix_rest, sp_rest, ag_rest);
+            bands_work.push((band, s, f, ix, sp, ag));
+        }
+        bands_work
+            .into_par_iter()
+            .for_each(|(band, start, fill, index, slot_by_pos, agents)| {
+                let (c0, s0) = (band * band_cells, band_start[band]);
+                start.fill(0);
+                for &i in agents {
+                    start[cell_of[i as usize] as usize - c0] += 1;
+                }
+                let mut at = s0;
+                for v in start.iter_mut() {
+                    let count = *v;
+                    *v = at;
+                    at += count;
+                }
+                fill.copy_from_slice(start);
+                for (&i, slot) in agents.iter().zip(slot_by_pos.iter_mut()) {
+                    let c = cell_of[i as usize] as usize - c0;
+                    *slot = fill[c];
+                    fill[c] += 1;
+                    index[(*slot - s0) as usize] = i;
+                }
+            });
+        self.start[cells] = n as u32;
+        // 3. The slot of each agent, and the positions in cell order.
+        let slot_by_pos = &self.slot_by_pos;
+        self.slot_of
+            .par_chunks_mut(CHUNK)
+            .zip(self.band_pos.par_chunks(CHUNK))
+            .for_each(|(out, pos)| {
+                for (o, &p) in out.iter_mut().zip(pos) {
+                    *o = slot_by_pos[p as usize];
+                }
+            });
+        let index = &self.index;
+        self.xs[..n]
+            .par_chunks_mut(CHUNK)
+            .zip(self.ys[..n].par_chunks_mut(CHUNK))
+            .zip(index.par_chunks(CHUNK))
+            .for_each(|((px, py), index)| {
+                for ((px, py), &i) in px.iter_mut().zip(py.iter_mut()).zip(index) {
+                    *px = xs[i as usize];
+                    *py = ys[i as usize];
+                }
+            });
     }
 
     #[inline]
@@ -422,25 +573,37 @@ mod tests {
             s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
-        // Clumped, so that cells hold agents of every block.
-        let xs: Vec<f64> = (0..n).map(|_| 200.0 * r() * r()).collect();
-        let ys: Vec<f64> = (0..n).map(|_| 150.0 * r()).collect();
-        let build = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-            pool.install(|| {
-                let mut g = NeighborGrid::default();
-                g.build(&xs, &ys, 3.0);
-                g
-            })
-        };
-        let (one, four) = (build(1), build(4));
-        assert_eq!(one.start, four.start);
-        assert_eq!(one.index, four.index);
-        assert_eq!(one.slot_of, four.slot_of);
-        assert!(one.xs.iter().zip(&four.xs).all(|(a, b)| a.to_bits() == b.to_bits()));
-        assert!(one.ys.iter().zip(&four.ys).all(|(a, b)| a.to_bits() == b.to_bits()));
-        for (k, &i) in one.index.iter().enumerate() {
-            assert_eq!(one.slot_of[i as usize] as usize, k);
+        // Clumped (cells hold agents of every block, some bands none),
+        // spread, and all on one row of cells.
+        let clumped: (Vec<f64>, Vec<f64>) = (
+            (0..n).map(|_| 200.0 * r() * r()).collect(),
+            (0..n).map(|_| 150.0 * r() * r() * r()).collect(),
+        );
+        let spread: (Vec<f64>, Vec<f64>) = ((0..n).map(|_| 400.0 * r()).collect(), (0..n).map(|_| 300.0 * r()).collect());
+        let line: (Vec<f64>, Vec<f64>) = ((0..n).map(|_| 5000.0 * r()).collect(), (0..n).map(|_| r()).collect());
+        for (name, (xs, ys)) in [("clumped", clumped), ("spread", spread), ("line", line)] {
+            let build = |threads: usize| {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                pool.install(|| {
+                    let mut g = NeighborGrid::default();
+                    g.build(&xs, &ys, 3.0);
+                    // Built twice: the second reuses the first's space.
+                    g.build(&xs, &ys, 3.0);
+                    g
+                })
+            };
+            let one = build(1);
+            for (k, &i) in one.index.iter().enumerate() {
+                assert_eq!(one.slot_of[i as usize] as usize, k);
+            }
+            for threads in [2, 3, 4, 7] {
+                let many = build(threads);
+                assert_eq!(one.start, many.start, "{name}, {threads} threads");
+                assert_eq!(one.index, many.index, "{name}, {threads} threads");
+                assert_eq!(one.slot_of, many.slot_of, "{name}, {threads} threads");
+                assert!(one.xs.iter().zip(&many.xs).all(|(a, b)| a.to_bits() == b.to_bits()));
+                assert!(one.ys.iter().zip(&many.ys).all(|(a, b)| a.to_bits() == b.to_bits()));
+            }
         }
     }
 }
