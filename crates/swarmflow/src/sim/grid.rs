@@ -122,14 +122,16 @@ impl NeighborGrid {
         self.nx = nx;
         self.ny = ny;
         let cells = nx * ny;
-        self.start.clear();
+        // Every entry is written by the sort (no clearing here: a serial
+        // pass over every cell and slot).
         self.start.resize(cells + 1, 0);
         self.cell_of.resize(n, 0);
         self.index.resize(n, 0);
         self.slot_of.resize(n, 0);
-        // NaN past the end, so that a query may read whole lane groups.
-        self.xs.clear();
-        self.ys.clear();
+        // NaN past the end, so that a query may read whole lane groups (the
+        // slots before it are all written by the sort).
+        self.xs.truncate(n);
+        self.ys.truncate(n);
         self.xs.resize(n + PAD, f64::NAN);
         self.ys.resize(n + PAD, f64::NAN);
         if parallel {
@@ -171,6 +173,7 @@ impl NeighborGrid {
     /// agents in increasing index), on one thread.
     fn sort(&mut self, xs: &[f64], ys: &[f64]) {
         let cells = self.nx * self.ny;
+        self.start.fill(0);
         for &c in &self.cell_of {
             self.start[c as usize + 1] += 1;
         }
