@@ -77,7 +77,8 @@ enum Command {
     Run(commands::run::RunArgs),
     /// Reproduce the paper's figures (1-4, 7-11) with a summary of its claims.
     Paper(commands::paper::PaperArgs),
-    /// Measure agent-steps per second at constant density for growing swarms.
+    /// Measure agent-steps per second at constant density for growing swarms,
+    /// and the machine's own parallel ceiling.
     Bench(commands::bench::BenchArgs),
 }
 
