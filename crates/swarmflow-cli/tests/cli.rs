@@ -417,6 +417,8 @@ fn bench_prints_a_table_and_json() {
         "1,2",
         "--work",
         "5000",
+        "--rounds",
+        "2",
         "--json",
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
@@ -436,6 +438,15 @@ fn bench_prints_a_table_and_json() {
         let (steady, whole) = (r["seconds"].as_f64().unwrap(), r["run_seconds"].as_f64().unwrap());
         assert!(steady > 0.0 && steady <= whole, "{steady} s of steps in {whole} s of runs");
         assert_eq!(r["steps"].as_u64().unwrap(), 10 * r["runs"].as_u64().unwrap());
+        // Two rounds; the row is the faster.
+        let rounds: Vec<f64> = r["agent_steps_per_second_of_each_round"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        assert_eq!(rounds.len(), 2);
+        assert_eq!(r["agent_steps_per_second"].as_f64().unwrap(), rounds[0].max(rounds[1]));
         // A share where /proc/stat exists, null elsewhere.
         let steal = &r["cpu_steal_fraction"];
         assert!(steal.is_null() || (0.0..=1.0).contains(&steal.as_f64().unwrap()), "{steal}");
@@ -454,6 +465,9 @@ fn bench_prints_a_table_and_json() {
     assert_eq!(o.status.code(), Some(0));
     assert!(stdout(&o).contains("agent-steps/s"));
     assert_eq!(run(&["bench", "--connectivity", "telepathy"]).status.code(), Some(2));
+    let o = run(&["bench", "--rounds", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--rounds"), "{}", stderr(&o));
 }
 
 #[test]

@@ -27,6 +27,11 @@ pub struct BenchArgs {
     /// About this many agent-steps per measurement (runs of 10 steps, repeated; each timed from its first state to its last).
     #[arg(long, default_value_t = 4_000_000)]
     pub work: u64,
+    /// Measure each thread count this many times, alternating between them,
+    /// and keep the fastest of each: speed-ups that a moment of a shared
+    /// machine's slowness cannot skew as much.
+    #[arg(long, default_value_t = 1)]
+    pub rounds: usize,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
@@ -49,6 +54,8 @@ struct Row {
     runs: u64,
     /// The share of CPU time the hypervisor took during the measurement.
     steal: Option<f64>,
+    /// The rate of every round, in order (this row is the fastest).
+    rounds: Vec<f64>,
 }
 
 /// The machine's CPU time counters (`/proc/stat`, Linux): `(steal, total)`
@@ -126,6 +133,7 @@ fn measure(agents: usize, connectivity: &str, method: &str, threads: usize, step
         run_seconds,
         runs: repeats,
         steal,
+        rounds: Vec::new(),
     })
 }
 
@@ -212,6 +220,9 @@ pub fn bench(args: &BenchArgs) -> Result {
     if agents.iter().any(|&n| n == 0 || n as i64 > swarmflow_scenario::MAX_AGENTS) || threads.contains(&0) {
         return Err(Failure::Input("--agents and --threads must be at least 1".into()));
     }
+    if args.rounds == 0 {
+        return Err(Failure::Input("--rounds must be at least 1".into()));
+    }
     let mut rows = Vec::new();
     if !args.json {
         println!(
@@ -226,9 +237,22 @@ pub fn bench(args: &BenchArgs) -> Result {
     }
     for &n in &agents {
         for c in &conns {
+            // Round by round, each thread count in turn; the fastest of each.
+            let mut best: Vec<Option<Row>> = threads.iter().map(|_| None).collect();
+            let mut rates: Vec<Vec<f64>> = vec![Vec::new(); threads.len()];
+            for _ in 0..args.rounds {
+                for (k, &t) in threads.iter().enumerate() {
+                    let r = measure(n, c, &args.method, t, STEPS, args.work)?;
+                    rates[k].push(r.rate());
+                    if best[k].as_ref().is_none_or(|b| r.rate() > b.rate()) {
+                        best[k] = Some(r);
+                    }
+                }
+            }
             let mut base = None;
-            for &t in &threads {
-                let r = measure(n, c, &args.method, t, STEPS, args.work)?;
+            for (r, rates) in best.into_iter().zip(rates) {
+                let mut r = r.expect("at least one round");
+                r.rounds = rates;
                 let speedup = base.map_or(1.0, |b: f64| r.rate() / b);
                 if base.is_none() {
                     base = Some(r.rate());
@@ -280,12 +304,12 @@ pub fn bench(args: &BenchArgs) -> Result {
                 json!({"agents": r.agents, "connectivity": r.connectivity, "threads": r.threads, "steps": r.steps, "seconds": r.seconds,
                        "runs": r.runs, "run_seconds": r.run_seconds,
                        "agent_steps_per_second": r.rate(), "ns_per_agent_step": 1e9 / r.rate(), "speedup_over_first_thread_count": s,
-                       "cpu_steal_fraction": r.steal})
+                       "cpu_steal_fraction": r.steal, "agent_steps_per_second_of_each_round": r.rounds})
             })
             .collect();
         println!(
             "{}",
-            json!({"method": args.method, "density": 0.7, "sensor_range": 3.0, "results": out,
+            json!({"method": args.method, "density": 0.7, "sensor_range": 3.0, "rounds": args.rounds, "results": out,
                    "ceiling": ceiling.iter().map(|(t, g)| json!({"threads": t, "speedup_over_first_thread_count": g})).collect::<Vec<_>>(),
                    "ceiling_cpu_steal_fraction": ceiling_steal})
         );
