@@ -54,8 +54,9 @@ struct Row {
     runs: u64,
     /// The share of CPU time the hypervisor took during the measurement.
     steal: Option<f64>,
-    /// The rate of every round, in order (this row is the fastest).
-    rounds: Vec<f64>,
+    /// The rate and steal of every round, in order (this row is the
+    /// fastest).
+    rounds: Vec<(f64, Option<f64>)>,
 }
 
 /// The machine's CPU time counters (`/proc/stat`, Linux): `(steal, total)`
@@ -145,7 +146,7 @@ const CEILING_ITERATIONS: u64 = 40_000_000;
 /// copies than cores share the work of as many as there are cores.
 fn arithmetic_throughput(copies: usize) -> Option<f64> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let iterations = CEILING_ITERATIONS * cores as u64 / copies.max(cores) as u64;
+    let iterations = (CEILING_ITERATIONS * cores as u64 / copies.max(cores) as u64).max(1);
     let arithmetic = || -> f64 {
         // Sixteen independent chains: bound by the floating-point units.
         let mut x = [0.0f64; 16];
@@ -239,11 +240,11 @@ pub fn bench(args: &BenchArgs) -> Result {
         for c in &conns {
             // Round by round, each thread count in turn; the fastest of each.
             let mut best: Vec<Option<Row>> = threads.iter().map(|_| None).collect();
-            let mut rates: Vec<Vec<f64>> = vec![Vec::new(); threads.len()];
+            let mut rates: Vec<Vec<(f64, Option<f64>)>> = vec![Vec::new(); threads.len()];
             for _ in 0..args.rounds {
                 for (k, &t) in threads.iter().enumerate() {
                     let r = measure(n, c, &args.method, t, STEPS, args.work)?;
-                    rates[k].push(r.rate());
+                    rates[k].push((r.rate(), r.steal));
                     if best[k].as_ref().is_none_or(|b| r.rate() > b.rate()) {
                         best[k] = Some(r);
                     }
@@ -290,7 +291,11 @@ pub fn bench(args: &BenchArgs) -> Result {
             threads[0]
         );
     }
-    let worst = rows.iter().filter_map(|(r, _)| r.steal).fold(0.0, f64::max);
+    // Over every round, the dropped ones included.
+    let worst = rows
+        .iter()
+        .flat_map(|(r, _)| r.rounds.iter().filter_map(|q| q.1))
+        .fold(0.0, f64::max);
     if !args.json && worst > 0.05 {
         println!(
             "note: the hypervisor took up to {:.0}% of this machine's CPU time during these measurements (steal); times and speed-ups are unreliable",
@@ -304,7 +309,8 @@ pub fn bench(args: &BenchArgs) -> Result {
                 json!({"agents": r.agents, "connectivity": r.connectivity, "threads": r.threads, "steps": r.steps, "seconds": r.seconds,
                        "runs": r.runs, "run_seconds": r.run_seconds,
                        "agent_steps_per_second": r.rate(), "ns_per_agent_step": 1e9 / r.rate(), "speedup_over_first_thread_count": s,
-                       "cpu_steal_fraction": r.steal, "agent_steps_per_second_of_each_round": r.rounds})
+                       "cpu_steal_fraction": r.steal, "agent_steps_per_second_of_each_round": r.rounds.iter().map(|q| q.0).collect::<Vec<_>>(),
+                       "cpu_steal_fraction_of_each_round": r.rounds.iter().map(|q| q.1).collect::<Vec<_>>()})
             })
             .collect();
         println!(

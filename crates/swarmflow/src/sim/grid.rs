@@ -20,6 +20,13 @@ const PARALLEL_MIN: usize = 32_768;
 /// Agents per parallel task of the build.
 const CHUNK: usize = 4096;
 
+/// Bands, and blocks of agents, of the parallel counting sort: a few per
+/// thread, for balance, but no more than there are build chunks (the sort's
+/// bookkeeping grows with their product).
+fn sort_parts(n: usize) -> usize {
+    (4 * rayon::current_num_threads()).min(n.div_ceil(CHUNK)).max(1)
+}
+
 /// The slots a query reads: one contiguous range per row of cells.
 pub type Rows = [Range<usize>; 2 * REACH + 1];
 
@@ -68,7 +75,12 @@ impl NeighborGrid {
     /// holding every agent; a NaN `radius` picks one from the density (about
     /// four agents per search disk), for callers that only need the closest
     /// pairs.
+    ///
+    /// # Panics
+    ///
+    /// If `xs` and `ys` differ in length.
     pub fn build(&mut self, xs: &[f64], ys: &[f64], radius: f64) {
+        assert_eq!(xs.len(), ys.len(), "one y for each x");
         let n = xs.len();
         let parallel = n >= PARALLEL_MIN && rayon::current_num_threads() > 1;
         let bounds = |xs: &[f64], ys: &[f64]| {
@@ -78,7 +90,8 @@ impl NeighborGrid {
             }
             b
         };
-        // Minima and maxima are exact: the same in any order.
+        // Minima and maxima are exact: the same in any order (up to the
+        // sign of a zero, which moves no agent to another cell).
         let (lx, ly, hx, hy) = if parallel {
             xs.par_chunks(CHUNK).zip(ys.par_chunks(CHUNK)).map(|(x, y)| bounds(x, y)).reduce(
                 || (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY),
@@ -137,7 +150,7 @@ impl NeighborGrid {
         if parallel {
             // Bands of 2^shift rows of cells for the parallel sort: no more
             // than a few per thread.
-            let parts = 4 * rayon::current_num_threads();
+            let parts = sort_parts(n);
             let mut shift = 0;
             while ny.div_ceil(1 << shift) > parts {
                 shift += 1;
@@ -210,7 +223,7 @@ impl NeighborGrid {
         let cells = self.nx * self.ny;
         let band_cells = self.nx << self.band_shift;
         let bands = cells.div_ceil(band_cells);
-        let parts = 4 * rayon::current_num_threads();
+        let parts = sort_parts(n);
         let block = n.div_ceil(parts).max(1);
         let blocks = n.div_ceil(block);
         let (cell_of, band_of) = (&self.cell_of, &self.band_of);
