@@ -446,7 +446,6 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
 
     fn rk4_stages(&mut self, t: f64, swarm_on: bool, cell: f64, step: u64) -> Result<(), SimError> {
         let dt = self.config.dt;
-        let n = self.x.len();
         let mut rk = self.rk.take().expect("rk4 buffers");
         // Accumulate k1 (already in vx, vy).
         rk.ax.copy_from_slice(&self.vx);
@@ -454,10 +453,19 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
         rk.kx.copy_from_slice(&self.vx);
         rk.ky.copy_from_slice(&self.vy);
         for (stage, (c, w)) in [(0.5, 2.0), (0.5, 2.0), (1.0, 1.0)].into_iter().enumerate() {
-            for i in 0..n {
-                rk.sx[i] = self.x[i] + c * dt * rk.kx[i];
-                rk.sy[i] = self.y[i] + c * dt * rk.ky[i];
-            }
+            // The stage's positions, in parallel (element by element: the
+            // same numbers on any number of threads).
+            rk.sx
+                .par_chunks_mut(CHUNK)
+                .zip(rk.sy.par_chunks_mut(CHUNK))
+                .zip(self.x.par_chunks(CHUNK).zip(self.y.par_chunks(CHUNK)))
+                .zip(rk.kx.par_chunks(CHUNK).zip(rk.ky.par_chunks(CHUNK)))
+                .for_each(|(((sx, sy), (x, y)), (kx, ky))| {
+                    for i in 0..sx.len() {
+                        sx[i] = x[i] + c * dt * kx[i];
+                        sy[i] = y[i] + c * dt * ky[i];
+                    }
+                });
             self.grid.build(&rk.sx, &rk.sy, cell);
             let pass = Pass {
                 world: &self.world,
@@ -490,39 +498,38 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
                 });
             gather(self.grid.slots(), &mut rk.kx, &self.svx);
             gather(self.grid.slots(), &mut rk.ky, &self.svy);
-            if let Some(i) = (0..n).find(|&i| !(rk.kx[i].is_finite() && rk.ky[i].is_finite())) {
+            if let Some(i) = first_non_finite(&[&rk.kx, &rk.ky]) {
                 self.rk = Some(rk);
                 return Err(self.non_finite(i, step, t, stage + 2));
             }
-            for i in 0..n {
-                rk.ax[i] += w * rk.kx[i];
-                rk.ay[i] += w * rk.ky[i];
-            }
+            rk.ax
+                .par_chunks_mut(CHUNK)
+                .zip(rk.ay.par_chunks_mut(CHUNK))
+                .zip(rk.kx.par_chunks(CHUNK).zip(rk.ky.par_chunks(CHUNK)))
+                .for_each(|((ax, ay), (kx, ky))| {
+                    for i in 0..ax.len() {
+                        ax[i] += w * kx[i];
+                        ay[i] += w * ky[i];
+                    }
+                });
         }
-        for i in 0..n {
-            self.vx[i] = rk.ax[i] / 6.0;
-            self.vy[i] = rk.ay[i] / 6.0;
-        }
+        self.vx
+            .par_chunks_mut(CHUNK)
+            .zip(self.vy.par_chunks_mut(CHUNK))
+            .zip(rk.ax.par_chunks(CHUNK).zip(rk.ay.par_chunks(CHUNK)))
+            .for_each(|((vx, vy), (ax, ay))| {
+                for i in 0..vx.len() {
+                    vx[i] = ax[i] / 6.0;
+                    vy[i] = ay[i] / 6.0;
+                }
+            });
         self.rk = Some(rk);
         Ok(())
     }
 
     fn check_finite(&self, step: u64, t: f64) -> Result<(), SimError> {
-        let n = self.x.len();
-        let bad = |i: usize| !(self.vx[i].is_finite() && self.vy[i].is_finite() && self.x[i].is_finite() && self.y[i].is_finite());
-        // A whole chunk at once (no branch per agent: the common case is
-        // that every value is finite), the first bad chunk searched for in
-        // parallel and the first bad agent in it: always the lowest index.
-        let chunk_bad = |c: usize| {
-            let r = c * CHUNK..((c + 1) * CHUNK).min(n);
-            let finite = |v: &[f64]| v.iter().fold(true, |a, v| a & v.is_finite());
-            !(finite(&self.vx[r.clone()]) && finite(&self.vy[r.clone()]) && finite(&self.x[r.clone()]) && finite(&self.y[r]))
-        };
-        match (0..n.div_ceil(CHUNK)).into_par_iter().find_first(|&c| chunk_bad(c)) {
-            Some(c) => {
-                let i = (c * CHUNK..n).find(|&i| bad(i)).expect("a non-finite value in the chunk");
-                Err(self.non_finite(i, step, t, 1))
-            }
+        match first_non_finite(&[&self.vx, &self.vy, &self.x, &self.y]) {
+            Some(i) => Err(self.non_finite(i, step, t, 1)),
             None => Ok(()),
         }
     }
@@ -605,6 +612,21 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
         self.grid.build(&self.x, &self.y, range);
         self.grid.components(range)
     }
+}
+
+/// The lowest index at which any of `columns` (of equal length) is NaN or
+/// infinite. Whole chunks are checked at once (no branch per agent: the
+/// common case is that every value is finite), the first bad chunk is
+/// searched for in parallel and the first bad index in it: always the
+/// lowest, on any number of threads.
+fn first_non_finite(columns: &[&[f64]]) -> Option<usize> {
+    let n = columns.first().map_or(0, |c| c.len());
+    let chunk_bad = |c: usize| {
+        let r = c * CHUNK..((c + 1) * CHUNK).min(n);
+        !columns.iter().all(|v| v[r.clone()].iter().fold(true, |a, v| a & v.is_finite()))
+    };
+    let c = (0..n.div_ceil(CHUNK)).into_par_iter().find_first(|&c| chunk_bad(c))?;
+    (c * CHUNK..n).find(|&i| columns.iter().any(|v| !v[i].is_finite()))
 }
 
 /// `out[i] = from[slot[i]]` for every agent `i`, in parallel: results in
