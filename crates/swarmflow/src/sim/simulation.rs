@@ -257,22 +257,32 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
             last_step = step;
             // 1. Arrivals.
             let arriving = self.world.goal.is_some() || self.world.sinks.iter().any(|s| s.capture > 0.0);
-            for i in (0..n).filter(|_| arriving) {
-                if arrival[i].is_some() && (self.frozen[i] || self.world.goal.is_none()) {
-                    continue;
-                }
-                let z = Complex64::new(self.x[i], self.y[i]);
-                if self
-                    .world
-                    .sinks
-                    .iter()
-                    .any(|s| s.capture > 0.0 && (z - s.at).norm_sqr() <= s.capture * s.capture)
-                {
-                    self.frozen[i] = true;
-                    arrival[i].get_or_insert(step);
-                } else if self.world.goal.is_some_and(|g| g.reached(z)) {
-                    arrival[i].get_or_insert(step);
-                }
+            if arriving {
+                // Agent by agent, in parallel.
+                let (world, xs, ys) = (&self.world, &self.x, &self.y);
+                self.frozen
+                    .par_chunks_mut(CHUNK)
+                    .zip(arrival.par_chunks_mut(CHUNK))
+                    .enumerate()
+                    .for_each(|(c, (frozen, arrival))| {
+                        for k in 0..frozen.len() {
+                            if arrival[k].is_some() && (frozen[k] || world.goal.is_none()) {
+                                continue;
+                            }
+                            let i = c * CHUNK + k;
+                            let z = Complex64::new(xs[i], ys[i]);
+                            if world
+                                .sinks
+                                .iter()
+                                .any(|s| s.capture > 0.0 && (z - s.at).norm_sqr() <= s.capture * s.capture)
+                            {
+                                frozen[k] = true;
+                                arrival[k].get_or_insert(step);
+                            } else if world.goal.is_some_and(|g| g.reached(z)) {
+                                arrival[k].get_or_insert(step);
+                            }
+                        }
+                    });
             }
             let swarm_on = match self.world.swarm.and_then(|s| s.switching) {
                 Some(d) => !switching::any_near(&self.x, &self.y, self.world.obstacles, d),
