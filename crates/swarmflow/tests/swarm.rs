@@ -343,11 +343,15 @@ impl LosWorld {
     }
 
     fn run(&self, cfg: SimConfig, threads: usize) -> Outcome {
+        self.run_with_sinks(cfg, threads, &[])
+    }
+
+    fn run_with_sinks(&self, cfg: SimConfig, threads: usize, sinks: &[Sink]) -> Outcome {
         let world = World {
             flow: &self.field,
             obstacles: &self.obstacles,
             repellents: &self.repellents,
-            sinks: &[],
+            sinks,
             swarm: Some(self.law),
             goal: None,
         };
@@ -365,6 +369,26 @@ fn line_of_sight_results_do_not_depend_on_the_thread_count() {
     cfg.agent_radius = 0.05;
     let (a, b) = (w.run(cfg, 1), w.run(cfg, 3));
     assert!(a.x.len() > 35_000);
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&a.x), bits(&b.x));
+    assert_eq!(bits(&a.y), bits(&b.y));
+    assert_eq!(a.metrics, b.metrics);
+}
+
+/// RK4's stages and the arrival test (here: agents captured and frozen by
+/// a sink) are parallel too, and give the same bits on 1 and 3 threads.
+#[test]
+fn rk4_and_captures_do_not_depend_on_the_thread_count() {
+    let w = LosWorld::new(8, -100.0, 25.0, 1.5, 0.2, 40_000, 240.0, 21);
+    let mut cfg = config(0.01, 3);
+    cfg.integrator = Integrator::Rk4;
+    let sinks = [Sink {
+        at: c(12.5, 12.5),
+        strength: 1.0,
+        capture: 10.0,
+    }];
+    let (a, b) = (w.run_with_sinks(cfg, 1, &sinks), w.run_with_sinks(cfg, 3, &sinks));
+    assert!(a.metrics.arrived > 100, "{} arrived", a.metrics.arrived);
     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&a.x), bits(&b.x));
     assert_eq!(bits(&a.y), bits(&b.y));

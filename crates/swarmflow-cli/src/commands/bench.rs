@@ -70,6 +70,15 @@ fn cpu_ticks() -> Option<(u64, u64)> {
     Some((*v.get(7)?, total))
 }
 
+/// The share of CPU time the hypervisor took since `ticks` were read
+/// (`None` without `/proc/stat`, or when no tick has passed).
+fn steal_since(ticks: Option<(u64, u64)>) -> Option<f64> {
+    match (ticks, cpu_ticks()) {
+        (Some((s0, t0)), Some((s1, t1))) if t1 > t0 => Some((s1 - s0) as f64 / (t1 - t0) as f64),
+        _ => None,
+    }
+}
+
 impl Row {
     fn rate(&self) -> f64 {
         self.agents as f64 * self.steps as f64 / self.seconds
@@ -121,10 +130,7 @@ fn measure(agents: usize, connectivity: &str, method: &str, threads: usize, step
         }
         Ok((steady, whole))
     })?;
-    let steal = match (ticks, cpu_ticks()) {
-        (Some((s0, t0)), Some((s1, t1))) if t1 > t0 => Some((s1 - s0) as f64 / (t1 - t0) as f64),
-        _ => None,
-    };
+    let steal = steal_since(ticks);
     Ok(Row {
         agents,
         connectivity: connectivity.to_string(),
@@ -278,10 +284,7 @@ pub fn bench(args: &BenchArgs) -> Result {
     // After the table: a moment of its own, with its own steal reading.
     let ticks = cpu_ticks();
     let ceiling = if threads.len() > 1 { ceiling(&threads) } else { Vec::new() };
-    let ceiling_steal = match (ticks, cpu_ticks()) {
-        (Some((s0, t0)), Some((s1, t1))) if t1 > t0 => Some((s1 - s0) as f64 / (t1 - t0) as f64),
-        _ => None,
-    };
+    let ceiling_steal = steal_since(ticks);
     if !args.json && !ceiling.is_empty() {
         let gains: Vec<String> = ceiling.iter().skip(1).map(|(t, g)| format!("{t} threads {g:.2}x")).collect();
         println!(

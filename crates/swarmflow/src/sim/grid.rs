@@ -56,11 +56,10 @@ pub struct NeighborGrid {
     slot_of: Vec<u32>,
     cell_of: Vec<u32>,
     fill: Vec<u32>,
-    /// The parallel sort's space: the band of each agent (bands of
-    /// `2^band_shift` rows of cells), the start of each (block, band) run
-    /// and of each band, the agents by band, each agent's place there and
-    /// the slot of each place.
-    band_shift: u32,
+    /// The parallel sort's space: the band of each agent (bands of a power
+    /// of two rows of cells), the start of each (block, band) run and of
+    /// each band, the agents by band, each agent's place there and the slot
+    /// of each place.
     band_of: Vec<u32>,
     run_start: Vec<u32>,
     band_start: Vec<u32>,
@@ -148,44 +147,19 @@ impl NeighborGrid {
         self.xs.resize(n + PAD, f64::NAN);
         self.ys.resize(n + PAD, f64::NAN);
         if parallel {
-            // Bands of 2^shift rows of cells for the parallel sort: no more
-            // than a few per thread.
-            let parts = sort_parts(n);
-            let mut shift = 0;
-            while ny.div_ceil(1 << shift) > parts {
-                shift += 1;
-            }
-            self.band_shift = shift;
-            let (mut cell_of, mut band_of) = (std::mem::take(&mut self.cell_of), std::mem::take(&mut self.band_of));
-            band_of.resize(n, 0);
-            cell_of
-                .par_chunks_mut(CHUNK)
-                .zip(band_of.par_chunks_mut(CHUNK))
-                .zip(xs.par_chunks(CHUNK).zip(ys.par_chunks(CHUNK)))
-                .for_each(|((c, band), (x, y))| {
-                    for (((c, band), &x), &y) in c.iter_mut().zip(band).zip(x).zip(y) {
-                        let (i, j) = self.cell_coords(x, y);
-                        *c = (j * nx + i) as u32;
-                        *band = (j >> shift) as u32;
-                    }
-                });
-            (self.cell_of, self.band_of) = (cell_of, band_of);
-        } else {
-            for i in 0..n {
-                self.cell_of[i] = self.cell_index(xs[i], ys[i]) as u32;
-            }
-        }
-        if parallel {
             self.sort_in_parallel(xs, ys);
         } else {
             self.sort(xs, ys);
         }
     }
 
-    /// The stable counting sort of the agents by cell (each cell lists its
-    /// agents in increasing index), on one thread.
+    /// The cell of each agent and the stable counting sort of the agents by
+    /// cell (each cell lists its agents in increasing index), on one thread.
     fn sort(&mut self, xs: &[f64], ys: &[f64]) {
         let cells = self.nx * self.ny;
+        for i in 0..xs.len() {
+            self.cell_of[i] = self.cell_index(xs[i], ys[i]) as u32;
+        }
         self.start.fill(0);
         for &c in &self.cell_of {
             self.start[c as usize + 1] += 1;
@@ -220,12 +194,33 @@ impl NeighborGrid {
     /// whatever the number of bands and blocks (tested).
     fn sort_in_parallel(&mut self, xs: &[f64], ys: &[f64]) {
         let n = xs.len();
-        let cells = self.nx * self.ny;
-        let band_cells = self.nx << self.band_shift;
-        let bands = cells.div_ceil(band_cells);
+        let (nx, ny) = (self.nx, self.ny);
+        let cells = nx * ny;
         let parts = sort_parts(n);
+        // Bands of 2^shift rows of cells: no more than `parts`.
+        let mut shift = 0;
+        while ny.div_ceil(1 << shift) > parts {
+            shift += 1;
+        }
+        let band_cells = nx << shift;
+        let bands = cells.div_ceil(band_cells);
         let block = n.div_ceil(parts).max(1);
         let blocks = n.div_ceil(block);
+        // 0. The cell and the band of each agent.
+        let (mut cell_of, mut band_of) = (std::mem::take(&mut self.cell_of), std::mem::take(&mut self.band_of));
+        band_of.resize(n, 0);
+        cell_of
+            .par_chunks_mut(CHUNK)
+            .zip(band_of.par_chunks_mut(CHUNK))
+            .zip(xs.par_chunks(CHUNK).zip(ys.par_chunks(CHUNK)))
+            .for_each(|((c, band), (x, y))| {
+                for (((c, band), &x), &y) in c.iter_mut().zip(band).zip(x).zip(y) {
+                    let (i, j) = self.cell_coords(x, y);
+                    *c = (j * nx + i) as u32;
+                    *band = (j >> shift) as u32;
+                }
+            });
+        (self.cell_of, self.band_of) = (cell_of, band_of);
         let (cell_of, band_of) = (&self.cell_of, &self.band_of);
         // 1a. Agents per (block, band).
         let run_start = &mut self.run_start;

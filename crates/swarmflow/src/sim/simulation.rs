@@ -284,6 +284,8 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
                         }
                     });
             }
+            // Agents freeze only here: one look for the whole step.
+            let any_frozen = self.frozen.contains(&true);
             let swarm_on = match self.world.swarm.and_then(|s| s.switching) {
                 Some(d) => !switching::any_near(&self.x, &self.y, self.world.obstacles, d),
                 None => true,
@@ -297,7 +299,7 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
                     x: &self.x,
                     y: &self.y,
                     frozen: &self.frozen,
-                    any_frozen: self.frozen.contains(&true),
+                    any_frozen,
                     grid: &self.grid,
                     index: &self.obstacle_index,
                     swarm_on,
@@ -360,7 +362,7 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
             min_pair = min_pair.min(state_pair);
             // 3. RK4 stages.
             if step < s_total && self.rk.is_some() {
-                self.rk4_stages(t, swarm_on, cell, step)?;
+                self.rk4_stages(t, swarm_on, any_frozen, cell, step)?;
             }
             // 4. The chokepoint.
             self.check_finite(step, t)?;
@@ -454,7 +456,7 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
         })
     }
 
-    fn rk4_stages(&mut self, t: f64, swarm_on: bool, cell: f64, step: u64) -> Result<(), SimError> {
+    fn rk4_stages(&mut self, t: f64, swarm_on: bool, any_frozen: bool, cell: f64, step: u64) -> Result<(), SimError> {
         let dt = self.config.dt;
         let mut rk = self.rk.take().expect("rk4 buffers");
         // Accumulate k1 (already in vx, vy).
@@ -483,7 +485,7 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
                 x: &rk.sx,
                 y: &rk.sy,
                 frozen: &self.frozen,
-                any_frozen: self.frozen.contains(&true),
+                any_frozen,
                 grid: &self.grid,
                 index: &self.obstacle_index,
                 swarm_on,
