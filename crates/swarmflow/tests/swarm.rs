@@ -700,3 +700,75 @@ fn the_velocity_pass_matches_brute_force() {
         assert_eq!(m.agent_agent_collisions, close);
     }
 }
+
+/// Random connectivity's partner (the candidates in range, in view and in
+/// sight, in the order of the agents, drawn by eq. 13 from the stream keyed
+/// by the agent and the step) against the model written out the slow way:
+/// a loose field (a few candidates each), a clump (dozens) and a dense clump
+/// (past a hundred, so that both ways of putting them in order are used).
+#[test]
+fn the_random_partner_matches_brute_force() {
+    use swarmflow::swarm::{line_of_sight, neighbors};
+    let obstacles: Vec<Obstacle> = (0..9)
+        .map(|k| Obstacle::new(c(-9.0 + 9.0 * (k % 3) as f64, -9.0 + 9.0 * (k / 3) as f64), 1.2 + 0.1 * k as f64))
+        .collect();
+    let repellents = vec![None; obstacles.len()];
+    let field = uniform_field(obstacles.clone(), 0.3);
+    let mut starts: Vec<Complex64> = scatter(700, 21, 28.0).into_iter().filter(|z| field.in_domain(*z)).collect();
+    starts.extend(scatter(60, 22, 1.5).into_iter().map(|z| z + c(4.5, 4.5)));
+    starts.extend(scatter(150, 23, 1.0).into_iter().map(|z| z + c(-4.5, 4.5)));
+    let mut most = 0;
+    for (range, view) in [(3.0, View::Front), (3.0, View::All), (f64::INFINITY, View::Front)] {
+        let law = SwarmLaws {
+            sensor_range: range,
+            view,
+            connectivity: Connectivity::Random,
+            ..all_to_all()
+        };
+        let world = World {
+            flow: &field,
+            obstacles: &obstacles,
+            repellents: &repellents,
+            sinks: &[],
+            swarm: Some(law),
+            goal: None,
+        };
+        let cfg = config(0.01, 0);
+        let rng = CounterRng::new(cfg.seed);
+        let mut v0: Vec<Complex64> = Vec::new();
+        let mut obs = |f: &Frame| {
+            v0 = f.vx.iter().zip(f.vy).map(|(&x, &y)| c(x, y)).collect();
+            std::ops::ControlFlow::Continue(())
+        };
+        Simulation::new(world, cfg, &starts).unwrap().run(&mut obs).unwrap();
+        for (i, &zi) in starts.iter().enumerate() {
+            let flow = field.velocity(zi, 0.0);
+            let heading = match view {
+                View::Front => neighbors::heading(flow),
+                View::All => None,
+            };
+            let candidates: Vec<usize> = (0..starts.len())
+                .filter(|&j| {
+                    let zj = starts[j];
+                    j != i
+                        && (zj - zi).norm() <= range
+                        && neighbors::in_front(zi, zj, heading)
+                        && !line_of_sight::blocked(&obstacles, zi, zj)
+                })
+                .collect();
+            most = most.max(candidates.len());
+            let d: Vec<f64> = candidates.iter().map(|&j| (starts[j] - zi).norm()).collect();
+            let want = match random_partner::choose(&d, rng.partner_draw(i, 0)) {
+                Some(m) => flow + law.interaction.gazi_passino(zi - starts[candidates[m]]),
+                None => flow,
+            };
+            assert!(
+                (v0[i] - want).norm() <= 1e-12 * (1.0 + want.norm()),
+                "{range} {view:?}: agent {i} of {} candidates got {} want {want}",
+                candidates.len(),
+                v0[i]
+            );
+        }
+    }
+    assert!(most > 100, "the dense clump should give over a hundred candidates, not {most}");
+}

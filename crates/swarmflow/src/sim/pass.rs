@@ -18,7 +18,8 @@
 //!    of the rest are added as four lane sums, combined in a fixed order.
 //!
 //! Random connectivity takes the kept list instead, drops the hidden ones
-//! one by one and draws its partner from what is left (paper eq. 13).
+//! (the same lane test, the seen ones moved to the front) and draws its
+//! partner from what is left, in the order of the agents (paper eq. 13).
 //! Every order involved is the grid's, which depends only on the state, so
 //! results do not depend on the number of threads.
 
@@ -71,33 +72,6 @@ struct Hider {
     inside: bool,
 }
 
-impl Hider {
-    /// Whether the segment from the agent to the neighbour at offset
-    /// `(dx, dy)`, `d2 = dx^2 + dy^2`, passes closer than `a` to the
-    /// centre: [`crate::swarm::line_of_sight::blocks`], with the same
-    /// arithmetic where it decides, and two shortcuts that cannot change the
-    /// answer (the centre behind the agent; the centre clearly farther than
-    /// `a` from the line).
-    #[inline]
-    fn blocks(&self, x: f64, y: f64, dx: f64, dy: f64, d2: f64) -> bool {
-        let s = self.px * dx + self.py * dy;
-        if s <= 0.0 {
-            // The closest point of the segment is the agent itself.
-            return self.inside;
-        }
-        let cross = self.px * dy - self.py * dx;
-        // The distance to the line bounds the distance to the segment from
-        // below; the margin covers the rounding of both formulas.
-        if cross * cross > self.a2 * d2 * (1.0 + 1e-9) {
-            return false;
-        }
-        let t = (s / d2).clamp(0.0, 1.0);
-        let ex = (x + dx * t) - self.cx;
-        let ey = (y + dy * t) - self.cy;
-        ex * ex + ey * ey < self.a2
-    }
-}
-
 /// Four values from a slice of four.
 #[inline(always)]
 fn lanes(v: &[f64]) -> f64x4 {
@@ -134,6 +108,15 @@ fn compress(v: f64x4, to_front: u32x8) -> [f64; LANES] {
     bytemuck::cast(words.shuffle(to_front))
 }
 
+/// The slots of `v` picked by a [`TO_FRONT`] permutation (each slot
+/// doubled into the two words of an `f64` lane, then every other word).
+#[inline(always)]
+fn compress_slots(v: [u32; LANES], to_front: u32x8) -> [u32; LANES] {
+    let words = u32x8::new([v[0], v[0], v[1], v[1], v[2], v[2], v[3], v[3]]);
+    let c: [u32; 2 * LANES] = bytemuck::cast(words.shuffle(to_front));
+    [c[0], c[2], c[4], c[6]]
+}
+
 /// A [`Hider`] in every lane.
 #[derive(Clone, Copy, Default)]
 struct HiderLanes {
@@ -158,8 +141,10 @@ impl HiderLanes {
         }
     }
 
-    /// [`Hider::blocks`] in four lanes (a mask), with the same arithmetic
-    /// where it decides.
+    /// Whether the segments from the agent to the neighbours at offsets
+    /// `(dx, dy)`, `d2 = dx^2 + dy^2`, pass closer than `a` to the centre,
+    /// in four lanes (a mask): [`crate::swarm::line_of_sight::blocks`],
+    /// with the same arithmetic where it decides.
     #[inline]
     fn blocks(&self, x: f64x4, y: f64x4, dx: f64x4, dy: f64x4, d2: f64x4) -> f64x4 {
         let s = self.px * dx + self.py * dy;
@@ -185,8 +170,13 @@ pub(super) struct Scratch {
     hiders: Vec<Hider>,
     /// `hiders`, each in every lane.
     lane_hiders: Vec<HiderLanes>,
-    /// The random partner's candidates `(agent, distance)`.
-    partners: Vec<(u32, f64)>,
+    /// The random partner's candidates: their agents in candidate order,
+    /// then their agents and distances in agent order.
+    agents: Vec<u32>,
+    partners: Vec<u32>,
+    distances: Vec<f64>,
+    /// The same, to sort (many candidates).
+    pairs: Vec<(u32, f64)>,
     /// The slots of the last agent's cell, and its rows.
     cell: Range<usize>,
     rows: Rows,
@@ -209,6 +199,43 @@ impl Scratch {
             }
             Err(_) => f(&mut Scratch::default()),
         })
+    }
+
+    /// The first `kept` neighbours as the random partner's candidates, in
+    /// the order of their agents (`order` maps slots to agents): into
+    /// `partners` and `distances`.
+    fn by_agent(&mut self, order: &[u32], kept: usize) {
+        /// Up to this many, each one's place is counted, eight at a time
+        /// and without a branch (agents are distinct, so the places are
+        /// too); past it, sorted.
+        const COUNTED: usize = 64;
+        const WIDE: usize = 8;
+        self.agents.clear();
+        self.agents.extend(self.k[..kept].iter().map(|&k| order[k as usize]));
+        self.partners.clear();
+        self.distances.clear();
+        if kept <= COUNTED {
+            // Padding that no agent is above.
+            self.agents.resize(kept.next_multiple_of(WIDE), u32::MAX);
+            self.partners.resize(kept, 0);
+            self.distances.resize(kept, 0.0);
+            for m in 0..kept {
+                let j = self.agents[m];
+                let below = self.agents.chunks_exact(WIDE).map(|others| {
+                    let others: [u32; WIDE] = others.try_into().expect("eight lanes");
+                    u32x8::new(others).simd_lt(u32x8::splat(j)).to_bitmask().count_ones()
+                });
+                let place = below.sum::<u32>() as usize;
+                self.partners[place] = j;
+                self.distances[place] = self.d2[m].sqrt();
+            }
+        } else {
+            self.pairs.clear();
+            self.pairs.extend(self.agents.iter().zip(&self.d2).map(|(&j, d2)| (j, d2.sqrt())));
+            self.pairs.sort_unstable_by_key(|&(j, _)| j);
+            self.partners.extend(self.pairs.iter().map(|p| p.0));
+            self.distances.extend(self.pairs.iter().map(|p| p.1));
+        }
     }
 
     /// Makes room for `n` neighbours and a lane group past them (grows only).
@@ -327,12 +354,8 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
             if random {
                 let kept = self.sight(x, y, kept, s);
                 if let Some(u) = draw {
-                    let order = self.grid.order();
-                    s.partners.clear();
-                    s.partners.extend((0..kept).map(|m| (order[s.k[m] as usize], s.d2[m].sqrt())));
-                    s.partners.sort_unstable_by_key(|&(j, _)| j);
-                    let p = &s.partners;
-                    *partner = random_partner::choose_with(p, |c| c.1, u).map_or(NO_PARTNER, |m| p[m].0);
+                    s.by_agent(self.grid.order(), kept);
+                    *partner = random_partner::choose(&s.distances, u).map_or(NO_PARTNER, |m| s.partners[m]);
                 }
             } else if let Some(l) = laws {
                 v += self.sum(x, y, kept, &l.interaction, s);
@@ -420,9 +443,8 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
                 kdy[m..m + LANES].copy_from_slice(&compress(dy, to_front));
                 if SLOTS {
                     kd2[m..m + LANES].copy_from_slice(&compress(d2, to_front));
-                    for (p, l) in (m..).zip((0..LANES).filter(|l| bits >> l & 1 == 1)) {
-                        kk[p] = (k + l) as u32;
-                    }
+                    let k = k as u32;
+                    kk[m..m + LANES].copy_from_slice(&compress_slots([k, k + 1, k + 2, k + 3], to_front));
                 }
                 m += bits.count_ones() as usize;
                 off += step;
@@ -477,21 +499,36 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
 
     /// Random connectivity: drops the first `kept` neighbours in `s` that
     /// one of `s.hiders` hides from `(x, y)` (paper section 5.2), keeping
-    /// the order; returns how many are left.
+    /// the order, four lanes at a time; returns how many are left.
     #[inline]
     fn sight(&self, x: f64, y: f64, kept: usize, s: &mut Scratch) -> usize {
         if s.hiders.is_empty() {
             return kept;
         }
+        s.lane_hiders.clear();
+        s.lane_hiders.extend(s.hiders.iter().map(HiderLanes::new));
+        let (xv, yv) = (f64x4::splat(x), f64x4::splat(y));
+        let (kdx, kdy, kd2, kk) = (&mut s.dx[..], &mut s.dy[..], &mut s.d2[..], &mut s.k[..]);
         let mut m = 0;
-        for n in 0..kept {
-            let (dx, dy, d2) = (s.dx[n], s.dy[n], s.d2[n]);
-            let hidden = s.hiders.iter().any(|h| h.blocks(x, y, dx, dy, d2));
-            s.dx[m] = dx;
-            s.dy[m] = dy;
-            s.d2[m] = d2;
-            s.k[m] = s.k[n];
-            m += !hidden as usize;
+        for n in (0..kept).step_by(LANES) {
+            let dx = lanes(&kdx[n..n + LANES]);
+            let dy = lanes(&kdy[n..n + LANES]);
+            let d2 = lanes(&kd2[n..n + LANES]);
+            let k: [u32; LANES] = kk[n..n + LANES].try_into().expect("four lanes");
+            // Not NaN: a kept lane.
+            let mut keep = d2.simd_eq(d2);
+            for h in &s.lane_hiders {
+                keep &= !h.blocks(xv, yv, dx, dy, d2);
+            }
+            // The seen lanes moved to the front and written at `m <= n`:
+            // over this group or the ones before it, already read.
+            let bits = keep.to_bitmask() as usize;
+            let to_front = u32x8::new(TO_FRONT[bits]);
+            kdx[m..m + LANES].copy_from_slice(&compress(dx, to_front));
+            kdy[m..m + LANES].copy_from_slice(&compress(dy, to_front));
+            kd2[m..m + LANES].copy_from_slice(&compress(d2, to_front));
+            kk[m..m + LANES].copy_from_slice(&compress_slots(k, to_front));
+            m += bits.count_ones() as usize;
         }
         m
     }
@@ -528,7 +565,7 @@ mod tests {
         }
     }
 
-    /// The scalar and lane tests of a hider, shortcuts included, agree with
+    /// The lane test of a hider agrees with
     /// `line_of_sight::blocks` on random segments, grazing ones among them.
     #[test]
     fn hiders_decide_like_line_of_sight() {
@@ -558,7 +595,6 @@ mod tests {
                 a2,
                 inside: px * px + py * py < a2,
             };
-            assert_eq!(h.blocks(x, y, dx, dy, d2), want, "{o:?} from {z} to {q}");
             let lane = HiderLanes::new(&h).blocks(
                 f64x4::splat(x),
                 f64x4::splat(y),
