@@ -307,7 +307,7 @@ fn overrides_change_the_run() {
 }
 
 #[test]
-fn a_singular_start_fails_with_exit_1_and_names_the_agent() {
+fn a_singular_start_is_refused_before_the_run_with_its_key() {
     let tmp = tempfile::tempdir().unwrap();
     let p = write(
         tmp.path(),
@@ -315,11 +315,22 @@ fn a_singular_start_fails_with_exit_1_and_names_the_agent() {
         "name = \"s\"\n[flow]\nsinks = [ { at = [0.0, 0.0], strength = 1.0 } ]\n[agents]\npositions = [[1.0, 0.0], [0.0, 0.0]]\n[sim]\ndt = 0.1\nduration = 1.0\n",
     );
     let out = tmp.path().join("o");
-    let o = run(&["run", p.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"]);
-    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
-    let e = stderr(&o);
-    assert!(e.contains("agent 1") && e.contains("singularity"), "{e}");
-    assert!(!out.exists(), "a failed run leaves nothing behind");
+    for args in [
+        vec!["check", p.to_str().unwrap()],
+        vec!["run", p.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"],
+    ] {
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        let e = stderr(&o);
+        assert!(
+            e.starts_with("error: ")
+                && e.contains("sing.toml:4:")
+                && e.contains("agents.positions[1]")
+                && e.contains("agent 1 starts at (0, 0)"),
+            "{e}"
+        );
+    }
+    assert!(!out.exists(), "a refused run leaves nothing behind");
 }
 
 #[test]
@@ -375,6 +386,82 @@ fn paper_reproduces_every_figure() {
         }
     }
     assert!(std::fs::read_to_string(out.join("summary.md")).unwrap().contains("| 7 |"));
+    // Each run's directory is a whole run directory, which `plot` reads.
+    let csv = std::fs::read_to_string(out.join("runs/fig10/trajectory.csv")).unwrap();
+    assert!(csv.starts_with("t,agent,x,y,vx,vy\n") && csv.lines().count() > 15);
+    let svg = tmp.path().join("again.svg");
+    let o = run(&["plot", out.join("runs/fig10").to_str().unwrap(), "--out", svg.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+}
+
+/// Usage errors found before any work: an animation into a missing folder,
+/// absurd thread counts, swarm sizes past the limit.
+#[test]
+fn bad_targets_and_counts_are_refused_up_front() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("o");
+    let gif = tmp.path().join("no/such/a.gif");
+    let o = run(&[
+        "run",
+        "paper/fig03b",
+        "--out",
+        dir.to_str().unwrap(),
+        "-q",
+        "--animate",
+        gif.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no such folder"), "{}", stderr(&o));
+    assert!(!dir.exists(), "nothing is written before a usage error");
+    let o = run(&["run", "paper/fig03b", "--out", dir.to_str().unwrap(), "-q", "--threads", "100000"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--threads 100000: at most 1024"), "{}", stderr(&o));
+    let o = run(&["bench", "--agents", "60000000"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("--agents 60000000: must be from 1 to 50000000"),
+        "{}",
+        stderr(&o)
+    );
+    let o = run(&["bench", "--threads", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+    let file = write(tmp.path(), "f", "");
+    let o = run(&["run", "paper/fig03b", "--out", file.join("sub").to_str().unwrap(), "-q"]);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "an --out that cannot be made is bad input: {}",
+        stderr(&o)
+    );
+}
+
+/// `plot RUN_DIR` refuses a trajectory it cannot trust: a wrong header,
+/// non-finite numbers, agents out of order; never an SVG with NaN in it.
+#[test]
+fn plot_refuses_a_damaged_trajectory() {
+    let (_t, out, o) = run_dir("paper/fig03b", &[]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    for (csv, want) in [
+        (
+            "t,agent,x,y,vx,vy\n0,0,nan,inf,1,1\n",
+            "trajectory.csv:2: t, x and y must be finite",
+        ),
+        (
+            "time,agent,x,y,vx,vy\n0,0,1,1,1,1\n",
+            "trajectory.csv:1: not a trajectory: the header",
+        ),
+        (
+            "t,agent,x,y,vx,vy\n0,0,1,1,1,1\n0,2,1,1,1,1\n",
+            "trajectory.csv:3: agent 2 where agent 1 comes next",
+        ),
+    ] {
+        std::fs::write(out.join("trajectory.csv"), csv).unwrap();
+        let svg = out.join("x.svg");
+        let o = run(&["plot", out.to_str().unwrap(), "--out", svg.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(2), "{csv}: {}", stderr(&o));
+        assert!(stderr(&o).contains(want), "{csv}: {}", stderr(&o));
+        assert!(!svg.exists());
+    }
 }
 
 #[test]

@@ -155,7 +155,8 @@ fn trace(field: &Field, t: f64, region: Region, start: Complex64, h: f64, occ: &
         let Some(k3) = direction(field, z + k2 * (h * 0.5), t) else { break };
         let Some(k4) = direction(field, z + k3 * h, t) else { break };
         let next = z + (k1 + 2.0 * k2 + 2.0 * k3 + k4) * (h / 6.0);
-        if !grown.contains(next) || !field.in_domain(next) {
+        // A step below the resolution of f64 there: the line cannot go on.
+        if next == z || !grown.contains(next) || !field.in_domain(next) {
             break;
         }
         if field.free_stream().sinks.iter().any(|s| (next - s.at).norm() < h.abs() * 2.0) {

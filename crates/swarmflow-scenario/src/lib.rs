@@ -228,6 +228,31 @@ impl Scenario {
         }
     }
 
+    /// [`Scenario::starts`], refusing a start where the flow's velocity at
+    /// `t = 0` is not finite (a sink or an obstacle centre): such a run
+    /// could not take its first step.
+    pub fn starts_in(&self, field: &Field) -> Result<Vec<Complex64>, ScenarioError> {
+        let starts = self.starts()?;
+        if let Some((i, z)) = starts.iter().enumerate().find(|(_, z)| {
+            let v = field.velocity(**z, 0.0);
+            !(v.re.is_finite() && v.im.is_finite())
+        }) {
+            let key = match self.agents.as_ref().map(|a| &a.starts) {
+                Some(Starts::Positions(_)) => format!("agents.positions[{i}]"),
+                _ => "agents.random".to_string(),
+            };
+            return Err(self.error(
+                self.origins.agents.as_ref(),
+                &key,
+                format!(
+                    "agent {i} starts at ({}, {}), where the flow's velocity is infinite (a sink or an obstacle centre); move it",
+                    z.re, z.im
+                ),
+            ));
+        }
+        Ok(starts)
+    }
+
     /// Builds everything a run needs (`field`: an already built field, or
     /// `None` to build it).
     pub fn prepare(&self, field: Option<Field>) -> Result<Prepared, ScenarioError> {
@@ -235,7 +260,7 @@ impl Scenario {
             Some(f) => f,
             None => self.field()?,
         };
-        let starts = self.starts()?;
+        let starts = self.starts_in(&field)?;
         let config = self.sim_config(swarmflow::flow::speed_scale_at(&field, &starts))?;
         Ok(Prepared {
             obstacles: self.obstacle_list(),

@@ -228,6 +228,8 @@ pub fn read_trajectory_arrow(path: &Path, max_agents: usize) -> std::io::Result<
     let reader = arrow_ipc::reader::FileReader::try_new(std::io::BufReader::new(file), None).map_err(std::io::Error::other)?;
     let bad = || std::io::Error::other("not a swarmflow trajectory (columns t, agent, x, y, vx, vy)");
     let mut frames: Vec<(f64, Vec<swarmflow::Complex64>)> = Vec::new();
+    // Agents of the current frame read so far.
+    let mut count = 0;
     for batch in reader {
         let batch = batch.map_err(std::io::Error::other)?;
         let col = |name: &str| batch.column_by_name(name).ok_or_else(bad);
@@ -236,12 +238,28 @@ pub fn read_trajectory_arrow(path: &Path, max_agents: usize) -> std::io::Result<
         let x = col("x")?.as_any().downcast_ref::<Float64Array>().ok_or_else(bad)?.clone();
         let y = col("y")?.as_any().downcast_ref::<Float64Array>().ok_or_else(bad)?.clone();
         for r in 0..batch.num_rows() {
-            if a.value(r) == 0 {
-                frames.push((t.value(r), Vec::new()));
+            if t.is_null(r) || a.is_null(r) || x.is_null(r) || y.is_null(r) {
+                return Err(std::io::Error::other(format!("row {r} of a batch: a null value")));
+            }
+            let (tr, ar, xr, yr) = (t.value(r), a.value(r) as usize, x.value(r), y.value(r));
+            if !(tr.is_finite() && xr.is_finite() && yr.is_finite()) {
+                return Err(std::io::Error::other(format!(
+                    "row {r} of a batch: t, x and y must be finite numbers"
+                )));
+            }
+            if ar == 0 {
+                frames.push((tr, Vec::new()));
+                count = 0;
             }
             let f = frames.last_mut().ok_or_else(bad)?;
-            if (a.value(r) as usize) < max_agents && !t.is_null(r) {
-                f.1.push(swarmflow::Complex64::new(x.value(r), y.value(r)));
+            if ar != count {
+                return Err(std::io::Error::other(format!(
+                    "row {r} of a batch: agent {ar} where agent {count} comes next (agents count from 0 in every frame)"
+                )));
+            }
+            count += 1;
+            if ar < max_agents {
+                f.1.push(swarmflow::Complex64::new(xr, yr));
             }
         }
     }

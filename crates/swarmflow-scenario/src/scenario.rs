@@ -15,6 +15,14 @@ use swarmflow::swarm::{Connectivity, Interaction, Repellent, SwarmLaws, View};
 pub const MAX_AGENTS: i64 = 50_000_000;
 /// The most steps a run may take.
 pub const MAX_STEPS: f64 = 1e9;
+/// The largest magnitude of any number in a scenario: the model squares
+/// and multiplies lengths, speeds and strengths, and the results must fit
+/// in `f64` (about 1.8e308).
+pub const MAX_MAGNITUDE: f64 = 1e100;
+/// The smallest obstacle radius, relative to the distance of its centre
+/// from the origin: below it, `f64` positions near the cylinder cannot
+/// tell its points apart.
+pub const MIN_RELATIVE_RADIUS: f64 = 1e-12;
 
 /// The `[flow]` table.
 #[derive(Debug, Clone, PartialEq)]
@@ -177,9 +185,14 @@ impl<'a> Walker<'a> {
 
     fn number(&self, n: &Node, key: &str) -> Result<f64, ScenarioError> {
         match &n.value {
-            Value::Int(i) => Ok(*i as f64),
-            Value::Float(f) if f.is_finite() => Ok(*f),
-            Value::Float(f) => Err(self.err(&n.origin, key, format!("must be a finite number, got {f}"))),
+            Value::Int(i) if (*i as f64).abs() <= MAX_MAGNITUDE => Ok(*i as f64),
+            Value::Float(f) if f.abs() <= MAX_MAGNITUDE => Ok(*f),
+            Value::Float(f) if !f.is_finite() => Err(self.err(&n.origin, key, format!("must be a finite number, got {f}"))),
+            Value::Int(_) | Value::Float(_) => Err(self.err(
+                &n.origin,
+                key,
+                format!("too large: at most {MAX_MAGNITUDE:e} in magnitude (the model's products must fit in f64); scale the scenario"),
+            )),
             v => Err(self.err(&n.origin, key, format!("expected a number, got {}", v.type_name()))),
         }
     }
@@ -498,7 +511,19 @@ fn read_obstacles(w: &Walker, n: &Node, flow: &FlowSpec, origins: &mut Origins) 
         let radius = t
             .get("radius")
             .ok_or_else(|| w.err(t.origin, &t.key("radius"), "missing: the flow cylinder's radius"))?;
+        let radius_node = radius;
         let radius = w.positive(radius, &t.key("radius"))?;
+        if radius < MIN_RELATIVE_RADIUS * center.norm() {
+            return Err(w.err(
+                &radius_node.origin,
+                &t.key("radius"),
+                format!(
+                    "{radius:e} is too small for a centre {:e} from the origin: f64 positions there are about {:.1e} apart; move the scenario nearer the origin",
+                    center.norm(),
+                    center.norm() * f64::EPSILON
+                ),
+            ));
+        }
         let body = match t.get("body") {
             None => radius,
             Some(b) => {
@@ -736,7 +761,14 @@ fn read_sim(w: &Walker, n: &Node) -> Result<SimSpec, ScenarioError> {
         ));
     }
     if steps < 1.0 {
-        return Err(w.err(&du.origin, "sim.duration", "gives no whole step: make it at least dt"));
+        return Err(w.err(
+            &du.origin,
+            "sim.duration",
+            format!(
+                "gives no step: duration / dt = {:e}, and a run takes ceil(duration / dt - 1e-9) steps",
+                duration / dt_v
+            ),
+        ));
     }
     let integrator = match t.get("integrator") {
         None => Integrator::Euler,

@@ -97,9 +97,22 @@ impl Lines {
 /// Parses a TOML document into a tree.
 pub fn parse_document(text: &str) -> Result<Node, TreeError> {
     let lines = Lines::new(text);
-    let doc = DeTable::parse(text).map_err(|e| TreeError {
-        line: e.span().map(|s| lines.line(s.start)),
-        message: first_line(e.message()),
+    let doc = DeTable::parse(text).map_err(|e| {
+        let mut message = first_line(e.message());
+        // The parser's message names no key where its span does.
+        if let Some(span) = e.span()
+            && let Some(key) = text.get(span.clone()).map(str::trim)
+            && !key.is_empty()
+            && key.len() <= 80
+            && !key.contains('\n')
+            && !message.contains(key)
+        {
+            message = format!("{message}: `{key}`");
+        }
+        TreeError {
+            line: e.span().map(|s| lines.line(s.start)),
+            message,
+        }
     })?;
     Ok(Node {
         value: convert_table(doc.get_ref(), &lines)?,

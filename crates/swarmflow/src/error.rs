@@ -74,7 +74,7 @@ pub enum SimError {
     #[error("invalid simulation: {0}")]
     InvalidConfig(String),
     /// A velocity or position became NaN or infinite.
-    #[error("agent {agent} got a non-finite velocity at step {step} (t = {time}, RK stage {stage}) at ({x}, {y}): {cause}")]
+    #[error("agent {agent} got a non-finite velocity at step {step} (t = {time}{}) at ({x}, {y}): {cause}", rk_stage(*stage))]
     NonFinite {
         /// The first agent (lowest index) affected.
         agent: usize,
@@ -86,9 +86,14 @@ pub enum SimError {
         x: f64,
         /// Where the agent was.
         y: f64,
-        /// The integrator stage (1 for Euler).
+        /// The RK4 stage (2-4) whose velocity it was; 0 for the velocity
+        /// of the step itself (Euler's, or RK4's first stage and its sum).
         stage: usize,
         /// The likely cause.
         cause: String,
     },
+}
+
+fn rk_stage(stage: usize) -> String {
+    if stage == 0 { String::new() } else { format!(", RK stage {stage}") }
 }

@@ -303,3 +303,26 @@ fn thresholded_weight_is_smooth_step() {
     assert_eq!(threshold_weight(6.0, 3.0), 0.0);
     assert!((threshold_weight(4.5, 3.0) - 0.5).abs() < 1e-15);
 }
+
+/// Small bodies in a large region: each keeps both of its stagnation
+/// points (they are a ten-millionth of the region apart, or less), at three
+/// scales: on the circles for the exact method, near them for the
+/// superposed one (which is not tangent where two bodies interact).
+#[test]
+fn small_bodies_keep_their_stagnation_points() {
+    for a in [1e-5, 1e-8, 1e-3] {
+        let obstacles = vec![Obstacle::new(c(0.0, 0.0), a), Obstacle::new(c(10.0 * a, 0.0), a)];
+        for (method, tol) in [(Method::Exact, 1e-6), (Method::Superposed, 1e-2)] {
+            let f = field(uniform(1.0, 0.0), obstacles.clone(), method);
+            let pts = find(&f, 0.0, region(100.0));
+            assert_eq!(pts.len(), 4, "a = {a:e}, {method:?}: {pts:?}");
+            if method == Method::Exact {
+                assert!(pts.iter().all(|p| p.on_boundary.is_some()), "a = {a:e}: {pts:?}");
+            }
+            for o in &obstacles {
+                let near = pts.iter().filter(|p| ((p.z - o.center).norm() - a).abs() <= tol * a).count();
+                assert_eq!(near, 2, "a = {a:e}, {method:?}: {pts:?}");
+            }
+        }
+    }
+}

@@ -516,6 +516,14 @@ fn a_still_agent_is_stuck_after_the_window() {
     assert!(out.metrics.stuck_agents.is_empty());
     assert_eq!(out.metrics.min_agent_distance, None);
     assert_eq!(out.metrics.min_clearance, None);
+    // |v| < stuck_speed for any positive stuck speed, however small or
+    // large (no square to underflow or overflow); never for zero.
+    for (speed, stuck) in [(1e-170, true), (1e-320, true), (1e200, true), (0.0, false)] {
+        let mut cfg = config(0.1, 20);
+        cfg.stuck_speed = speed;
+        let out = run(&Still, &[], None, cfg, &[c(0.0, 0.0)]);
+        assert_eq!(out.metrics.stuck_agents.len(), usize::from(stuck), "stuck speed {speed:e}");
+    }
 }
 
 #[test]

@@ -18,6 +18,22 @@ fn is_mp4(path: &Path) -> bool {
 }
 
 pub fn check_target(path: &Path) -> Result {
+    // Before the run: a path that cannot be written would otherwise be
+    // found only after it.
+    let folder = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if !folder.is_dir() {
+        return Err(Failure::Input(format!(
+            "--animate {}: no such folder: {}",
+            path.display(),
+            folder.display()
+        )));
+    }
+    if path.is_dir() {
+        return Err(Failure::Input(format!("--animate {}: is a folder", path.display())));
+    }
     match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
         Some("gif") => Ok(()),
         Some("mp4") => {
@@ -113,7 +129,7 @@ pub fn animate(s: &Scenario, field: &Field, r: &super::run::RunResult, path: &Pa
             return Err(Failure::Run(format!("--animate: ffmpeg failed ({status})")));
         }
     } else {
-        let file = std::fs::File::create(&tmp).map_err(|e| io(&tmp, e))?;
+        let file = std::fs::File::create(&tmp).map_err(|e| io(path, e))?;
         let mut enc = gif::Encoder::new(std::io::BufWriter::new(file), w as u16, h as u16, &[]).map_err(|e| Failure::Run(e.to_string()))?;
         enc.set_repeat(gif::Repeat::Infinite).map_err(|e| Failure::Run(e.to_string()))?;
         for (_, _, px) in &rendered {

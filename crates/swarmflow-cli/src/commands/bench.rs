@@ -224,8 +224,14 @@ pub fn bench(args: &BenchArgs) -> Result {
             args.method
         )));
     }
-    if agents.iter().any(|&n| n == 0 || n as i64 > swarmflow_scenario::MAX_AGENTS) || threads.contains(&0) {
-        return Err(Failure::Input("--agents and --threads must be at least 1".into()));
+    if let Some(n) = agents.iter().find(|&&n| n == 0 || n as i64 > swarmflow_scenario::MAX_AGENTS) {
+        return Err(Failure::Input(format!(
+            "--agents {n}: must be from 1 to {}",
+            swarmflow_scenario::MAX_AGENTS
+        )));
+    }
+    for &t in &threads {
+        super::check_threads(t)?;
     }
     if args.rounds == 0 {
         return Err(Failure::Input("--rounds must be at least 1".into()));

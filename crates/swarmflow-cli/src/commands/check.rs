@@ -16,7 +16,7 @@ pub fn check(args: &ScenarioArgs) -> Result {
     let s = swarmflow_scenario::load(&args.scenario, &args.set)?;
     let field = s.field()?;
     if s.agents.is_some() {
-        s.starts()?;
+        s.starts_in(&field)?;
     }
     let mut parts = vec![format!(
         "{} obstacle{}",

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use swarmflow::Complex64;
 use swarmflow::flow::stagnation;
 use swarmflow_scenario::Scenario;
-use swarmflow_scenario::output::{metrics_json, write_atomic};
+use swarmflow_scenario::output::{TrajectoryCsv, TrajectorySink, metrics_json, write_atomic};
 
 /// Arguments of `swarmflow paper`.
 #[derive(clap::Args, Debug)]
@@ -64,9 +64,18 @@ impl Ctx<'_> {
     fn run_figure(&self, name: &str, stem: &str, overrides: &[String]) -> Result<(RunResult, Value, Vec<String>)> {
         let s = self.load(name, overrides)?;
         let field = s.field()?;
-        let r = simulate(&s, &field, None, None, false)?;
         let dir = self.out.join("runs").join(stem);
         super::run::make_dir(&dir)?;
+        let traj = dir.join("trajectory.csv");
+        let mut csv = TrajectorySink::Csv(TrajectoryCsv::create(&traj).map_err(|e| io(&traj, e))?);
+        let r = match simulate(&s, &field, Some(&mut csv), None, false) {
+            Ok(r) => r,
+            Err(e) => {
+                csv.abandon();
+                return Err(e);
+            }
+        };
+        csv.finish().map_err(|e| io(&traj, e))?;
         write_outputs(&s, &field, &r, &dir)?;
         let svg = super::plot::flow_svg(&s, &field, 0.0, Some(r.layer.clone()));
         let files = self.figure(stem, &svg)?;

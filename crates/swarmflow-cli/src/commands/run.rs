@@ -160,10 +160,14 @@ pub fn make_dir(dir: &Path) -> Result {
     if dir.exists() && !dir.is_dir() {
         return Err(Failure::Input(format!("--out {}: exists and is not a directory", dir.display())));
     }
-    std::fs::create_dir_all(dir).map_err(|e| io(dir, e))
+    // A folder that cannot be made is a bad `--out` (exit code 2).
+    std::fs::create_dir_all(dir).map_err(|e| Failure::Input(format!("--out {}: cannot create it: {e}", dir.display())))
 }
 
 pub fn run(args: &RunArgs) -> Result {
+    if let Some(t) = args.threads {
+        super::check_threads(t)?;
+    }
     if let Some(a) = &args.animate {
         super::animate::check_target(a)?;
     }
@@ -175,7 +179,7 @@ pub fn run(args: &RunArgs) -> Result {
         )));
     }
     let field = s.field()?;
-    s.starts()?;
+    s.starts_in(&field)?;
     let existed = args.out.exists();
     make_dir(&args.out)?;
     let result = run_into(args, &s, &field);
@@ -195,7 +199,6 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Field) -> Result {
         let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
     }
     let pool = match args.threads {
-        Some(0) => return Err(Failure::Input("--threads 0: need at least 1 thread".into())),
         Some(t) => Some(
             rayon::ThreadPoolBuilder::new()
                 .num_threads(t)
@@ -345,19 +348,37 @@ pub fn plot_run_dir(dir: &Path, set: &[String], out: &Path, time: f64) -> Result
 fn read_trajectory(path: &Path) -> Result<Vec<(f64, Vec<Complex64>)>> {
     let text = std::fs::read_to_string(path).map_err(|e| Failure::Input(format!("{}: cannot read: {e}", path.display())))?;
     let mut frames: Vec<(f64, Vec<Complex64>)> = Vec::new();
-    let bad = |line: usize| Failure::Input(format!("{}:{line}: not a trajectory row `t,agent,x,y,vx,vy`", path.display()));
+    let bad = |line: usize, why: &str| Failure::Input(format!("{}:{line}: {why}", path.display()));
+    const HEADER: &str = "t,agent,x,y,vx,vy";
+    if text.lines().next() != Some(HEADER) {
+        return Err(bad(1, &format!("not a trajectory: the header must be `{HEADER}`")));
+    }
+    // Agents of the current frame read so far.
+    let mut count = 0;
     for (k, line) in text.lines().enumerate().skip(1) {
+        let row = "not a trajectory row `t,agent,x,y,vx,vy`";
         let mut it = line.split(',');
         let (Some(t), Some(a), Some(x), Some(y)) = (it.next(), it.next(), it.next(), it.next()) else {
-            return Err(bad(k + 1));
+            return Err(bad(k + 1, row));
         };
         let (Ok(t), Ok(a), Ok(x), Ok(y)) = (t.parse::<f64>(), a.parse::<usize>(), x.parse::<f64>(), y.parse::<f64>()) else {
-            return Err(bad(k + 1));
+            return Err(bad(k + 1, row));
         };
+        if !(t.is_finite() && x.is_finite() && y.is_finite()) {
+            return Err(bad(k + 1, "t, x and y must be finite numbers"));
+        }
         if a == 0 {
             frames.push((t, Vec::new()));
+            count = 0;
         }
-        let Some(f) = frames.last_mut() else { return Err(bad(k + 1)) };
+        let Some(f) = frames.last_mut() else { return Err(bad(k + 1, row)) };
+        if a != count {
+            return Err(bad(
+                k + 1,
+                &format!("agent {a} where agent {count} comes next (agents count from 0 in every frame)"),
+            ));
+        }
+        count += 1;
         if a < PLOT_AGENTS {
             f.1.push(Complex64::new(x, y));
         }

@@ -378,16 +378,17 @@ impl FlowField for Field {
 
 /// The speed scale `S` of MODEL.md section 9 for a field and the agents'
 /// starts: the uniform speed; otherwise the largest free-stream speed at an
-/// obstacle centre; otherwise at an agent start. Never below `f64::MIN_POSITIVE`.
+/// obstacle centre; otherwise at an agent start. Zero where the flow is
+/// still there (then the default stuck speed is zero too, and no agent is
+/// stuck).
 pub fn speed_scale_at(field: &Field, starts: &[Complex64]) -> f64 {
-    let s = field.speed_scale().unwrap_or_else(|| {
+    field.speed_scale().unwrap_or_else(|| {
         starts
             .iter()
             .map(|&z| field.free_stream().dw(z).norm())
             .filter(|v| v.is_finite())
             .fold(0.0, f64::max)
-    });
-    if s > 0.0 { s } else { f64::MIN_POSITIVE }
+    })
 }
 
 fn free_stream_speed_scale(free: &FreeStream, obstacles: &[Obstacle]) -> Option<f64> {

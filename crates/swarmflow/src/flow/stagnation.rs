@@ -145,7 +145,16 @@ pub fn find_numerical(field: &Field, t: f64, region: Region) -> Vec<StagnationPo
         if inside {
             continue;
         }
-        if found.iter().any(|p| (p.z - z).norm() <= 1e-7 * length) {
+        // One point found twice: closer than a ten-millionth of the
+        // smallest length around it (the region, the distance to the
+        // nearest centre), so that the points on a small body, or of two
+        // close ones, stay apart.
+        let feature = obstacles
+            .iter()
+            .map(|o| (z - o.center).norm())
+            .chain(free.sinks.iter().map(|s| (z - s.at).norm()))
+            .fold(length, f64::min);
+        if found.iter().any(|p| (p.z - z).norm() <= 1e-7 * feature) {
             continue;
         }
         found.push(StagnationPoint { z, on_boundary });

@@ -376,14 +376,22 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
                 vx: &self.vx,
                 vy: &self.vy,
             });
-            // Stuck tracking and swarm radius.
+            // Stuck tracking and swarm radius. Squares where they cannot
+            // underflow or overflow; `hypot` past that.
+            let s = cfg.stuck_speed;
+            let squares = (1e-150..=1e150).contains(&s);
             slow_since
                 .par_chunks_mut(CHUNK)
                 .zip(self.vx.par_chunks(CHUNK))
                 .zip(self.vy.par_chunks(CHUNK))
                 .for_each(|((slow, vx), vy)| {
                     for k in 0..slow.len() {
-                        if vx[k] * vx[k] + vy[k] * vy[k] < cfg.stuck_speed * cfg.stuck_speed {
+                        let slow_now = if squares {
+                            vx[k] * vx[k] + vy[k] * vy[k] < s * s
+                        } else {
+                            vx[k].hypot(vy[k]) < s
+                        };
+                        if slow_now {
                             slow[k].get_or_insert(step);
                         } else {
                             slow[k] = None;
@@ -541,7 +549,7 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
 
     fn check_finite(&self, step: u64, t: f64) -> Result<(), SimError> {
         match first_non_finite(&[&self.vx, &self.vy, &self.x, &self.y]) {
-            Some(i) => Err(self.non_finite(i, step, t, 1)),
+            Some(i) => Err(self.non_finite(i, step, t, 0)),
             None => Ok(()),
         }
     }
@@ -552,8 +560,10 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
             || self.world.obstacles.iter().any(|o| (z - o.center).norm() < 1e-6 * o.radius);
         let cause = if !(z.re.is_finite() && z.im.is_finite() && at_singularity) {
             "the state blew up: dt is probably too large for the stiffest term (repellent strength / width, attraction, or the flow near a sink); try a smaller sim.dt"
+        } else if step == 0 {
+            "the agent starts at a singularity of the flow (a sink or an obstacle centre, where the velocity is infinite); move its start"
         } else {
-            "the agent is at a singularity of the flow (a sink or an obstacle centre, where the velocity is infinite); move its start"
+            "the agent reached a singularity of the flow (a sink or an obstacle centre, where the velocity is infinite); give the sink a capture radius, or take a smaller sim.dt"
         };
         SimError::NonFinite {
             agent: i,
