@@ -366,6 +366,39 @@ fn an_interrupted_run_writes_what_it_has() {
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     assert!(csv.starts_with("t,agent,x,y,vx,vy\n"));
     assert!(!csv.is_empty() && csv.ends_with('\n'));
+    // The last frame is the state the run stopped at.
+    let last_t: f64 = csv.lines().last().unwrap().split(',').next().unwrap().parse().unwrap();
+    // (serde_json's default float parsing may be one ulp off.)
+    let time = m["time"].as_f64().unwrap();
+    assert!((last_t - time).abs() <= 1e-12 * time, "{last_t} vs {m}");
+}
+
+/// A run into a folder of an earlier run replaces its outputs: a failure
+/// leaves none of the old ones to pass for its own, and a CSV run's
+/// trajectory does not stay beside an Arrow run's.
+#[test]
+fn a_run_over_an_earlier_one_leaves_none_of_its_outputs() {
+    let (_t, out, o) = run_dir("paper/fig03b", &[]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let o = run(&["run", "paper/fig03b", "--out", out.to_str().unwrap(), "-q", "--format", "arrow"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(out.join("trajectory.arrow").is_file() && !out.join("trajectory.csv").exists());
+    // Blows up at once: a huge step into a strong repellent.
+    let o = run(&[
+        "run",
+        "paper/fig09",
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+        "--set",
+        "sim.dt=50",
+        "--set",
+        "sim.duration=5000",
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    for f in ["trajectory.csv", "trajectory.arrow", "metrics.json", "scenario.toml", "plot.svg"] {
+        assert!(!out.join(f).exists(), "{f} of the earlier run is still there");
+    }
 }
 
 #[test]

@@ -166,7 +166,7 @@ impl Scenario {
                 self.origins.method.as_ref(),
                 "flow",
                 format!(
-                    "the numbers are too large: the velocity overflows at ({}, {}) of the plot region; scale the scenario down",
+                    "the numbers are too large: the velocity overflows at ({:e}, {:e}) of the plot region; scale the scenario down",
                     z.re, z.im
                 ),
             ));

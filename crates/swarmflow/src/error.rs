@@ -74,7 +74,7 @@ pub enum SimError {
     #[error("invalid simulation: {0}")]
     InvalidConfig(String),
     /// A velocity or position became NaN or infinite.
-    #[error("agent {agent} got a non-finite velocity at step {step} (t = {time}{}) at ({x}, {y}): {cause}", rk_stage(*stage))]
+    #[error("agent {agent} got a non-finite velocity at step {step} (t = {time}{}) at ({}, {}): {cause}", rk_stage(*stage), short(*x), short(*y))]
     NonFinite {
         /// The first agent (lowest index) affected.
         agent: usize,
@@ -96,4 +96,14 @@ pub enum SimError {
 
 fn rk_stage(stage: usize) -> String {
     if stage == 0 { String::new() } else { format!(", RK stage {stage}") }
+}
+
+/// A number as Rust writes it, or in scientific notation when that would
+/// take hundreds of digits.
+fn short(v: f64) -> String {
+    if v.is_finite() && v != 0.0 && !(1e-6..1e15).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
 }

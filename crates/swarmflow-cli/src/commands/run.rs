@@ -82,14 +82,17 @@ pub fn simulate(
     let mut recorded = 0u64;
     let started = Instant::now();
     let mut observer = |f: &Frame| {
-        if f.step.is_multiple_of(config.record_every) || f.last {
+        // Ctrl-C: this state is the run's last, and recorded as such.
+        let stopping = stop.is_some_and(|s| s.load(Ordering::Relaxed));
+        let last = f.last || stopping;
+        if f.step.is_multiple_of(config.record_every) || last {
             if let Some(c) = csv.as_deref_mut()
                 && let Err(e) = c.write_frame(f)
             {
                 write_error = Some(e);
                 return ControlFlow::Break(());
             }
-            if recorded.is_multiple_of(stride) || f.last {
+            if recorded.is_multiple_of(stride) || last {
                 frames_kept.push((f.time, (0..kept).map(|i| Complex64::new(f.x[i], f.y[i])).collect()));
             }
             recorded += 1;
@@ -99,7 +102,7 @@ pub fn simulate(
         {
             b.set_position(f.step);
         }
-        if stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+        if stopping {
             return ControlFlow::Break(());
         }
         ControlFlow::Continue(())
@@ -155,6 +158,9 @@ pub fn layer_from(frames: &[(f64, Vec<Complex64>)], m: &Metrics, _dt: f64) -> Ru
     }
 }
 
+/// The files a run writes into its directory.
+const OUTPUTS: [&str; 5] = ["trajectory.csv", "trajectory.arrow", "metrics.json", "scenario.toml", "plot.svg"];
+
 /// Creates the output directory.
 pub fn make_dir(dir: &Path) -> Result {
     if dir.exists() && !dir.is_dir() {
@@ -182,6 +188,14 @@ pub fn run(args: &RunArgs) -> Result {
     s.starts_in(&field)?;
     let existed = args.out.exists();
     make_dir(&args.out)?;
+    // An earlier run's outputs go first: whatever this run leaves behind
+    // is its own (and a failure leaves none to pass for it).
+    for f in OUTPUTS {
+        let p = args.out.join(f);
+        if p.is_file() {
+            std::fs::remove_file(&p).map_err(|e| io(&p, e))?;
+        }
+    }
     let result = run_into(args, &s, &field);
     if result.is_err() && !existed {
         // Nothing of a failed run stays behind (only removes an empty directory).
