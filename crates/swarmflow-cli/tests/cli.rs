@@ -173,6 +173,41 @@ fn probe_json_matches_the_single_cylinder() {
         assert!((p["psi"].as_f64().unwrap() - psi).abs() < 1e-12);
         assert!(p["phi"].is_number());
     }
+    // At a sink's core the potential has no value, neither part of it.
+    let tmp = tempfile::tempdir().unwrap();
+    let p = write(
+        tmp.path(),
+        "sink.toml",
+        "name = \"s\"\n[flow]\nsinks = [ { at = [1.0, 0.0], strength = 2.0 } ]\n",
+    );
+    let o = run(&["probe", p.to_str().unwrap(), "--at", "1,0", "--at", "2,0", "--json"]);
+    let v = json(&o);
+    let core = &v["points"][0];
+    assert!(core["u"].is_null() && core["psi"].is_null() && core["phi"].is_null(), "{v}");
+    // -C ln(z - s): inward speed C / r.
+    assert!((v["points"][1]["u"].as_f64().unwrap() + 2.0).abs() < 1e-12, "{v}");
+}
+
+/// A step longer than a body is thick is warned about (collisions are
+/// counted at the states only); the paper's steps are not.
+#[test]
+fn a_step_that_can_jump_a_body_is_warned_about() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = write(
+        tmp.path(),
+        "jump.toml",
+        "name = \"j\"\n[flow]\nuniform = { speed = 1.0 }\n[[obstacles]]\ncenter = [0.0, 0.0]\nradius = 1.0\n[agents]\npositions = [[-5.0, 0.05]]\n[sim]\ndt = 10.0\nduration = 10.0\n",
+    );
+    let out = tmp.path().join("o");
+    let o = run(&["run", p.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("warning: ") && stderr(&o).contains("thinnest body"),
+        "{}",
+        stderr(&o)
+    );
+    let o = run(&["run", "paper/fig10", "--out", out.to_str().unwrap(), "--set", "sim.duration=0.01"]);
+    assert!(!stderr(&o).contains("warning"), "{}", stderr(&o));
 }
 
 #[test]

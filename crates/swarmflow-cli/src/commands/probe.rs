@@ -45,7 +45,15 @@ pub fn probe(args: &ScenarioArgs, at: &[String], time: f64, as_json: bool) -> Re
             } else {
                 (Value::Null, Value::Null)
             };
-            json!({"x": z.re, "y": z.im, "u": u, "v": vv, "psi": finite(w.im), "phi": finite(w.re)})
+            // At a sink or vortex core the potential is singular: its
+            // argument (psi of a sink, phi of a vortex) has no value either.
+            let singular = !(w.re.is_finite() && w.im.is_finite());
+            let (psi, phi) = if singular {
+                (Value::Null, Value::Null)
+            } else {
+                (finite(w.im), finite(w.re))
+            };
+            json!({"x": z.re, "y": z.im, "u": u, "v": vv, "psi": psi, "phi": phi})
         })
         .collect();
     if as_json {

@@ -158,6 +158,21 @@ pub fn layer_from(frames: &[(f64, Vec<Complex64>)], m: &Metrics, _dt: f64) -> Ru
     }
 }
 
+/// Collisions are counted at the states (MODEL.md section 9): warns when a
+/// step at twice the speed scale is longer than the thinnest body, so that
+/// an agent could cross one between two states unseen.
+fn jump_warning(s: &Scenario, field: &Field, starts: &[Complex64]) {
+    let Some(sim) = s.sim else { return };
+    let thinnest = s.obstacles.iter().map(|o| o.obstacle.body).fold(f64::INFINITY, f64::min);
+    let reach = 2.0 * swarmflow::flow::speed_scale_at(field, starts) * sim.dt;
+    if reach > thinnest {
+        eprintln!(
+            "warning: {}: a step at twice the speed scale moves {reach:.3e}, more than the thinnest body ({thinnest:.3e}): collisions are counted at the states only, so an agent may cross a body between two; a smaller sim.dt avoids it",
+            s.source
+        );
+    }
+}
+
 /// The files a run writes into its directory.
 const OUTPUTS: [&str; 5] = ["trajectory.csv", "trajectory.arrow", "metrics.json", "scenario.toml", "plot.svg"];
 
@@ -185,7 +200,10 @@ pub fn run(args: &RunArgs) -> Result {
         )));
     }
     let field = s.field()?;
-    s.starts_in(&field)?;
+    let starts = s.starts_in(&field)?;
+    if !args.quiet {
+        jump_warning(&s, &field, &starts);
+    }
     let existed = args.out.exists();
     make_dir(&args.out)?;
     // An earlier run's outputs go first: whatever this run leaves behind
