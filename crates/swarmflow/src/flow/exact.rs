@@ -25,6 +25,7 @@ use super::circle_theorem::image_dw;
 use super::{Field, FreeStream, Obstacle};
 use crate::error::FlowError;
 use num_complex::Complex64;
+use rayon::prelude::*;
 use std::f64::consts::TAU;
 
 /// The tolerance on boundary normal velocity, relative to the speed scale.
@@ -32,6 +33,13 @@ pub const TOLERANCE: f64 = 1e-10;
 const TARGET: f64 = 1e-11;
 const MAX_TERMS: usize = 1024;
 const MAX_SWEEPS: usize = 4000;
+/// Points times terms of one circle's update past which it runs in
+/// parallel (below, the threads would cost more than they save).
+const PARALLEL_WORK: usize = 1 << 16;
+/// The velocity, relative to the speed scale, that the terms of a series
+/// left out on another circle may add during the solve: far below the
+/// coefficients' own convergence test (`1e-16` of `S a`).
+const TRUNCATION: f64 = 1e-17;
 
 /// What the exact solve did: how it may be trusted.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -185,7 +193,9 @@ struct Problem<'a> {
 }
 
 /// Solves for the coefficients at given term counts; returns them and the sweeps.
-fn gauss_seidel(p: &Problem, terms: &[usize]) -> Result<(Vec<usize>, Vec<Complex64>, usize), FlowError> {
+/// `truncation`: the velocity, relative to the speed scale, that the terms
+/// of a series left out on another circle may add (0: none left out).
+fn gauss_seidel(p: &Problem, terms: &[usize], truncation: f64) -> Result<(Vec<usize>, Vec<Complex64>, usize), FlowError> {
     let n_obs = p.obstacles.len();
     let mut offsets = Vec::with_capacity(n_obs + 1);
     offsets.push(0);
@@ -195,6 +205,8 @@ fn gauss_seidel(p: &Problem, terms: &[usize]) -> Result<(Vec<usize>, Vec<Complex
     let mut c = vec![Complex64::new(0.0, 0.0); *offsets.last().unwrap()];
     // Collocation: M_k = 2 P_k + 8 equally spaced points on circle k.
     struct Circle {
+        center: Complex64,
+        radius: f64,
         m: usize,
         points: Vec<Complex64>,
         /// a_k e^{i theta_m}
@@ -205,7 +217,7 @@ fn gauss_seidel(p: &Problem, terms: &[usize]) -> Result<(Vec<usize>, Vec<Complex
     }
     let circles: Vec<Circle> = p
         .obstacles
-        .iter()
+        .par_iter()
         .enumerate()
         .map(|(k, o)| {
             let m = 2 * terms[k] + 8;
@@ -226,6 +238,8 @@ fn gauss_seidel(p: &Problem, terms: &[usize]) -> Result<(Vec<usize>, Vec<Complex
                 })
                 .collect();
             Circle {
+                center: o.center,
+                radius: o.radius,
                 m,
                 points,
                 radial,
@@ -235,36 +249,84 @@ fn gauss_seidel(p: &Problem, terms: &[usize]) -> Result<(Vec<usize>, Vec<Complex
         })
         .collect();
     let mut h = Vec::new();
+    let mut new = Vec::new();
+    // Per obstacle, `max_n n |c_n|` of its current coefficients, and the
+    // terms of each series used on the circle being updated.
+    let mut bound = vec![0.0; n_obs];
+    let mut used = Vec::with_capacity(n_obs);
+    // The velocity that a series' dropped terms may add, at most.
+    let tail = truncation * p.scale;
     let mut last_change = f64::INFINITY;
     let mut stalled = 0;
     for sweep in 1..=MAX_SWEEPS {
         let mut change: f64 = 0.0;
         for k in 0..n_obs {
             let circle = &circles[k];
-            h.clear();
-            for (idx, &z) in circle.points.iter().enumerate() {
+            // How many of each other series' terms matter on this circle:
+            // with `q <= q_max` there, the terms past `m` add at most
+            // `bound q_max^(m+1) / (1 - q_max) / r_min` to the velocity.
+            used.clear();
+            used.extend(p.obstacles.iter().enumerate().map(|(j, oj)| {
+                let len = offsets[j + 1] - offsets[j];
+                if j == k {
+                    return 0;
+                }
+                let r_min = (oj.center - circle.center).norm() - circle.radius;
+                let q_max = oj.radius / r_min;
+                if !(q_max < 1.0) || bound[j] == 0.0 {
+                    return if bound[j] == 0.0 { 0 } else { len };
+                }
+                let target = tail * r_min * (1.0 - q_max) / bound[j];
+                let (mut pow, mut m) = (q_max, 0);
+                while m < len && pow > target {
+                    pow *= q_max;
+                    m += 1;
+                }
+                m
+            }));
+            // The radial velocity of everything else at each point: each
+            // point on its own, so the same bits on any number of threads.
+            let at = |(idx, &z): (usize, &Complex64)| {
                 let mut d = Complex64::new(0.0, 0.0);
                 for (j, oj) in p.obstacles.iter().enumerate() {
-                    if j != k {
+                    if used[j] > 0 {
                         let r = z - oj.center;
                         let q = oj.radius / r;
-                        d -= horner_dw(&c[offsets[j]..offsets[j + 1]], q) / r;
+                        d -= horner_dw(&c[offsets[j]..offsets[j] + used[j]], q) / r;
                     }
                 }
-                h.push(circle.known[idx] + d * circle.radial[idx]);
+                circle.known[idx] + d * circle.radial[idx]
+            };
+            let parallel = circle.m * used.iter().sum::<usize>() > PARALLEL_WORK;
+            if parallel {
+                circle.points.par_iter().enumerate().map(at).collect_into_vec(&mut h);
+            } else {
+                h.clear();
+                h.extend(circle.points.iter().enumerate().map(at));
             }
             let inv_m = 1.0 / circle.m as f64;
             let scale = p.scale * p.obstacles[k].radius;
-            for n in 1..=terms[k] {
+            // Its Fourier coefficients, one term at a time.
+            let coefficient = |n: usize| {
                 let mut e = Complex64::new(0.0, 0.0);
                 for (idx, hv) in h.iter().enumerate() {
                     e += hv * circle.roots[(n * idx) % circle.m];
                 }
-                let new = (e * inv_m).conj() / n as f64;
-                let slot = &mut c[offsets[k] + n - 1];
-                change = change.max((new - *slot).norm() / scale);
-                *slot = new;
+                (e * inv_m).conj() / n as f64
+            };
+            let own = &mut c[offsets[k]..offsets[k + 1]];
+            if parallel {
+                new.clear();
+                (1..terms[k] + 1).into_par_iter().map(coefficient).collect_into_vec(&mut new);
+            } else {
+                new.clear();
+                new.extend((1..=terms[k]).map(coefficient));
             }
+            for (slot, &v) in own.iter_mut().zip(&new) {
+                change = change.max((v - *slot).norm() / scale);
+                *slot = v;
+            }
+            bound[k] = own.iter().enumerate().map(|(i, v)| (i + 1) as f64 * v.norm()).fold(0.0, f64::max);
         }
         if !change.is_finite() {
             return Err(FlowError::ExactDiverged { sweeps: sweep });
@@ -289,21 +351,27 @@ fn gauss_seidel(p: &Problem, terms: &[usize]) -> Result<(Vec<usize>, Vec<Complex
 /// The largest normal velocity on any circle, between the collocation
 /// points, relative to `speed`.
 fn residual(field: &Field, terms: &[usize], speed: f64) -> f64 {
-    let mut worst: f64 = 0.0;
     let times = residual_times(field);
-    for (k, o) in field.obstacles().iter().enumerate() {
-        let m = 4 * (2 * terms[k] + 8) + 3;
-        for j in 0..m {
-            let theta = TAU * (j as f64 + 0.5) / m as f64;
-            let n = Complex64::from_polar(1.0, theta);
-            let z = o.center + o.radius * n;
-            for &t in &times {
-                let radial = (n * field.dw(z, t)).re;
-                worst = worst.max(radial.abs() / speed);
+    // A maximum: the same in any order, so circle by circle in parallel.
+    field
+        .obstacles()
+        .par_iter()
+        .enumerate()
+        .map(|(k, o)| {
+            let mut worst: f64 = 0.0;
+            let m = 4 * (2 * terms[k] + 8) + 3;
+            for j in 0..m {
+                let theta = TAU * (j as f64 + 0.5) / m as f64;
+                let n = Complex64::from_polar(1.0, theta);
+                let z = o.center + o.radius * n;
+                for &t in &times {
+                    let radial = (n * field.dw(z, t)).re;
+                    worst = worst.max(radial.abs() / speed);
+                }
             }
-        }
-    }
-    worst
+            worst
+        })
+        .reduce(|| 0.0, f64::max)
 }
 
 /// The times at which the residual is measured. The normal velocity is
@@ -369,7 +437,7 @@ pub(super) fn solve(field: &Field) -> Result<Corrections, FlowError> {
             circ: obstacles.iter().map(|o| o.circulation).collect(),
             scale: speed,
         };
-        let (offsets, c0, sweeps) = gauss_seidel(&base, &terms)?;
+        let (offsets, c0, sweeps) = gauss_seidel(&base, &terms, TRUNCATION)?;
         let cesc = if field.escape_amplitude.is_empty() {
             Vec::new()
         } else {
@@ -379,7 +447,7 @@ pub(super) fn solve(field: &Field) -> Result<Corrections, FlowError> {
                 circ: field.escape_amplitude.clone(),
                 scale: speed,
             };
-            gauss_seidel(&esc, &terms)?.1
+            gauss_seidel(&esc, &terms, TRUNCATION)?.1
         };
         let max_terms = *terms.iter().max().unwrap_or(&0);
         let bound = (0..obstacles.len())
@@ -436,4 +504,50 @@ fn closest_pair(obstacles: &[Obstacle]) -> (usize, usize, f64) {
         }
     }
     best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::flow::{FieldSpec, Method, Uniform};
+
+    /// The series left out on far circles change no coefficient by more
+    /// than round-off: a 6 x 6 grid of touching-close disks (gaps of half
+    /// a radius) and a line of spread ones, against the solve that uses
+    /// every term everywhere.
+    #[test]
+    fn leaving_out_far_terms_changes_nothing_that_matters() {
+        for (n, rows, spacing) in [(6, 6, 2.5), (12, 2, 6.0)] {
+            let obstacles: Vec<Obstacle> = (0..n * rows)
+                .map(|k| Obstacle::new(Complex64::new(spacing * (k % n) as f64, spacing * (k / n) as f64), 1.0))
+                .collect();
+            let free = FreeStream {
+                uniform: Some(Uniform { speed: 2.0, angle: 0.3 }),
+                sinks: vec![],
+            };
+            let p = Problem {
+                obstacles: &obstacles,
+                free: Some(&free),
+                circ: (0..obstacles.len()).map(|k| 0.1 * k as f64).collect(),
+                scale: 2.0,
+            };
+            let terms = initial_terms(&obstacles);
+            let (_, cut, _) = gauss_seidel(&p, &terms, TRUNCATION).unwrap();
+            let (_, full, _) = gauss_seidel(&p, &terms, 0.0).unwrap();
+            let worst = cut.iter().zip(&full).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+            assert!(
+                worst <= 1e-14 * p.scale,
+                "{n} x {rows}, spacing {spacing}: coefficients moved by {worst:e}"
+            );
+            // And the field is still exact.
+            let field = Field::build(FieldSpec {
+                free: free.clone(),
+                obstacles: obstacles.clone(),
+                method: Method::Exact,
+                escape: None,
+            })
+            .unwrap();
+            assert!(field.exact_report().unwrap().residual < TARGET);
+        }
+    }
 }
