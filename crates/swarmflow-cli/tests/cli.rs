@@ -202,7 +202,7 @@ fn a_step_that_can_jump_a_body_is_warned_about() {
     let o = run(&["run", p.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(
-        stderr(&o).contains("warning: ") && stderr(&o).contains("thinnest body"),
+        stderr(&o).contains("warning: ") && stderr(&o).contains("smallest body radius"),
         "{}",
         stderr(&o)
     );
@@ -359,13 +359,24 @@ fn a_singular_start_is_refused_before_the_run_with_its_key() {
         let e = stderr(&o);
         assert!(
             e.starts_with("error: ")
-                && e.contains("sing.toml:4:")
+                && e.contains("sing.toml:5:")
                 && e.contains("agents.positions[1]")
                 && e.contains("agent 1 starts at (0, 0)"),
             "{e}"
         );
     }
     assert!(!out.exists(), "a refused run leaves nothing behind");
+    // At a sink that captures, the agent is captured at t = 0: no velocity
+    // is needed, and the run goes ahead.
+    let p = write(
+        tmp.path(),
+        "captured.toml",
+        "name = \"s\"\n[flow]\nuniform = { speed = 1.0 }\nsinks = [ { at = [5.0, 0.0], strength = 2.0, capture = 0.5 } ]\n[agents]\npositions = [[0.0, 1.0], [5.0, 0.0]]\n[sim]\ndt = 0.1\nduration = 1.0\n",
+    );
+    let o = run(&["run", p.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let m: Value = serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    assert!(m["arrived"].as_u64().unwrap() >= 1, "{m}");
 }
 
 #[test]
@@ -408,32 +419,36 @@ fn an_interrupted_run_writes_what_it_has() {
     assert!((last_t - time).abs() <= 1e-12 * time, "{last_t} vs {m}");
 }
 
-/// A run into a folder of an earlier run replaces its outputs: a failure
-/// leaves none of the old ones to pass for its own, and a CSV run's
-/// trajectory does not stay beside an Arrow run's.
+/// A run into a folder of an earlier run: a failure leaves no
+/// `metrics.json` (the mark of a whole run) to pass for its own, and never
+/// touches the scenario it was given; a CSV run's trajectory does not stay
+/// beside an Arrow run's.
 #[test]
-fn a_run_over_an_earlier_one_leaves_none_of_its_outputs() {
+fn a_run_over_an_earlier_one_leaves_nothing_that_passes_for_it() {
     let (_t, out, o) = run_dir("paper/fig03b", &[]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let o = run(&["run", "paper/fig03b", "--out", out.to_str().unwrap(), "-q", "--format", "arrow"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(out.join("trajectory.arrow").is_file() && !out.join("trajectory.csv").exists());
-    // Blows up at once: a huge step into a strong repellent.
+    // Run the folder's own resolved scenario with a step that blows up.
+    let scenario = out.join("scenario.toml");
+    let before = std::fs::read(&scenario).unwrap();
     let o = run(&[
         "run",
-        "paper/fig09",
+        scenario.to_str().unwrap(),
         "--out",
         out.to_str().unwrap(),
         "-q",
         "--set",
-        "sim.dt=50",
+        "swarm.attraction=1000",
         "--set",
-        "sim.duration=5000",
+        "sim.dt=0.1",
+        "--set",
+        "sim.duration=50",
     ]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
-    for f in ["trajectory.csv", "trajectory.arrow", "metrics.json", "scenario.toml", "plot.svg"] {
-        assert!(!out.join(f).exists(), "{f} of the earlier run is still there");
-    }
+    assert!(!out.join("metrics.json").exists(), "the earlier run's metrics.json is still there");
+    assert_eq!(std::fs::read(&scenario).unwrap(), before, "the scenario being run was changed");
 }
 
 #[test]
@@ -480,7 +495,20 @@ fn bad_targets_and_counts_are_refused_up_front() {
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("no such folder"), "{}", stderr(&o));
-    assert!(!dir.exists(), "nothing is written before a usage error");
+    assert!(!dir.exists(), "nothing is left behind by a usage error");
+    // An animation inside the `--out` folder that the run makes is fine.
+    let inside = dir.join("run.gif");
+    let o = run(&[
+        "run",
+        "paper/fig03b",
+        "--out",
+        dir.to_str().unwrap(),
+        "-q",
+        "--animate",
+        inside.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(inside.is_file());
     let o = run(&["run", "paper/fig03b", "--out", dir.to_str().unwrap(), "-q", "--threads", "100000"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--threads 100000: at most 1024"), "{}", stderr(&o));
@@ -521,6 +549,14 @@ fn plot_refuses_a_damaged_trajectory() {
         (
             "t,agent,x,y,vx,vy\n0,0,1,1,1,1\n0,2,1,1,1,1\n",
             "trajectory.csv:3: agent 2 where agent 1 comes next",
+        ),
+        (
+            "t,agent,x,y,vx,vy\n0,0,1,1,1,1\n0,1,2,1,1,1\n1,0,1,1,1,1\n1,1,2,1,1,1\n2,0,1,1,1,1\n",
+            "trajectory.csv:6: the last frame has 1 agents, the first 2",
+        ),
+        (
+            "t,agent,x,y,vx,vy\n0,0,1,1,1,1\n0,1,2,1,1,1\n1,0,1,1,1,1\n2,0,1,1,1,1\n2,1,2,1,1,1\n",
+            "trajectory.csv:4: the frame that ends here has 1 agents, the first 2",
         ),
     ] {
         std::fs::write(out.join("trajectory.csv"), csv).unwrap();

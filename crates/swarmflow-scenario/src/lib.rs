@@ -16,6 +16,7 @@ pub use error::ScenarioError;
 pub use scenario::{AgentsSpec, FlowSpec, MAX_AGENTS, ObstacleSpec, Origins, Scenario, SimSpec, Starts, UniformSpec};
 pub use tree::Origin;
 
+use rayon::prelude::*;
 use swarmflow::Complex64;
 use swarmflow::FlowError;
 use swarmflow::flow::{Field, FieldSpec, FreeStream, Obstacle, Uniform};
@@ -233,16 +234,35 @@ impl Scenario {
     /// could not take its first step.
     pub fn starts_in(&self, field: &Field) -> Result<Vec<Complex64>, ScenarioError> {
         let starts = self.starts()?;
-        if let Some((i, z)) = starts.iter().enumerate().find(|(_, z)| {
-            let v = field.velocity(**z, 0.0);
-            !(v.re.is_finite() && v.im.is_finite())
-        }) {
+        // A start inside a capture radius is captured at t = 0 and frozen:
+        // its velocity is never used.
+        let captured = |z: Complex64| {
+            self.flow
+                .sinks
+                .iter()
+                .any(|s| s.capture > 0.0 && (z - s.at).norm_sqr() <= s.capture * s.capture)
+        };
+        let singular = |z: Complex64| {
+            let v = field.velocity(z, 0.0);
+            let finite = v.re.is_finite() && v.im.is_finite();
+            !finite && !captured(z)
+        };
+        // Each start on its own (the exact method's velocity is not cheap).
+        let bad = starts.par_iter().position_first(|&z| singular(z));
+        if let Some(i) = bad {
+            let z = starts[i];
             let key = match self.agents.as_ref().map(|a| &a.starts) {
                 Some(Starts::Positions(_)) => format!("agents.positions[{i}]"),
                 _ => "agents.random".to_string(),
             };
+            let origin = self
+                .origins
+                .starts
+                .get(i)
+                .or(self.origins.starts.first())
+                .or(self.origins.agents.as_ref());
             return Err(self.error(
-                self.origins.agents.as_ref(),
+                origin,
                 &key,
                 format!(
                     "agent {i} starts at ({}, {}), where the flow's velocity is infinite (a sink or an obstacle centre); move it",

@@ -228,8 +228,8 @@ pub fn read_trajectory_arrow(path: &Path, max_agents: usize) -> std::io::Result<
     let reader = arrow_ipc::reader::FileReader::try_new(std::io::BufReader::new(file), None).map_err(std::io::Error::other)?;
     let bad = || std::io::Error::other("not a swarmflow trajectory (columns t, agent, x, y, vx, vy)");
     let mut frames: Vec<(f64, Vec<swarmflow::Complex64>)> = Vec::new();
-    // Agents of the current frame read so far.
-    let mut count = 0;
+    // Agents of the current frame read so far, and of the first frame.
+    let (mut count, mut agents) = (0, 0);
     for batch in reader {
         let batch = batch.map_err(std::io::Error::other)?;
         let col = |name: &str| batch.column_by_name(name).ok_or_else(bad);
@@ -248,6 +248,12 @@ pub fn read_trajectory_arrow(path: &Path, max_agents: usize) -> std::io::Result<
                 )));
             }
             if ar == 0 {
+                if frames.len() == 1 {
+                    agents = count;
+                }
+                if frames.len() > 1 && count != agents {
+                    return Err(std::io::Error::other(format!("a frame has {count} agents, the first {agents}")));
+                }
                 frames.push((tr, Vec::new()));
                 count = 0;
             }
@@ -262,6 +268,14 @@ pub fn read_trajectory_arrow(path: &Path, max_agents: usize) -> std::io::Result<
                 f.1.push(swarmflow::Complex64::new(xr, yr));
             }
         }
+    }
+    if frames.len() > 1 && count != agents {
+        return Err(std::io::Error::other(format!(
+            "the last frame has {count} agents, the first {agents}"
+        )));
+    }
+    if frames.is_empty() {
+        return Err(std::io::Error::other("no frame"));
     }
     Ok(frames)
 }

@@ -137,6 +137,8 @@ pub struct Origins {
     pub obstacles: Vec<Origin>,
     /// The `[agents]` table.
     pub agents: Option<Origin>,
+    /// Each agent's start in `positions`, or the `random` key once.
+    pub starts: Vec<Origin>,
     /// The `[sim]` table.
     pub sim: Option<Origin>,
 }
@@ -518,9 +520,10 @@ fn read_obstacles(w: &Walker, n: &Node, flow: &FlowSpec, origins: &mut Origins) 
                 &radius_node.origin,
                 &t.key("radius"),
                 format!(
-                    "{radius:e} is too small for a centre {:e} from the origin: f64 positions there are about {:.1e} apart; move the scenario nearer the origin",
-                    center.norm(),
-                    center.norm() * f64::EPSILON
+                    "{} is below 1e-12 of its centre's distance from the origin ({}): f64 positions there are about {} apart, too coarse for this circle; make it larger or move the scenario nearer the origin",
+                    short(radius),
+                    short(center.norm()),
+                    short(center.norm() * f64::EPSILON)
                 ),
             ));
         }
@@ -699,6 +702,7 @@ fn read_agents(w: &Walker, n: &Node, _obstacles: &[ObstacleSpec], origins: &mut 
                 .enumerate()
                 .map(|(i, it)| w.point(it, &format!("agents.positions[{i}]")))
                 .collect::<Result<Vec<_>, _>>()?;
+            origins.starts = items.iter().map(|it| it.origin.clone()).collect();
             Starts::Positions(pts)
         }
         (None, Some(r)) => {
@@ -717,6 +721,7 @@ fn read_agents(w: &Walker, n: &Node, _obstacles: &[ObstacleSpec], origins: &mut 
                 ));
             }
             let bx = read_box(w, r, "agents.random")?;
+            origins.starts = vec![r.origin.clone()];
             Starts::Random {
                 count: count as usize,
                 min: bx.min,
@@ -812,4 +817,14 @@ fn read_sim(w: &Walker, n: &Node) -> Result<SimSpec, ScenarioError> {
         stuck_speed,
         stuck_window,
     })
+}
+
+/// A number as written, or in scientific notation where that would take
+/// many digits.
+fn short(v: f64) -> String {
+    if v != 0.0 && !(1e-4..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
 }

@@ -780,3 +780,58 @@ fn the_random_partner_matches_brute_force() {
     }
     assert!(most > 100, "the dense clump should give over a hundred candidates, not {most}");
 }
+
+/// An observer that asks to stop sees the state it stops at as the last
+/// frame, with the velocity at that state, not RK4's step average.
+#[test]
+fn a_stop_request_ends_on_the_state_with_its_own_velocity() {
+    struct StopAt {
+        step: u64,
+        seen: u64,
+        last: Option<(u64, bool, Complex64, Complex64)>,
+    }
+    impl swarmflow::sim::Observer for StopAt {
+        fn observe(&mut self, f: &Frame) -> std::ops::ControlFlow<()> {
+            self.last = Some((f.step, f.last, c(f.x[0], f.y[0]), c(f.vx[0], f.vy[0])));
+            std::ops::ControlFlow::Continue(())
+        }
+        fn stop_requested(&mut self) -> bool {
+            self.seen += 1;
+            self.seen > self.step
+        }
+    }
+    let sink = Sink {
+        at: c(0.0, 0.0),
+        strength: 3.0,
+        capture: 0.0,
+    };
+    let field = Field::build(FieldSpec {
+        free: FreeStream {
+            uniform: None,
+            sinks: vec![sink],
+        },
+        obstacles: vec![],
+        method: Method::Exact,
+        escape: None,
+    })
+    .unwrap();
+    let world = World {
+        flow: &field,
+        obstacles: &[],
+        repellents: &[],
+        sinks: &[],
+        swarm: None,
+        goal: None,
+    };
+    let mut cfg = config(0.05, 100);
+    cfg.integrator = Integrator::Rk4;
+    let mut obs = StopAt {
+        step: 3,
+        seen: 0,
+        last: None,
+    };
+    let out = Simulation::new(world, cfg, &[c(4.0, 1.0)]).unwrap().run(&mut obs).unwrap();
+    let (step, last, z, v) = obs.last.unwrap();
+    assert_eq!((step, last, out.metrics.steps, out.metrics.complete), (3, true, 3, false));
+    assert_eq!(v, field.velocity(z, 3.0 * 0.05), "the state's own velocity");
+}

@@ -17,9 +17,10 @@ fn is_mp4(path: &Path) -> bool {
         .is_some_and(|e| e.eq_ignore_ascii_case("mp4"))
 }
 
-pub fn check_target(path: &Path) -> Result {
-    // Before the run: a path that cannot be written would otherwise be
-    // found only after it.
+/// Checks, before the run (once `--out` exists, as the file may go in it),
+/// that the animation's folder exists: otherwise it would be found only
+/// after the run.
+pub fn check_folder(path: &Path) -> Result {
     let folder = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
@@ -34,6 +35,10 @@ pub fn check_target(path: &Path) -> Result {
     if path.is_dir() {
         return Err(Failure::Input(format!("--animate {}: is a folder", path.display())));
     }
+    Ok(())
+}
+
+pub fn check_target(path: &Path) -> Result {
     match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
         Some("gif") => Ok(()),
         Some("mp4") => {

@@ -11,7 +11,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 use swarmflow::Complex64;
 use swarmflow::flow::Field;
-use swarmflow::sim::{Frame, Metrics, Simulation, StopReason};
+use swarmflow::sim::{Frame, Metrics, Observer, Simulation, StopReason};
 use swarmflow_plot::RunLayer;
 use swarmflow_scenario::Scenario;
 use swarmflow_scenario::output::{TrajectoryArrow, TrajectoryCsv, TrajectorySink, metrics_json, write_atomic};
@@ -81,10 +81,9 @@ pub fn simulate(
     let mut write_error: Option<std::io::Error> = None;
     let mut recorded = 0u64;
     let started = Instant::now();
-    let mut observer = |f: &Frame| {
-        // Ctrl-C: this state is the run's last, and recorded as such.
-        let stopping = stop.is_some_and(|s| s.load(Ordering::Relaxed));
-        let last = f.last || stopping;
+    let observer = |f: &Frame| {
+        // After Ctrl-C the state observed is the run's last (`f.last`).
+        let last = f.last;
         if f.step.is_multiple_of(config.record_every) || last {
             if let Some(c) = csv.as_deref_mut()
                 && let Err(e) = c.write_frame(f)
@@ -102,11 +101,9 @@ pub fn simulate(
         {
             b.set_position(f.step);
         }
-        if stopping {
-            return ControlFlow::Break(());
-        }
         ControlFlow::Continue(())
     };
+    let mut observer = Interruptible { observe: observer, stop };
     let outcome = sim.run(&mut observer).map_err(|e| Failure::Run(format!("{}: {e}", s.source)))?;
     if let Some(b) = bar {
         b.finish_and_clear();
@@ -158,23 +155,45 @@ pub fn layer_from(frames: &[(f64, Vec<Complex64>)], m: &Metrics, _dt: f64) -> Ru
     }
 }
 
+/// An observer that Ctrl-C can stop: the state it stops at is observed
+/// as the run's last, with the velocity at that state.
+struct Interruptible<'a, F> {
+    observe: F,
+    stop: Option<&'a AtomicBool>,
+}
+
+impl<F: FnMut(&Frame) -> ControlFlow<()>> Observer for Interruptible<'_, F> {
+    fn observe(&mut self, frame: &Frame) -> ControlFlow<()> {
+        (self.observe)(frame)
+    }
+
+    fn stop_requested(&mut self) -> bool {
+        self.stop.is_some_and(|s| s.load(Ordering::Relaxed))
+    }
+}
+
 /// Collisions are counted at the states (MODEL.md section 9): warns when a
-/// step at twice the speed scale is longer than the thinnest body, so that
-/// an agent could cross one between two states unseen.
+/// step at twice the speed scale is longer than the smallest body radius,
+/// so that an agent could cross a body between two states unseen.
 fn jump_warning(s: &Scenario, field: &Field, starts: &[Complex64]) {
     let Some(sim) = s.sim else { return };
     let thinnest = s.obstacles.iter().map(|o| o.obstacle.body).fold(f64::INFINITY, f64::min);
     let reach = 2.0 * swarmflow::flow::speed_scale_at(field, starts) * sim.dt;
     if reach > thinnest {
         eprintln!(
-            "warning: {}: a step at twice the speed scale moves {reach:.3e}, more than the thinnest body ({thinnest:.3e}): collisions are counted at the states only, so an agent may cross a body between two; a smaller sim.dt avoids it",
+            "warning: {}: a step at twice the speed scale moves {reach:.3e}, more than the smallest body radius ({thinnest:.3e}): collisions are counted at the states only, so an agent may cross a body between two; a smaller sim.dt avoids it",
             s.source
         );
     }
 }
 
-/// The files a run writes into its directory.
-const OUTPUTS: [&str; 5] = ["trajectory.csv", "trajectory.arrow", "metrics.json", "scenario.toml", "plot.svg"];
+/// Whether two paths name the same existing file.
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
+}
 
 /// Creates the output directory.
 pub fn make_dir(dir: &Path) -> Result {
@@ -199,22 +218,28 @@ pub fn run(args: &RunArgs) -> Result {
             s.source
         )));
     }
-    let field = s.field()?;
-    let starts = s.starts_in(&field)?;
-    if !args.quiet {
-        jump_warning(&s, &field, &starts);
-    }
+    // The folder first, so that a bad `--out` is found before any work.
     let existed = args.out.exists();
     make_dir(&args.out)?;
-    // An earlier run's outputs go first: whatever this run leaves behind
-    // is its own (and a failure leaves none to pass for it).
-    for f in OUTPUTS {
-        let p = args.out.join(f);
-        if p.is_file() {
-            std::fs::remove_file(&p).map_err(|e| io(&p, e))?;
+    let result = (|| {
+        if let Some(a) = &args.animate {
+            super::animate::check_folder(a)?;
         }
-    }
-    let result = run_into(args, &s, &field);
+        let field = s.field()?;
+        let starts = s.starts_in(&field)?;
+        if !args.quiet {
+            jump_warning(&s, &field, &starts);
+        }
+        // An earlier run's `metrics.json` (written last, the mark of a
+        // whole run) goes first, so that a failure leaves nothing that
+        // passes for a whole run; the rest is replaced only by a run that
+        // succeeds. The scenario being run is never touched.
+        let marker = args.out.join("metrics.json");
+        if marker.is_file() && !same_file(&marker, Path::new(&args.scenario.scenario)) {
+            std::fs::remove_file(&marker).map_err(|e| io(&marker, e))?;
+        }
+        run_into(args, &s, &field)
+    })();
     if result.is_err() && !existed {
         // Nothing of a failed run stays behind (only removes an empty directory).
         std::fs::remove_dir(&args.out).ok();
@@ -262,6 +287,16 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Field) -> Result {
         }
     };
     csv.finish().map_err(|e| io(&traj_path, e))?;
+    // The other format's trajectory of an earlier run would pass for this
+    // run's.
+    let other = args.out.join(if args.format == "arrow" {
+        "trajectory.csv"
+    } else {
+        "trajectory.arrow"
+    });
+    if other.is_file() && !same_file(&other, Path::new(&args.scenario.scenario)) {
+        std::fs::remove_file(&other).map_err(|e| io(&other, e))?;
+    }
     write_outputs(s, field, &result, &args.out)?;
     if let Some(a) = &args.animate {
         super::animate::animate(s, field, &result, a)?;
@@ -385,8 +420,8 @@ fn read_trajectory(path: &Path) -> Result<Vec<(f64, Vec<Complex64>)>> {
     if text.lines().next() != Some(HEADER) {
         return Err(bad(1, &format!("not a trajectory: the header must be `{HEADER}`")));
     }
-    // Agents of the current frame read so far.
-    let mut count = 0;
+    // Agents of the current frame read so far, and of the first frame.
+    let (mut count, mut agents) = (0, 0);
     for (k, line) in text.lines().enumerate().skip(1) {
         let row = "not a trajectory row `t,agent,x,y,vx,vy`";
         let mut it = line.split(',');
@@ -400,6 +435,12 @@ fn read_trajectory(path: &Path) -> Result<Vec<(f64, Vec<Complex64>)>> {
             return Err(bad(k + 1, "t, x and y must be finite numbers"));
         }
         if a == 0 {
+            if frames.len() == 1 {
+                agents = count;
+            }
+            if frames.len() > 1 && count != agents {
+                return Err(bad(k, &format!("the frame that ends here has {count} agents, the first {agents}")));
+            }
             frames.push((t, Vec::new()));
             count = 0;
         }
@@ -414,6 +455,15 @@ fn read_trajectory(path: &Path) -> Result<Vec<(f64, Vec<Complex64>)>> {
         if a < PLOT_AGENTS {
             f.1.push(Complex64::new(x, y));
         }
+    }
+    if frames.len() > 1 && count != agents {
+        return Err(bad(
+            text.lines().count(),
+            &format!("the last frame has {count} agents, the first {agents}"),
+        ));
+    }
+    if frames.is_empty() {
+        return Err(bad(1, "no frame"));
     }
     let stride = (frames.len() / PLOT_POINTS).max(1);
     let last = frames.len().saturating_sub(1);

@@ -145,16 +145,22 @@ pub fn find_numerical(field: &Field, t: f64, region: Region) -> Vec<StagnationPo
         if inside {
             continue;
         }
-        // One point found twice: closer than a ten-millionth of the
-        // smallest length around it (the region, the distance to the
-        // nearest centre), so that the points on a small body, or of two
-        // close ones, stay apart.
+        // One point found twice: closer than 1e-3 of the smallest length
+        // around it (the region, the distance to the nearest centre), so
+        // that the points on a small body, or of two close ones, stay
+        // apart, while Newton's spread around a double root (sqrt(eps) of
+        // that length and more, with the thresholded method's difference
+        // Jacobian) is one point. Of two copies, the one on a boundary is
+        // kept.
         let feature = obstacles
             .iter()
             .map(|o| (z - o.center).norm())
             .chain(free.sinks.iter().map(|s| (z - s.at).norm()))
             .fold(length, f64::min);
-        if found.iter().any(|p| (p.z - z).norm() <= 1e-7 * feature) {
+        if let Some(p) = found.iter_mut().find(|p| (p.z - z).norm() <= 1e-3 * feature) {
+            if p.on_boundary.is_none() && on_boundary.is_some() {
+                *p = StagnationPoint { z, on_boundary };
+            }
             continue;
         }
         found.push(StagnationPoint { z, on_boundary });

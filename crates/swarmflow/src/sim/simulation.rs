@@ -82,6 +82,14 @@ pub struct Frame<'s> {
 pub trait Observer {
     /// Called at every state; `Break` stops the run after this state.
     fn observe(&mut self, frame: &Frame) -> ControlFlow<()>;
+
+    /// Asked once per step, before the state is observed: `true` makes
+    /// this state the run's last (observed with `last` set and the
+    /// velocity at the state, not that of a step; the run then stops as
+    /// interrupted). For interrupts that must record the state they stop at.
+    fn stop_requested(&mut self) -> bool {
+        false
+    }
 }
 
 /// An observer that watches nothing.
@@ -361,12 +369,13 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
             min_clearance = min_clearance.min(state_clear);
             min_pair = min_pair.min(state_pair);
             // 3. RK4 stages.
-            if step < s_total && self.rk.is_some() {
+            let stop_now = step < s_total && observer.stop_requested();
+            if step < s_total && !stop_now && self.rk.is_some() {
                 self.rk4_stages(t, swarm_on, any_frozen, cell, step)?;
             }
             // 4. The chokepoint.
             self.check_finite(step, t)?;
-            let last = step == s_total;
+            let last = step == s_total || stop_now;
             let flow = observer.observe(&Frame {
                 step,
                 time: t,
@@ -401,7 +410,7 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
             let radius = self.swarm_radius();
             max_radius = max_radius.max(radius);
             final_radius = radius;
-            if flow.is_break() && !last {
+            if stop_now || (flow.is_break() && !last) {
                 stop = StopReason::Interrupted;
                 break;
             }
