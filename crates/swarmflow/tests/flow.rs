@@ -326,3 +326,23 @@ fn small_bodies_keep_their_stagnation_points() {
         }
     }
 }
+
+/// A small body's double stagnation point (C = 2 a U) is one point, on
+/// the body, though Newton converges to it only to about sqrt(eps) and the
+/// thresholded method's Jacobian is a difference.
+#[test]
+fn a_small_bodys_double_point_is_one_point() {
+    for a in [1e-3, 1e-4, 1e-5] {
+        let mut small = Obstacle::new(c(0.0, 0.0), a);
+        small.circulation = 2.0 * a * 2.0;
+        let far = Obstacle::new(c(0.0, 30.0), 1.0);
+        let f = field(uniform(2.0, 0.0), vec![small, far], Method::Thresholded { influence: 3.0 });
+        let pts = find(&f, 0.0, Region::new(c(-5.0, -5.0), c(5.0, 35.0)));
+        let near: Vec<_> = pts.iter().filter(|p| p.z.norm() < 2.0 * a).collect();
+        assert_eq!(near.len(), 1, "a = {a:e}: {pts:?}");
+        assert!(
+            near[0].on_boundary.is_some() && (near[0].z - c(0.0, -a)).norm() < 1e-6 * a,
+            "a = {a:e}: {pts:?}"
+        );
+    }
+}
