@@ -496,6 +496,18 @@ fn bad_targets_and_counts_are_refused_up_front() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("no such folder"), "{}", stderr(&o));
     assert!(!dir.exists(), "nothing is left behind by a usage error");
+    let nested = tmp.path().join("made/deeper");
+    let o = run(&[
+        "run",
+        "paper/fig03b",
+        "--out",
+        nested.to_str().unwrap(),
+        "-q",
+        "--animate",
+        gif.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(!tmp.path().join("made").exists(), "the folders made for --out are removed again");
     // An animation inside the `--out` folder that the run makes is fine.
     let inside = dir.join("run.gif");
     let o = run(&[
@@ -540,7 +552,7 @@ fn plot_refuses_a_damaged_trajectory() {
     for (csv, want) in [
         (
             "t,agent,x,y,vx,vy\n0,0,nan,inf,1,1\n",
-            "trajectory.csv:2: t, x and y must be finite",
+            "trajectory.csv:2: t, x, y, vx and vy must be finite",
         ),
         (
             "time,agent,x,y,vx,vy\n0,0,1,1,1,1\n",
@@ -549,6 +561,14 @@ fn plot_refuses_a_damaged_trajectory() {
         (
             "t,agent,x,y,vx,vy\n0,0,1,1,1,1\n0,2,1,1,1,1\n",
             "trajectory.csv:3: agent 2 where agent 1 comes next",
+        ),
+        (
+            "t,agent,x,y,vx,vy\n0,0,1,1,1,1\n0,1,1,1,1,\n",
+            "trajectory.csv:3: not a trajectory row",
+        ),
+        (
+            "t,agent,x,y,vx,vy\n0,0,1,1,1,1\n0,1,1,1\n",
+            "trajectory.csv:3: not a trajectory row",
         ),
         (
             "t,agent,x,y,vx,vy\n0,0,1,1,1,1\n0,1,2,1,1,1\n1,0,1,1,1,1\n1,1,2,1,1,1\n2,0,1,1,1,1\n",

@@ -346,3 +346,18 @@ fn a_small_bodys_double_point_is_one_point() {
         );
     }
 }
+
+/// A nearly double point (C = 2 a U (1 - 1e-8)) is two points, 2.8e-4 a
+/// apart, for every method: merging copies must not merge them.
+#[test]
+fn a_nearly_double_point_is_two_points() {
+    let mut o = Obstacle::new(c(0.3, 0.2), 1.0);
+    o.circulation = 2.0 * (1.0 - 1e-8);
+    for method in METHODS {
+        let f = field(uniform(1.0, 0.0), vec![o], method);
+        let pts = find_numerical(&f, 0.0, region(4.0));
+        assert_eq!(pts.len(), 2, "{method:?}: {pts:?}");
+        let gap = (pts[0].z - pts[1].z).norm();
+        assert!((gap - 2.0 * 2e-8f64.sqrt()).abs() < 1e-6, "{method:?}: {pts:?}");
+    }
+}

@@ -204,6 +204,14 @@ pub fn make_dir(dir: &Path) -> Result {
     std::fs::create_dir_all(dir).map_err(|e| Failure::Input(format!("--out {}: cannot create it: {e}", dir.display())))
 }
 
+/// The folders that creating `dir` will make, deepest first.
+fn missing_folders(dir: &Path) -> Vec<PathBuf> {
+    dir.ancestors()
+        .take_while(|p| !p.as_os_str().is_empty() && !p.exists())
+        .map(Path::to_path_buf)
+        .collect()
+}
+
 pub fn run(args: &RunArgs) -> Result {
     if let Some(t) = args.threads {
         super::check_threads(t)?;
@@ -219,7 +227,7 @@ pub fn run(args: &RunArgs) -> Result {
         )));
     }
     // The folder first, so that a bad `--out` is found before any work.
-    let existed = args.out.exists();
+    let made = missing_folders(&args.out);
     make_dir(&args.out)?;
     let result = (|| {
         if let Some(a) = &args.animate {
@@ -240,9 +248,12 @@ pub fn run(args: &RunArgs) -> Result {
         }
         run_into(args, &s, &field)
     })();
-    if result.is_err() && !existed {
-        // Nothing of a failed run stays behind (only removes an empty directory).
-        std::fs::remove_dir(&args.out).ok();
+    if result.is_err() {
+        // Nothing of a failed run stays behind: the folders it made, if
+        // they are empty (`remove_dir` removes no other).
+        for d in &made {
+            std::fs::remove_dir(d).ok();
+        }
     }
     result
 }
@@ -424,15 +435,22 @@ fn read_trajectory(path: &Path) -> Result<Vec<(f64, Vec<Complex64>)>> {
     let (mut count, mut agents) = (0, 0);
     for (k, line) in text.lines().enumerate().skip(1) {
         let row = "not a trajectory row `t,agent,x,y,vx,vy`";
-        let mut it = line.split(',');
-        let (Some(t), Some(a), Some(x), Some(y)) = (it.next(), it.next(), it.next(), it.next()) else {
+        let fields: Vec<&str> = line.split(',').collect();
+        let &[t, a, x, y, vx, vy] = fields.as_slice() else {
             return Err(bad(k + 1, row));
         };
-        let (Ok(t), Ok(a), Ok(x), Ok(y)) = (t.parse::<f64>(), a.parse::<usize>(), x.parse::<f64>(), y.parse::<f64>()) else {
+        let (Ok(t), Ok(a), Ok(x), Ok(y), Ok(vx), Ok(vy)) = (
+            t.parse::<f64>(),
+            a.parse::<usize>(),
+            x.parse::<f64>(),
+            y.parse::<f64>(),
+            vx.parse::<f64>(),
+            vy.parse::<f64>(),
+        ) else {
             return Err(bad(k + 1, row));
         };
-        if !(t.is_finite() && x.is_finite() && y.is_finite()) {
-            return Err(bad(k + 1, "t, x and y must be finite numbers"));
+        if ![t, x, y, vx, vy].iter().all(|v| v.is_finite()) {
+            return Err(bad(k + 1, "t, x, y, vx and vy must be finite numbers"));
         }
         if a == 0 {
             if frames.len() == 1 {

@@ -145,19 +145,18 @@ pub fn find_numerical(field: &Field, t: f64, region: Region) -> Vec<StagnationPo
         if inside {
             continue;
         }
-        // One point found twice: closer than 1e-3 of the smallest length
+        // One point found twice: closer than 1e-6 of the smallest length
         // around it (the region, the distance to the nearest centre), so
-        // that the points on a small body, or of two close ones, stay
-        // apart, while Newton's spread around a double root (sqrt(eps) of
-        // that length and more, with the thresholded method's difference
-        // Jacobian) is one point. Of two copies, the one on a boundary is
-        // kept.
+        // that the points on a small body, of two close ones, or the two
+        // of a nearly double point stay apart, while Newton's spread
+        // around a double root (about sqrt(eps) of that length) is one
+        // point. Of two copies, the one on a boundary is kept.
         let feature = obstacles
             .iter()
             .map(|o| (z - o.center).norm())
             .chain(free.sinks.iter().map(|s| (z - s.at).norm()))
             .fold(length, f64::min);
-        if let Some(p) = found.iter_mut().find(|p| (p.z - z).norm() <= 1e-3 * feature) {
+        if let Some(p) = found.iter_mut().find(|p| (p.z - z).norm() <= 1e-6 * feature) {
             if p.on_boundary.is_none() && on_boundary.is_some() {
                 *p = StagnationPoint { z, on_boundary };
             }
@@ -205,7 +204,18 @@ fn newton(field: &Field, mut z: Complex64, t: f64, max_step: f64) -> Option<Comp
 /// A Newton step for the non-analytic (thresholded) velocity, with a
 /// central-difference Jacobian of `(Re w', Im w')`.
 fn fd_step(field: &Field, z: Complex64, t: f64, g: Complex64) -> Option<Complex64> {
-    let h = 1e-6 * (1.0 + z.norm());
+    // A step small against the flow's features there, so that a small
+    // body's Jacobian is resolved too.
+    let local = field
+        .obstacles()
+        .iter()
+        .map(|o| (z - o.center).norm())
+        .chain(field.free_stream().sinks.iter().map(|s| (z - s.at).norm()))
+        .fold(1.0 + z.norm(), f64::min);
+    let h = 1e-6 * local;
+    if !(h > 0.0) {
+        return None;
+    }
     let gx = (field.dw(z + h, t) - field.dw(z - h, t)) / (2.0 * h);
     let gy = (field.dw(z + Complex64::new(0.0, h), t) - field.dw(z - Complex64::new(0.0, h), t)) / (2.0 * h);
     let det = gx.re * gy.im - gy.re * gx.im;
