@@ -70,9 +70,15 @@ impl TrajectoryCsv {
 
     /// Flushes and gives the file its real name.
     pub fn finish(mut self) -> std::io::Result<()> {
-        self.out.flush()?;
-        self.out.get_ref().sync_all().ok();
-        std::fs::rename(&self.tmp, &self.path)
+        let tmp = self.tmp.clone();
+        let done = self.out.flush().and_then(|()| {
+            self.out.get_ref().sync_all().ok();
+            std::fs::rename(&self.tmp, &self.path)
+        });
+        // A file that cannot take its name leaves no temporary behind.
+        done.inspect_err(|_| {
+            std::fs::remove_file(&tmp).ok();
+        })
     }
 
     /// Drops the temporary file.
@@ -174,10 +180,18 @@ impl TrajectoryArrow {
 
     /// Writes the footer and gives the file its real name.
     pub fn finish(mut self) -> std::io::Result<()> {
-        self.writer.finish().map_err(std::io::Error::other)?;
-        let mut inner = self.writer.into_inner().map_err(std::io::Error::other)?;
-        inner.flush()?;
-        std::fs::rename(&self.tmp, &self.path)
+        let (tmp, path) = (self.tmp.clone(), self.path.clone());
+        let done = (|| {
+            self.writer.finish().map_err(std::io::Error::other)?;
+            let mut inner = self.writer.into_inner().map_err(std::io::Error::other)?;
+            inner.flush()?;
+            drop(inner);
+            std::fs::rename(&tmp, &path)
+        })();
+        // A file that cannot take its name leaves no temporary behind.
+        done.inspect_err(|_| {
+            std::fs::remove_file(&tmp).ok();
+        })
     }
 
     /// Drops the temporary file.
