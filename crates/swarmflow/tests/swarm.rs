@@ -8,6 +8,20 @@ use swarmflow::flow::{Field, FieldSpec, FlowField, FreeStream, Method, Obstacle,
 use swarmflow::sim::{CounterRng, Frame, Goal, Integrator, NoObserver, Outcome, SimConfig, Simulation, World};
 use swarmflow::swarm::{Connectivity, Interaction, Repellent, SwarmLaws, View, random_partner};
 
+/// The flow of one sink alone.
+fn sink_field(sink: Sink) -> Field {
+    Field::build(FieldSpec {
+        free: FreeStream {
+            uniform: None,
+            sinks: vec![sink],
+        },
+        obstacles: vec![],
+        method: Method::Exact,
+        escape: None,
+    })
+    .unwrap()
+}
+
 /// The flow switched off: an open-trait flow of our own.
 struct Still;
 
@@ -450,16 +464,7 @@ fn a_captured_agent_freezes_but_stays_a_neighbour() {
         strength: 3.0,
         capture: 0.5,
     };
-    let field = Field::build(FieldSpec {
-        free: FreeStream {
-            uniform: None,
-            sinks: vec![sink],
-        },
-        obstacles: vec![],
-        method: Method::Exact,
-        escape: None,
-    })
-    .unwrap();
+    let field = sink_field(sink);
     let world = World {
         flow: &field,
         obstacles: &[],
@@ -805,16 +810,7 @@ fn a_stop_request_ends_on_the_state_with_its_own_velocity() {
         strength: 3.0,
         capture: 0.0,
     };
-    let field = Field::build(FieldSpec {
-        free: FreeStream {
-            uniform: None,
-            sinks: vec![sink],
-        },
-        obstacles: vec![],
-        method: Method::Exact,
-        escape: None,
-    })
-    .unwrap();
+    let field = sink_field(sink);
     let world = World {
         flow: &field,
         obstacles: &[],
