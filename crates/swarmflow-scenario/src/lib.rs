@@ -236,16 +236,10 @@ impl Scenario {
         let starts = self.starts()?;
         // A start inside a capture radius is captured at t = 0 and frozen:
         // its velocity is never used.
-        let captured = |z: Complex64| {
-            self.flow
-                .sinks
-                .iter()
-                .any(|s| s.capture > 0.0 && (z - s.at).norm_sqr() <= s.capture * s.capture)
-        };
         let singular = |z: Complex64| {
             let v = field.velocity(z, 0.0);
             let finite = v.re.is_finite() && v.im.is_finite();
-            !finite && !captured(z)
+            !finite && !self.flow.sinks.iter().any(|s| s.captures(z))
         };
         // Each start on its own (the exact method's velocity is not cheap).
         let bad = starts.par_iter().position_first(|&z| singular(z));

@@ -234,62 +234,173 @@ impl TrajectorySink {
     }
 }
 
-/// Reads `trajectory.arrow` back as frames `(t, positions)`, keeping the
-/// first `max_agents` agents of each frame.
-pub fn read_trajectory_arrow(path: &Path, max_agents: usize) -> std::io::Result<Vec<(f64, Vec<swarmflow::Complex64>)>> {
+/// A trajectory's frames, `(t, the positions of its first agents)`.
+pub type Frames = Vec<(f64, Vec<swarmflow::Complex64>)>;
+
+/// Why a trajectory could not be read back: the line of a CSV file where
+/// that is known, and what is wrong.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReadError {
+    /// The line (CSV only).
+    pub line: Option<usize>,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl ReadError {
+    fn new(line: Option<usize>, message: impl Into<String>) -> Self {
+        ReadError {
+            line,
+            message: message.into(),
+        }
+    }
+}
+
+impl std::fmt::Display for ReadError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.line {
+            Some(l) => write!(f, "{l}: {}", self.message),
+            None => f.write_str(&self.message),
+        }
+    }
+}
+
+/// What [`FrameReader::row`] found wrong: the row, or the frame before it.
+enum Fault {
+    Row(String),
+    FrameBefore(String),
+}
+
+/// Frames read back row by row, checked as they come: finite numbers,
+/// agents counted from 0 in every frame, every frame as large as the first.
+struct FrameReader {
+    frames: Frames,
+    max_agents: usize,
+    /// Agents of the current frame read so far, and of the first frame.
+    count: usize,
+    agents: usize,
+}
+
+impl FrameReader {
+    fn new(max_agents: usize) -> Self {
+        FrameReader {
+            frames: Vec::new(),
+            max_agents,
+            count: 0,
+            agents: 0,
+        }
+    }
+
+    /// One row; `Err` says what is wrong: with it, or with the frame that
+    /// ends before it.
+    fn row(&mut self, t: f64, agent: usize, x: f64, y: f64) -> Result<(), Fault> {
+        if !(t.is_finite() && x.is_finite() && y.is_finite()) {
+            return Err(Fault::Row("t, x and y must be finite numbers".into()));
+        }
+        if agent == 0 {
+            if self.frames.len() == 1 {
+                self.agents = self.count;
+            }
+            if self.frames.len() > 1 && self.count != self.agents {
+                return Err(Fault::FrameBefore(format!(
+                    "the frame that ends here has {} agents, the first {}",
+                    self.count, self.agents
+                )));
+            }
+            self.frames.push((t, Vec::new()));
+            self.count = 0;
+        }
+        let Some(f) = self.frames.last_mut() else {
+            return Err(Fault::Row("the first row must be agent 0".into()));
+        };
+        if agent != self.count {
+            return Err(Fault::Row(format!(
+                "agent {agent} where agent {} comes next (agents count from 0 in every frame)",
+                self.count
+            )));
+        }
+        self.count += 1;
+        if agent < self.max_agents {
+            f.1.push(swarmflow::Complex64::new(x, y));
+        }
+        Ok(())
+    }
+
+    /// The frames, once every row is read.
+    fn finish(self) -> Result<Frames, String> {
+        if self.frames.is_empty() {
+            return Err("no frame".into());
+        }
+        if self.frames.len() > 1 && self.count != self.agents {
+            return Err(format!("the last frame has {} agents, the first {}", self.count, self.agents));
+        }
+        Ok(self.frames)
+    }
+}
+
+/// Reads `trajectory.csv` back, keeping the positions of the first
+/// `max_agents` agents of every frame; every row must have the six
+/// columns, finite, and the frames must be whole.
+pub fn read_trajectory_csv(path: &Path, max_agents: usize) -> Result<Frames, ReadError> {
+    const HEADER: &str = "t,agent,x,y,vx,vy";
+    let text = std::fs::read_to_string(path).map_err(|e| ReadError::new(None, format!("cannot read: {e}")))?;
+    if text.lines().next() != Some(HEADER) {
+        return Err(ReadError::new(Some(1), format!("not a trajectory: the header must be `{HEADER}`")));
+    }
+    let mut reader = FrameReader::new(max_agents);
+    for (k, line) in text.lines().enumerate().skip(1) {
+        let bad = |why: &str| ReadError::new(Some(k + 1), why);
+        let row = "not a trajectory row `t,agent,x,y,vx,vy`";
+        let fields: Vec<&str> = line.split(',').collect();
+        let &[t, a, x, y, vx, vy] = fields.as_slice() else {
+            return Err(bad(row));
+        };
+        let (Ok(t), Ok(a), Ok(x), Ok(y), Ok(vx), Ok(vy)) = (
+            t.parse::<f64>(),
+            a.parse::<usize>(),
+            x.parse::<f64>(),
+            y.parse::<f64>(),
+            vx.parse::<f64>(),
+            vy.parse::<f64>(),
+        ) else {
+            return Err(bad(row));
+        };
+        if ![t, x, y, vx, vy].iter().all(|v| v.is_finite()) {
+            return Err(bad("t, x, y, vx and vy must be finite numbers"));
+        }
+        reader.row(t, a, x, y).map_err(|fault| match fault {
+            Fault::Row(why) => bad(&why),
+            Fault::FrameBefore(why) => ReadError::new(Some(k), why),
+        })?;
+    }
+    reader.finish().map_err(|why| ReadError::new(Some(text.lines().count()), why))
+}
+
+/// Reads `trajectory.arrow` back, with the checks of
+/// [`read_trajectory_csv`].
+pub fn read_trajectory_arrow(path: &Path, max_agents: usize) -> Result<Frames, ReadError> {
     use arrow_array::{Array, Float64Array, UInt32Array};
-    let file = std::fs::File::open(path)?;
-    let reader = arrow_ipc::reader::FileReader::try_new(std::io::BufReader::new(file), None).map_err(std::io::Error::other)?;
-    let bad = || std::io::Error::other("not a swarmflow trajectory (columns t, agent, x, y, vx, vy)");
-    let mut frames: Vec<(f64, Vec<swarmflow::Complex64>)> = Vec::new();
-    // Agents of the current frame read so far, and of the first frame.
-    let (mut count, mut agents) = (0, 0);
+    let other = |e: &dyn std::fmt::Display| ReadError::new(None, e.to_string());
+    let file = std::fs::File::open(path).map_err(|e| other(&e))?;
+    let reader = arrow_ipc::reader::FileReader::try_new(std::io::BufReader::new(file), None).map_err(|e| other(&e))?;
+    let bad = || ReadError::new(None, "not a swarmflow trajectory (columns t, agent, x, y, vx, vy)");
+    let mut frames = FrameReader::new(max_agents);
     for batch in reader {
-        let batch = batch.map_err(std::io::Error::other)?;
+        let batch = batch.map_err(|e| other(&e))?;
         let col = |name: &str| batch.column_by_name(name).ok_or_else(bad);
         let t = col("t")?.as_any().downcast_ref::<Float64Array>().ok_or_else(bad)?.clone();
         let a = col("agent")?.as_any().downcast_ref::<UInt32Array>().ok_or_else(bad)?.clone();
         let x = col("x")?.as_any().downcast_ref::<Float64Array>().ok_or_else(bad)?.clone();
         let y = col("y")?.as_any().downcast_ref::<Float64Array>().ok_or_else(bad)?.clone();
         for r in 0..batch.num_rows() {
+            let at = |why: String| ReadError::new(None, format!("row {r} of a batch: {why}"));
             if t.is_null(r) || a.is_null(r) || x.is_null(r) || y.is_null(r) {
-                return Err(std::io::Error::other(format!("row {r} of a batch: a null value")));
+                return Err(at("a null value".into()));
             }
-            let (tr, ar, xr, yr) = (t.value(r), a.value(r) as usize, x.value(r), y.value(r));
-            if !(tr.is_finite() && xr.is_finite() && yr.is_finite()) {
-                return Err(std::io::Error::other(format!(
-                    "row {r} of a batch: t, x and y must be finite numbers"
-                )));
-            }
-            if ar == 0 {
-                if frames.len() == 1 {
-                    agents = count;
-                }
-                if frames.len() > 1 && count != agents {
-                    return Err(std::io::Error::other(format!("a frame has {count} agents, the first {agents}")));
-                }
-                frames.push((tr, Vec::new()));
-                count = 0;
-            }
-            let f = frames.last_mut().ok_or_else(bad)?;
-            if ar != count {
-                return Err(std::io::Error::other(format!(
-                    "row {r} of a batch: agent {ar} where agent {count} comes next (agents count from 0 in every frame)"
-                )));
-            }
-            count += 1;
-            if ar < max_agents {
-                f.1.push(swarmflow::Complex64::new(xr, yr));
-            }
+            frames
+                .row(t.value(r), a.value(r) as usize, x.value(r), y.value(r))
+                .map_err(|(Fault::Row(why) | Fault::FrameBefore(why))| at(why))?;
         }
     }
-    if frames.len() > 1 && count != agents {
-        return Err(std::io::Error::other(format!(
-            "the last frame has {count} agents, the first {agents}"
-        )));
-    }
-    if frames.is_empty() {
-        return Err(std::io::Error::other("no frame"));
-    }
-    Ok(frames)
+    frames.finish().map_err(|why| ReadError::new(None, why))
 }

@@ -1,7 +1,7 @@
 //! `swarmflow paper`: every figure of the paper from the built-in
 //! scenarios, with the metrics that say whether each of its claims holds.
 
-use super::run::{RunResult, simulate, write_outputs};
+use super::run::{RunResult, simulate_into, write_outputs};
 use crate::failure::{Result, io};
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
@@ -67,15 +67,8 @@ impl Ctx<'_> {
         let dir = self.out.join("runs").join(stem);
         super::run::make_dir(&dir)?;
         let traj = dir.join("trajectory.csv");
-        let mut csv = TrajectorySink::Csv(TrajectoryCsv::create(&traj).map_err(|e| io(&traj, e))?);
-        let r = match simulate(&s, &field, Some(&mut csv), None, false) {
-            Ok(r) => r,
-            Err(e) => {
-                csv.abandon();
-                return Err(e);
-            }
-        };
-        csv.finish().map_err(|e| io(&traj, e))?;
+        let csv = TrajectorySink::Csv(TrajectoryCsv::create(&traj).map_err(|e| io(&traj, e))?);
+        let r = simulate_into(&s, &field, csv, &traj, None, false)?;
         write_outputs(&s, &field, &r, &dir)?;
         let svg = super::plot::flow_svg(&s, &field, 0.0, Some(r.layer.clone()));
         let files = self.figure(stem, &svg)?;

@@ -56,7 +56,7 @@ pub struct RunResult {
 
 /// Runs the simulation of `s` over `field`, streaming frames to `csv` if
 /// given; `stop` ends it early.
-pub fn simulate(
+fn simulate(
     s: &Scenario,
     field: &Field,
     mut csv: Option<&mut TrajectorySink>,
@@ -83,15 +83,14 @@ pub fn simulate(
     let started = Instant::now();
     let observer = |f: &Frame| {
         // After Ctrl-C the state observed is the run's last (`f.last`).
-        let last = f.last;
-        if f.step.is_multiple_of(config.record_every) || last {
+        if f.step.is_multiple_of(config.record_every) || f.last {
             if let Some(c) = csv.as_deref_mut()
                 && let Err(e) = c.write_frame(f)
             {
                 write_error = Some(e);
                 return ControlFlow::Break(());
             }
-            if recorded.is_multiple_of(stride) || last {
+            if recorded.is_multiple_of(stride) || f.last {
                 frames_kept.push((f.time, (0..kept).map(|i| Complex64::new(f.x[i], f.y[i])).collect()));
             }
             recorded += 1;
@@ -152,6 +151,28 @@ pub fn layer_from(frames: &[(f64, Vec<Complex64>)], m: &Metrics, _dt: f64) -> Ru
             .filter(|&&a| a < kept)
             .filter_map(|&a| last.map(|f| (a, f.1[a])))
             .collect(),
+    }
+}
+
+/// [`simulate`], streaming the trajectory into `sink` (the file `path`):
+/// finished when the run succeeds, its temporary file removed when not.
+pub fn simulate_into(
+    s: &Scenario,
+    field: &Field,
+    mut sink: TrajectorySink,
+    path: &Path,
+    stop: Option<&AtomicBool>,
+    progress: bool,
+) -> Result<RunResult> {
+    match simulate(s, field, Some(&mut sink), stop, progress) {
+        Ok(r) => {
+            sink.finish().map_err(|e| io(path, e))?;
+            Ok(r)
+        }
+        Err(e) => {
+            sink.abandon();
+            Err(e)
+        }
     }
 }
 
@@ -280,24 +301,16 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Field) -> Result {
     } else {
         "trajectory.csv"
     });
-    let mut csv = if args.format == "arrow" {
+    let csv = if args.format == "arrow" {
         TrajectorySink::Arrow(Box::new(TrajectoryArrow::create(&traj_path).map_err(|e| io(&traj_path, e))?))
     } else {
         TrajectorySink::Csv(TrajectoryCsv::create(&traj_path).map_err(|e| io(&traj_path, e))?)
     };
     let progress = !args.quiet && std::io::stderr().is_terminal();
     let result = match &pool {
-        Some(p) => p.install(|| simulate(s, field, Some(&mut csv), Some(&stop), progress)),
-        None => simulate(s, field, Some(&mut csv), Some(&stop), progress),
-    };
-    let result = match result {
-        Ok(r) => r,
-        Err(e) => {
-            csv.abandon();
-            return Err(e);
-        }
-    };
-    csv.finish().map_err(|e| io(&traj_path, e))?;
+        Some(p) => p.install(|| simulate_into(s, field, csv, &traj_path, Some(&stop), progress)),
+        None => simulate_into(s, field, csv, &traj_path, Some(&stop), progress),
+    }?;
     // The other format's trajectory of an earlier run would pass for this
     // run's.
     let other = args.out.join(if args.format == "arrow" {
@@ -365,20 +378,24 @@ pub fn plot_run_dir(dir: &Path, set: &[String], out: &Path, time: f64) -> Result
     }
     let s = swarmflow_scenario::load(&scen.to_string_lossy(), set)?;
     let field = s.field()?;
-    let frames = if traj.is_file() {
-        read_trajectory(&traj)?
+    let read = if traj.is_file() {
+        (&traj, swarmflow_scenario::output::read_trajectory_csv(&traj, PLOT_AGENTS))
     } else {
-        let frames = swarmflow_scenario::output::read_trajectory_arrow(&arrow, PLOT_AGENTS)
-            .map_err(|e| Failure::Input(format!("{}: {e}", arrow.display())))?;
-        let stride = (frames.len() / PLOT_POINTS).max(1);
-        let last = frames.len().saturating_sub(1);
-        frames
-            .into_iter()
-            .enumerate()
-            .filter(|(i, _)| i % stride == 0 || *i == last)
-            .map(|(_, f)| f)
-            .collect()
+        (&arrow, swarmflow_scenario::output::read_trajectory_arrow(&arrow, PLOT_AGENTS))
     };
+    let frames = match read {
+        (_, Ok(frames)) => frames,
+        (p, Err(e)) if e.line.is_some() => return Err(Failure::Input(format!("{}:{e}", p.display()))),
+        (p, Err(e)) => return Err(Failure::Input(format!("{}: {e}", p.display()))),
+    };
+    let stride = (frames.len() / PLOT_POINTS).max(1);
+    let last = frames.len().saturating_sub(1);
+    let frames: Vec<(f64, Vec<Complex64>)> = frames
+        .into_iter()
+        .enumerate()
+        .filter(|(i, _)| i % stride == 0 || *i == last)
+        .map(|(_, f)| f)
+        .collect();
     let metrics: Option<serde_json::Value> = std::fs::read_to_string(dir.join("metrics.json"))
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok());
@@ -420,75 +437,4 @@ pub fn plot_run_dir(dir: &Path, set: &[String], out: &Path, time: f64) -> Result
     };
     let layer = layer_from(&frames, &m, 1.0);
     super::plot::write_figure(&super::plot::flow_svg(&s, &field, time, Some(layer)), out)
-}
-
-/// Reads `trajectory.csv` back into frames (the first agents, thinned).
-fn read_trajectory(path: &Path) -> Result<Vec<(f64, Vec<Complex64>)>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Failure::Input(format!("{}: cannot read: {e}", path.display())))?;
-    let mut frames: Vec<(f64, Vec<Complex64>)> = Vec::new();
-    let bad = |line: usize, why: &str| Failure::Input(format!("{}:{line}: {why}", path.display()));
-    const HEADER: &str = "t,agent,x,y,vx,vy";
-    if text.lines().next() != Some(HEADER) {
-        return Err(bad(1, &format!("not a trajectory: the header must be `{HEADER}`")));
-    }
-    // Agents of the current frame read so far, and of the first frame.
-    let (mut count, mut agents) = (0, 0);
-    for (k, line) in text.lines().enumerate().skip(1) {
-        let row = "not a trajectory row `t,agent,x,y,vx,vy`";
-        let fields: Vec<&str> = line.split(',').collect();
-        let &[t, a, x, y, vx, vy] = fields.as_slice() else {
-            return Err(bad(k + 1, row));
-        };
-        let (Ok(t), Ok(a), Ok(x), Ok(y), Ok(vx), Ok(vy)) = (
-            t.parse::<f64>(),
-            a.parse::<usize>(),
-            x.parse::<f64>(),
-            y.parse::<f64>(),
-            vx.parse::<f64>(),
-            vy.parse::<f64>(),
-        ) else {
-            return Err(bad(k + 1, row));
-        };
-        if ![t, x, y, vx, vy].iter().all(|v| v.is_finite()) {
-            return Err(bad(k + 1, "t, x, y, vx and vy must be finite numbers"));
-        }
-        if a == 0 {
-            if frames.len() == 1 {
-                agents = count;
-            }
-            if frames.len() > 1 && count != agents {
-                return Err(bad(k, &format!("the frame that ends here has {count} agents, the first {agents}")));
-            }
-            frames.push((t, Vec::new()));
-            count = 0;
-        }
-        let Some(f) = frames.last_mut() else { return Err(bad(k + 1, row)) };
-        if a != count {
-            return Err(bad(
-                k + 1,
-                &format!("agent {a} where agent {count} comes next (agents count from 0 in every frame)"),
-            ));
-        }
-        count += 1;
-        if a < PLOT_AGENTS {
-            f.1.push(Complex64::new(x, y));
-        }
-    }
-    if frames.len() > 1 && count != agents {
-        return Err(bad(
-            text.lines().count(),
-            &format!("the last frame has {count} agents, the first {agents}"),
-        ));
-    }
-    if frames.is_empty() {
-        return Err(bad(1, "no frame"));
-    }
-    let stride = (frames.len() / PLOT_POINTS).max(1);
-    let last = frames.len().saturating_sub(1);
-    Ok(frames
-        .into_iter()
-        .enumerate()
-        .filter(|(i, _)| i % stride == 0 || *i == last)
-        .map(|(_, f)| f)
-        .collect())
 }

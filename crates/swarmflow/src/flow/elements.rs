@@ -41,6 +41,15 @@ pub struct Sink {
     pub capture: f64,
 }
 
+impl Sink {
+    /// Whether an agent at `z` is captured: within a positive `capture`
+    /// radius, the edge included.
+    #[inline]
+    pub fn captures(&self, z: Complex64) -> bool {
+        self.capture > 0.0 && (z - self.at).norm_sqr() <= self.capture * self.capture
+    }
+}
+
 /// A point vortex `i C ln(z - b)`; clockwise for `C > 0`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Vortex {

@@ -162,6 +162,12 @@ impl Corrections {
     }
 }
 
+/// `max_n n |c_n|` of a series: with it, the terms of `sum n c_n q^n` past
+/// `m` are at most `bound |q|^(m+1) / (1 - |q|)`.
+fn series_bound(c: &[Complex64]) -> f64 {
+    c.iter().enumerate().map(|(i, v)| (i + 1) as f64 * v.norm()).fold(0.0, f64::max)
+}
+
 /// `sum_n n c_n q^n` by Horner's rule.
 #[inline]
 fn horner_dw(c: &[Complex64], q: Complex64) -> Complex64 {
@@ -205,8 +211,6 @@ fn gauss_seidel(p: &Problem, terms: &[usize], truncation: f64) -> Result<(Vec<us
     let mut c = vec![Complex64::new(0.0, 0.0); *offsets.last().unwrap()];
     // Collocation: M_k = 2 P_k + 8 equally spaced points on circle k.
     struct Circle {
-        center: Complex64,
-        radius: f64,
         m: usize,
         points: Vec<Complex64>,
         /// a_k e^{i theta_m}
@@ -238,8 +242,6 @@ fn gauss_seidel(p: &Problem, terms: &[usize], truncation: f64) -> Result<(Vec<us
                 })
                 .collect();
             Circle {
-                center: o.center,
-                radius: o.radius,
                 m,
                 points,
                 radial,
@@ -261,20 +263,20 @@ fn gauss_seidel(p: &Problem, terms: &[usize], truncation: f64) -> Result<(Vec<us
     for sweep in 1..=MAX_SWEEPS {
         let mut change: f64 = 0.0;
         for k in 0..n_obs {
-            let circle = &circles[k];
+            let (circle, ok) = (&circles[k], &p.obstacles[k]);
             // How many of each other series' terms matter on this circle:
             // with `q <= q_max` there, the terms past `m` add at most
             // `bound q_max^(m+1) / (1 - q_max) / r_min` to the velocity.
             used.clear();
             used.extend(p.obstacles.iter().enumerate().map(|(j, oj)| {
                 let len = offsets[j + 1] - offsets[j];
-                if j == k {
+                if j == k || bound[j] == 0.0 {
                     return 0;
                 }
-                let r_min = (oj.center - circle.center).norm() - circle.radius;
+                let r_min = (oj.center - ok.center).norm() - ok.radius;
                 let q_max = oj.radius / r_min;
-                if !(q_max < 1.0) || bound[j] == 0.0 {
-                    return if bound[j] == 0.0 { 0 } else { len };
+                if !(q_max < 1.0) {
+                    return len;
                 }
                 let target = tail * r_min * (1.0 - q_max) / bound[j];
                 let (mut pow, mut m) = (q_max, 0);
@@ -305,7 +307,7 @@ fn gauss_seidel(p: &Problem, terms: &[usize], truncation: f64) -> Result<(Vec<us
                 h.extend(circle.points.iter().enumerate().map(at));
             }
             let inv_m = 1.0 / circle.m as f64;
-            let scale = p.scale * p.obstacles[k].radius;
+            let scale = p.scale * ok.radius;
             // Its Fourier coefficients, one term at a time.
             let coefficient = |n: usize| {
                 let mut e = Complex64::new(0.0, 0.0);
@@ -314,19 +316,18 @@ fn gauss_seidel(p: &Problem, terms: &[usize], truncation: f64) -> Result<(Vec<us
                 }
                 (e * inv_m).conj() / n as f64
             };
-            let own = &mut c[offsets[k]..offsets[k + 1]];
             if parallel {
-                new.clear();
                 (1..terms[k] + 1).into_par_iter().map(coefficient).collect_into_vec(&mut new);
             } else {
                 new.clear();
                 new.extend((1..=terms[k]).map(coefficient));
             }
+            let own = &mut c[offsets[k]..offsets[k + 1]];
             for (slot, &v) in own.iter_mut().zip(&new) {
                 change = change.max((v - *slot).norm() / scale);
                 *slot = v;
             }
-            bound[k] = own.iter().enumerate().map(|(i, v)| (i + 1) as f64 * v.norm()).fold(0.0, f64::max);
+            bound[k] = series_bound(own);
         }
         if !change.is_finite() {
             return Err(FlowError::ExactDiverged { sweeps: sweep });
@@ -453,8 +454,7 @@ pub(super) fn solve(field: &Field) -> Result<Corrections, FlowError> {
         let bound = (0..obstacles.len())
             .map(|k| {
                 let r = offsets[k]..offsets[k + 1];
-                let m = |c: &[Complex64]| c.iter().enumerate().map(|(i, v)| (i + 1) as f64 * v.norm()).fold(0.0, f64::max);
-                m(&c0[r.clone()]) + if cesc.is_empty() { 0.0 } else { m(&cesc[r]) }
+                series_bound(&c0[r.clone()]) + if cesc.is_empty() { 0.0 } else { series_bound(&cesc[r]) }
             })
             .collect();
         let mut corr = Corrections {

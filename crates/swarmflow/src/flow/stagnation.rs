@@ -151,11 +151,7 @@ pub fn find_numerical(field: &Field, t: f64, region: Region) -> Vec<StagnationPo
         // of a nearly double point stay apart, while Newton's spread
         // around a double root (about sqrt(eps) of that length) is one
         // point. Of two copies, the one on a boundary is kept.
-        let feature = obstacles
-            .iter()
-            .map(|o| (z - o.center).norm())
-            .chain(free.sinks.iter().map(|s| (z - s.at).norm()))
-            .fold(length, f64::min);
+        let feature = local_length(field, z, length);
         if let Some(p) = found.iter_mut().find(|p| (p.z - z).norm() <= 1e-6 * feature) {
             if p.on_boundary.is_none() && on_boundary.is_some() {
                 *p = StagnationPoint { z, on_boundary };
@@ -201,18 +197,23 @@ fn newton(field: &Field, mut z: Complex64, t: f64, max_step: f64) -> Option<Comp
     Some(z)
 }
 
+/// The smallest length of the flow around `z`: its distance to the
+/// nearest obstacle centre or sink, and at most `cap`.
+fn local_length(field: &Field, z: Complex64, cap: f64) -> f64 {
+    field
+        .obstacles()
+        .iter()
+        .map(|o| (z - o.center).norm())
+        .chain(field.free_stream().sinks.iter().map(|s| (z - s.at).norm()))
+        .fold(cap, f64::min)
+}
+
 /// A Newton step for the non-analytic (thresholded) velocity, with a
 /// central-difference Jacobian of `(Re w', Im w')`.
 fn fd_step(field: &Field, z: Complex64, t: f64, g: Complex64) -> Option<Complex64> {
     // A step small against the flow's features there, so that a small
     // body's Jacobian is resolved too.
-    let local = field
-        .obstacles()
-        .iter()
-        .map(|o| (z - o.center).norm())
-        .chain(field.free_stream().sinks.iter().map(|s| (z - s.at).norm()))
-        .fold(1.0 + z.norm(), f64::min);
-    let h = 1e-6 * local;
+    let h = 1e-6 * local_length(field, z, 1.0 + z.norm());
     if !(h > 0.0) {
         return None;
     }

@@ -279,11 +279,7 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
                             }
                             let i = c * CHUNK + k;
                             let z = Complex64::new(xs[i], ys[i]);
-                            if world
-                                .sinks
-                                .iter()
-                                .any(|s| s.capture > 0.0 && (z - s.at).norm_sqr() <= s.capture * s.capture)
-                            {
+                            if world.sinks.iter().any(|s| s.captures(z)) {
                                 frozen[k] = true;
                                 arrival[k].get_or_insert(step);
                             } else if world.goal.is_some_and(|g| g.reached(z)) {
