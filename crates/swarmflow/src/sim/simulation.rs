@@ -33,6 +33,12 @@ use std::ops::ControlFlow;
 
 /// Agents per parallel task; fixed, so that chunked sums do not depend on
 /// the number of threads.
+///
+/// The velocity passes run one chunk per task (`with_max_len(1)`). Rayon's
+/// own splitting leaves each thread a few long pieces, and the first thread
+/// to finish then waits for the other's last one: 2.5-5% of the pass idle at
+/// 10^5 agents on 2 threads, against 0.6% with one chunk per task, whose
+/// overhead (a few hundred microseconds of work per task) is negligible.
 const CHUNK: usize = 512;
 
 /// Everything that acts on the agents.
@@ -319,6 +325,7 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
                     .zip(self.svy.par_chunks_mut(CHUNK))
                     .zip(self.spartner.par_chunks_mut(CHUNK))
                     .enumerate()
+                    .with_max_len(1)
                     .map(|(c, ((vx, vy), partner))| {
                         let mut ev = ChunkEvents::new();
                         Scratch::with(|scratch| {
@@ -510,6 +517,7 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
                 .par_chunks_mut(CHUNK)
                 .zip(self.svy.par_chunks_mut(CHUNK))
                 .enumerate()
+                .with_max_len(1)
                 .for_each(|(ci, (kx, ky))| {
                     Scratch::with(|scratch| {
                         for k in 0..kx.len() {
