@@ -111,6 +111,7 @@ fn missing_file_and_usage_errors_exit_2() {
         vec![],
         vec!["probe", "paper/fig01a"],
         vec!["probe", "paper/fig01a", "--at", "x,y"],
+        vec!["probe", "paper/fig01a", "--at", "1e160,0"],
         vec!["plot", "paper/fig01a", "--out", "a.pdf"],
         vec!["check", "paper/fig01a", "--set", "nokey"],
         vec!["check", "paper/fig01a", "--set", "flow.uniform.speed=-1"],
@@ -135,6 +136,36 @@ fn missing_file_and_usage_errors_exit_2() {
     assert!(stderr(&o).contains("--set flow.uniform.speed=-1"), "{}", stderr(&o));
     assert_eq!(run(&["--help"]).status.code(), Some(0));
     assert_eq!(run(&["--version"]).status.code(), Some(0));
+}
+
+/// Valid scenarios at the edges of the format: keys quoted as TOML allows,
+/// and a plot region whose corner is an obstacle's centre or a sink, where
+/// the flow has no value (the region is not part of the flow domain).
+#[test]
+fn quoted_keys_and_singular_region_corners_are_accepted() {
+    let o = run(&[
+        "probe",
+        "paper/fig01a",
+        "--set",
+        "\"flow\".'uniform'.speed=2",
+        "--at",
+        "1e6,0",
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!((json(&o)["points"][0]["u"].as_f64().unwrap() - 2.0).abs() < 1e-9);
+    let o = run(&["check", "paper/fig01a", "--set", "plot.region={min=[0.0,0.0],max=[4.0,4.0]}"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let tmp = tempfile::tempdir().unwrap();
+    let p = write(
+        tmp.path(),
+        "sink.toml",
+        "name = \"s\"\n[flow]\nuniform = { speed = 1.0 }\nsinks = [ { at = [5.0, 0.0], strength = 2.0 } ]\n[plot]\nregion = { min = [0.0, -3.0], max = [5.0, 0.0] }\n",
+    );
+    for cmd in ["check", "stagnation"] {
+        let o = run(&[cmd, p.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(0), "{cmd}: {}", stderr(&o));
+    }
 }
 
 #[test]
@@ -449,6 +480,20 @@ fn a_run_over_an_earlier_one_leaves_nothing_that_passes_for_it() {
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(!out.join("metrics.json").exists(), "the earlier run's metrics.json is still there");
     assert_eq!(std::fs::read(&scenario).unwrap(), before, "the scenario being run was changed");
+    // Nor any other output of the earlier run, which `plot DIR` would draw.
+    for name in ["trajectory.arrow", "trajectory.csv", "plot.svg"] {
+        assert!(!out.join(name).exists(), "the earlier run's {name} is still there");
+    }
+    let o = run(&["plot", out.to_str().unwrap(), "--out", out.join("again.svg").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    // A scenario refused before the run leaves the folder as it was.
+    let o = run(&["run", "paper/fig03b", "--out", out.to_str().unwrap(), "-q"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let o = run(&["run", "paper/fig03b", "--out", out.to_str().unwrap(), "-q", "--set", "sim.dt=-1"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    for name in ["trajectory.csv", "plot.svg", "scenario.toml", "metrics.json"] {
+        assert!(out.join(name).is_file(), "a refused scenario removed {name}");
+    }
 }
 
 #[test]

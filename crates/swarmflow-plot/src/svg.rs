@@ -115,8 +115,22 @@ fn fmt_tick(v: f64, step: f64) -> String {
     if s == "-0" { "0".into() } else { s }
 }
 
+/// Text for an XML element: markup characters escaped, and characters that
+/// XML 1.0 does not allow at all (control characters other than tab and
+/// line ends, U+FFFE, U+FFFF) replaced by U+FFFD.
 fn escape(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+    let mut out = String::with_capacity(s.len());
+    for ch in s.chars() {
+        match ch {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '\t' | '\n' | '\r' => out.push(ch),
+            c if c < ' ' || c == '\u{fffe}' || c == '\u{ffff}' => out.push('\u{fffd}'),
+            c => out.push(c),
+        }
+    }
+    out
 }
 
 fn path_d(map: &Map, pts: &[Complex64]) -> String {
@@ -397,4 +411,17 @@ pub fn svg(scene: &Scene) -> String {
     }
     s.push_str("</svg>\n");
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::escape;
+
+    #[test]
+    fn titles_are_well_formed_xml_text() {
+        assert_eq!(escape("a < b & c > d"), "a &lt; b &amp; c &gt; d");
+        assert_eq!(escape("tab\there\nline"), "tab\there\nline");
+        assert_eq!(escape("bell\u{7}nul\u{0}esc\u{1b}"), "bell\u{fffd}nul\u{fffd}esc\u{fffd}");
+        assert_eq!(escape("\u{fffe}\u{ffff}ü→"), "\u{fffd}\u{fffd}ü→");
+    }
 }

@@ -13,7 +13,7 @@ pub mod synthetic;
 pub mod tree;
 
 pub use error::ScenarioError;
-pub use scenario::{AgentsSpec, FlowSpec, MAX_AGENTS, ObstacleSpec, Origins, Scenario, SimSpec, Starts, UniformSpec};
+pub use scenario::{AgentsSpec, FlowSpec, MAX_AGENTS, MAX_MAGNITUDE, ObstacleSpec, Origins, Scenario, SimSpec, Starts, UniformSpec};
 pub use tree::Origin;
 
 use rayon::prelude::*;
@@ -158,10 +158,25 @@ impl Scenario {
     pub fn field(&self) -> Result<Field, ScenarioError> {
         let field = self.build_field()?;
         let r = self.region();
-        let probes = [r.min, r.max, Complex64::new(r.min.re, r.max.im), Complex64::new(r.max.re, r.min.im)];
+        let probes = [
+            r.min,
+            r.max,
+            Complex64::new(r.min.re, r.max.im),
+            Complex64::new(r.max.re, r.min.im),
+            0.5 * (r.min + r.max),
+        ];
+        // Only where the flow is regular: a corner may sit on a sink or in
+        // a flow cylinder (at its centre), where no number is finite.
+        let at_sink = |z: Complex64| {
+            field
+                .free_stream()
+                .sinks
+                .iter()
+                .any(|s| (z - s.at).norm() <= 1e-12 * (1.0 + s.at.norm()))
+        };
         if let Some(z) = probes.iter().find(|&&z| {
             let v = field.velocity(z, 0.0);
-            !(v.re.is_finite() && v.im.is_finite())
+            field.in_domain(z) && !at_sink(z) && !(v.re.is_finite() && v.im.is_finite())
         }) {
             return Err(self.error(
                 self.origins.method.as_ref(),

@@ -198,37 +198,83 @@ enum Step {
     Index(usize),
 }
 
-/// Splits `obstacles[1].radius` or `obstacles.1.radius` into steps.
+/// Splits `obstacles[1].radius` or `obstacles.1.radius` into steps. A key
+/// may be bare (letters, digits, `_`, `-`; all digits is an index) or
+/// quoted as in TOML, `"sim".dt` or `'sim'.dt` (a quoted key is always a
+/// key); whitespace around the dots is allowed, as in TOML.
 fn split_path(path: &str) -> Option<Vec<Step>> {
     let mut steps = Vec::new();
-    for part in path.split('.') {
-        if part.is_empty() {
-            return None;
-        }
-        let (key, rest) = match part.find('[') {
-            Some(i) => (&part[..i], &part[i..]),
-            None => (part, ""),
-        };
-        if !key.is_empty() {
-            match key.parse::<usize>() {
-                Ok(i) => steps.push(Step::Index(i)),
-                Err(_) => steps.push(Step::Key(key.to_string())),
-            }
-        } else if rest.is_empty() {
-            return None;
-        }
-        let mut rest = rest;
-        while !rest.is_empty() {
-            let close = rest.find(']')?;
-            let idx: usize = rest[1..close].trim().parse().ok()?;
-            steps.push(Step::Index(idx));
-            rest = &rest[close + 1..];
-            if !rest.is_empty() && !rest.starts_with('[') {
+    let mut rest = path.trim_start();
+    loop {
+        // One key, or none before an index (`[0].radius` is not a path).
+        if let Some(body) = rest.strip_prefix('"') {
+            let (key, after) = basic_string(body)?;
+            steps.push(Step::Key(key));
+            rest = after;
+        } else if let Some(body) = rest.strip_prefix('\'') {
+            let close = body.find('\'')?;
+            steps.push(Step::Key(body[..close].to_string()));
+            rest = &body[close + 1..];
+        } else {
+            let end = rest
+                .find(|c: char| !(c.is_ascii_alphanumeric() || c == '_' || c == '-'))
+                .unwrap_or(rest.len());
+            let key = &rest[..end];
+            if key.is_empty() {
                 return None;
             }
+            match key.parse::<usize>() {
+                Ok(i) if key.bytes().all(|b| b.is_ascii_digit()) => steps.push(Step::Index(i)),
+                _ => steps.push(Step::Key(key.to_string())),
+            }
+            rest = &rest[end..];
+        }
+        while let Some(body) = rest.strip_prefix('[') {
+            let close = body.find(']')?;
+            let idx: usize = body[..close].trim().parse().ok()?;
+            steps.push(Step::Index(idx));
+            rest = &body[close + 1..];
+        }
+        rest = rest.trim_start();
+        if rest.is_empty() {
+            return Some(steps);
+        }
+        rest = rest.strip_prefix('.')?.trim_start();
+    }
+}
+
+/// The rest of a TOML basic string after its opening quote: its value and
+/// what follows the closing quote. The escapes of TOML; `None` for a bad
+/// escape or no closing quote.
+fn basic_string(body: &str) -> Option<(String, &str)> {
+    let mut out = String::new();
+    let mut chars = body.char_indices();
+    while let Some((i, c)) = chars.next() {
+        match c {
+            '"' => return Some((out, &body[i + 1..])),
+            '\\' => {
+                let (_, e) = chars.next()?;
+                match e {
+                    '"' => out.push('"'),
+                    '\\' => out.push('\\'),
+                    'b' => out.push('\u{8}'),
+                    't' => out.push('\t'),
+                    'n' => out.push('\n'),
+                    'f' => out.push('\u{c}'),
+                    'r' => out.push('\r'),
+                    'e' => out.push('\u{1b}'),
+                    'u' | 'U' => {
+                        let len = if e == 'u' { 4 } else { 8 };
+                        let hex: String = (0..len).map(|_| chars.next().map(|(_, h)| h)).collect::<Option<_>>()?;
+                        out.push(char::from_u32(u32::from_str_radix(&hex, 16).ok()?)?);
+                    }
+                    _ => return None,
+                }
+            }
+            c => out.push(c),
         }
     }
-    (!steps.is_empty()).then_some(steps)
+    None
 }
 
 /// Applies `KEY=VALUE` to the document. Missing tables on the way are
@@ -322,6 +368,24 @@ mod tests {
         assert_eq!(split_path("obstacles[1].radius"), split_path("obstacles.1.radius"));
         assert!(split_path("a..b").is_none());
         assert!(split_path("a[x]").is_none());
+        assert!(split_path("").is_none());
+        assert!(split_path("a.").is_none());
+        assert!(split_path(".a").is_none());
+        assert!(split_path("a b").is_none());
+        assert!(split_path("\"a").is_none());
+        assert!(split_path("[0].a").is_none());
+        // Quoted keys, as TOML writes them, and spaces around the dots.
+        let plain = split_path("sim.dt");
+        assert_eq!(split_path("\"sim\".dt"), plain);
+        assert_eq!(split_path("'sim'.\"dt\""), plain);
+        assert_eq!(split_path(" sim . dt "), plain);
+        assert_eq!(split_path("\"s\\u0069m\".dt"), plain);
+        assert_eq!(split_path("\"a.b\".c"), Some(vec![Step::Key("a.b".into()), Step::Key("c".into())]));
+        assert_eq!(split_path("\"1\""), Some(vec![Step::Key("1".into())]));
+        assert_eq!(
+            split_path("obstacles[0][2]"),
+            Some(vec![Step::Key("obstacles".into()), Step::Index(0), Step::Index(2)])
+        );
     }
 
     #[test]

@@ -48,6 +48,25 @@ pub enum FlowError {
         /// Sweeps done.
         sweeps: usize,
     },
+    /// The exact method would need more Laurent terms than it allows: two
+    /// obstacles are so close that their series decay too slowly (known
+    /// from the geometry, before any solve).
+    #[error(
+        "the exact flow would need about {needed:.0} Laurent terms per obstacle, more than the {terms} it allows: obstacles {first} and {second} are only {gap} apart; move them apart or use method = \"thresholded\""
+    )]
+    ExactTooClose {
+        /// Terms the closest obstacle's series would need (infinite when
+        /// the gap is below what f64 resolves).
+        needed: f64,
+        /// Terms allowed.
+        terms: usize,
+        /// Closest pair, first.
+        first: usize,
+        /// Closest pair, second.
+        second: usize,
+        /// Their gap.
+        gap: f64,
+    },
     /// The exact method could not reach its tolerance.
     #[error(
         "the exact flow cannot reach the boundary tolerance 1e-10 within {terms} Laurent terms per obstacle (best residual {residual:.2e}): obstacles {first} and {second} are only {gap} apart; move them apart or use method = \"thresholded\""

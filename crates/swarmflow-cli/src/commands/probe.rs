@@ -5,8 +5,10 @@ use crate::failure::{Failure, Result};
 use serde_json::{Value, json};
 use swarmflow::Complex64;
 use swarmflow::flow::stagnation;
+use swarmflow_scenario::MAX_MAGNITUDE;
 
-/// Parses `X,Y`.
+/// Parses `X,Y`: two numbers within the scenario files' magnitude limit
+/// (past it the flow's products overflow, and a velocity would read null).
 pub fn parse_point(s: &str) -> std::result::Result<Complex64, Failure> {
     let bad = || Failure::Input(format!("--at {s}: expected X,Y with two finite numbers, e.g. --at -3,0.5"));
     let (x, y) = s.split_once(',').ok_or_else(bad)?;
@@ -14,6 +16,11 @@ pub fn parse_point(s: &str) -> std::result::Result<Complex64, Failure> {
     let y: f64 = y.trim().parse().map_err(|_| bad())?;
     if !(x.is_finite() && y.is_finite()) {
         return Err(bad());
+    }
+    if x.abs().max(y.abs()) > MAX_MAGNITUDE {
+        return Err(Failure::Input(format!(
+            "--at {s}: too large: at most {MAX_MAGNITUDE:e} in magnitude, as in scenario files"
+        )));
     }
     Ok(Complex64::new(x, y))
 }

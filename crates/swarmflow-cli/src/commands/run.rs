@@ -310,7 +310,8 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Field) -> Result {
     let result = match &pool {
         Some(p) => p.install(|| simulate_into(s, field, csv, &traj_path, Some(&stop), progress)),
         None => simulate_into(s, field, csv, &traj_path, Some(&stop), progress),
-    }?;
+    };
+    let result = result.inspect_err(|_| remove_earlier_outputs(args))?;
     // The other format's trajectory of an earlier run would pass for this
     // run's.
     let other = args.out.join(if args.format == "arrow" {
@@ -321,7 +322,7 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Field) -> Result {
     if other.is_file() && !same_file(&other, Path::new(&args.scenario.scenario)) {
         std::fs::remove_file(&other).map_err(|e| io(&other, e))?;
     }
-    write_outputs(s, field, &result, &args.out)?;
+    write_outputs(s, field, &result, &args.out).inspect_err(|_| remove_earlier_outputs(args))?;
     if let Some(a) = &args.animate {
         super::animate::animate(s, field, &result, a)?;
     }
@@ -348,6 +349,19 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Field) -> Result {
         );
     }
     Ok(())
+}
+
+/// After a run that failed: the files that it would have replaced, so
+/// that the folder holds no earlier run's outputs that would pass for this
+/// one's (the scenario being run is never touched). Best effort: the
+/// run's own error is what is reported.
+fn remove_earlier_outputs(args: &RunArgs) {
+    for name in ["trajectory.csv", "trajectory.arrow", "scenario.toml", "plot.svg", "metrics.json"] {
+        let p = args.out.join(name);
+        if p.is_file() && !same_file(&p, Path::new(&args.scenario.scenario)) {
+            std::fs::remove_file(&p).ok();
+        }
+    }
 }
 
 /// Writes `scenario.toml`, `plot.svg` and, last, `metrics.json`.

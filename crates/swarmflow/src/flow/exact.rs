@@ -33,6 +33,9 @@ pub const TOLERANCE: f64 = 1e-10;
 const TARGET: f64 = 1e-11;
 const MAX_TERMS: usize = 1024;
 const MAX_SWEEPS: usize = 4000;
+/// Sweeps without the coefficients' change halving after which the solve
+/// has reached its round-off floor.
+const STALL_SWEEPS: usize = 40;
 /// Points times terms of one circle's update past which it runs in
 /// parallel (below, the threads would cost more than they save).
 const PARALLEL_WORK: usize = 1 << 16;
@@ -258,7 +261,7 @@ fn gauss_seidel(p: &Problem, terms: &[usize], truncation: f64) -> Result<(Vec<us
     let mut used = Vec::with_capacity(n_obs);
     // The velocity that a series' dropped terms may add, at most.
     let tail = truncation * p.scale;
-    let mut last_change = f64::INFINITY;
+    let mut anchor = f64::INFINITY;
     let mut stalled = 0;
     for sweep in 1..=MAX_SWEEPS {
         let mut change: f64 = 0.0;
@@ -335,16 +338,18 @@ fn gauss_seidel(p: &Problem, terms: &[usize], truncation: f64) -> Result<(Vec<us
         if change < 1e-16 {
             return Ok((offsets, c, sweep));
         }
-        // Round-off floor: the change stops shrinking.
-        if change >= 0.5 * last_change {
+        // Round-off floor: the change stops shrinking. Close disks converge
+        // slowly (by a factor near 1 per sweep) but steadily, so a stall is
+        // many sweeps without the change halving, not one slow sweep.
+        if change < 0.5 * anchor {
+            anchor = change;
+            stalled = 0;
+        } else {
             stalled += 1;
-            if stalled > 20 && change < 1e-12 {
+            if stalled > STALL_SWEEPS && change < 1e-12 {
                 return Ok((offsets, c, sweep));
             }
-        } else {
-            stalled = 0;
         }
-        last_change = change;
     }
     Err(FlowError::ExactDiverged { sweeps: MAX_SWEEPS })
 }
@@ -386,20 +391,23 @@ fn residual_times(field: &Field) -> Vec<f64> {
     }
 }
 
-/// Initial term counts from the geometry: the series of disk `k` decays like
-/// `rho^n`, `rho = a_k / (distance to the nearest other disk's far side)`.
+/// Initial term counts from the geometry. The series of disk `k` decays
+/// like `rho^n`, where `rho a_k` is the distance from its centre of the
+/// farthest singularity of the flow inside it. For a pair of disks that is
+/// their limit point inside disk `k` (the point whose images in the two
+/// circles are each other), the limit of the image sequence; with more
+/// disks the doubling in [`solve`] makes up for any further ones.
 fn initial_terms(obstacles: &[Obstacle]) -> Vec<usize> {
     obstacles
         .iter()
         .enumerate()
         .map(|(k, o)| {
-            let nearest = obstacles
+            let rho = obstacles
                 .iter()
                 .enumerate()
                 .filter(|&(j, _)| j != k)
-                .map(|(_, p)| (o.center - p.center).norm() - p.radius)
-                .fold(f64::INFINITY, f64::min);
-            let rho = o.radius / nearest;
+                .map(|(_, p)| limit_ratio(o.radius, p.radius, (o.center - p.center).norm()))
+                .fold(0.0, f64::max);
             let n = (-37.0 / rho.ln()).ceil();
             if n.is_finite() && n >= 0.0 {
                 (n as usize).max(4)
@@ -408,6 +416,21 @@ fn initial_terms(obstacles: &[Obstacle]) -> Vec<usize> {
             }
         })
         .collect()
+}
+
+/// For disks of radii `a` and `b` whose centres are `d` apart, the distance
+/// from the first centre of the limit point inside the first disk, over
+/// `a`: the smaller root of `d x^2 - (d^2 + a^2 - b^2) x + d a^2 = 0`, in
+/// a form that keeps its digits when the gap `d - a - b` is small. 1 when
+/// the disks touch or overlap.
+fn limit_ratio(a: f64, b: f64, d: f64) -> f64 {
+    let gap = d - a - b;
+    if !(gap > 0.0) {
+        return 1.0;
+    }
+    // (d^2 + a^2 - b^2)^2 - 4 d^2 a^2, factored.
+    let disc = gap * (gap + 2.0 * a) * (gap + 2.0 * b) * (d + a + b);
+    2.0 * d * a / (d * d + a * a - b * b + disc.sqrt())
 }
 
 pub(super) fn solve(field: &Field) -> Result<Corrections, FlowError> {
@@ -421,10 +444,11 @@ pub(super) fn solve(field: &Field) -> Result<Corrections, FlowError> {
             .max(f64::MIN_POSITIVE)
     });
     let mut terms = initial_terms(obstacles);
-    if terms.iter().any(|&t| t > MAX_TERMS) {
+    let needed = terms.iter().copied().max().unwrap_or(0);
+    if needed > MAX_TERMS {
         let (first, second, gap) = closest_pair(obstacles);
-        return Err(FlowError::ExactNotConverged {
-            residual: f64::INFINITY,
+        return Err(FlowError::ExactTooClose {
+            needed: if needed == usize::MAX { f64::INFINITY } else { needed as f64 },
             terms: MAX_TERMS,
             first,
             second,
@@ -478,6 +502,9 @@ pub(super) fn solve(field: &Field) -> Result<Corrections, FlowError> {
             return Ok(corr);
         }
         if max_terms >= MAX_TERMS {
+            if res < TOLERANCE {
+                return Ok(corr);
+            }
             let (first, second, gap) = closest_pair(obstacles);
             return Err(FlowError::ExactNotConverged {
                 residual: res,
@@ -510,6 +537,29 @@ fn closest_pair(obstacles: &[Obstacle]) -> (usize, usize, f64) {
 mod tests {
     use super::*;
     use crate::flow::{FieldSpec, Method, Uniform};
+
+    /// The limit point of two disks is its own image through both circles:
+    /// its inverse in the first circle is the point whose inverse in the
+    /// second is it, `(d - x)(d - a^2 / x) = b^2`. Gaps from half a radius
+    /// down to 1e-9, equal and unequal radii.
+    #[test]
+    fn the_limit_point_is_inverse_in_both_circles() {
+        for (a, b) in [(1.0f64, 1.0f64), (1.0, 0.25), (0.25, 1.0), (3.0, 1e-3)] {
+            for gap in [0.5, 0.03, 1e-4, 1e-9] {
+                let d = a + b + gap * a.min(b);
+                let x = a * limit_ratio(a, b, d);
+                assert!(x > 0.0 && x < a, "a {a}, b {b}, gap {gap}: x {x}");
+                let lhs = (d - x) * (d - a * a / x);
+                assert!(
+                    (lhs - b * b).abs() <= 1e-9 * b * b,
+                    "a {a}, b {b}, gap {gap}: {lhs} against {}",
+                    b * b
+                );
+            }
+        }
+        assert_eq!(limit_ratio(1.0, 1.0, 2.0), 1.0);
+        assert_eq!(limit_ratio(1.0, 1.0, 1.5), 1.0);
+    }
 
     /// The series left out on far circles change no coefficient by more
     /// than round-off: a 6 x 6 grid of touching-close disks (gaps of half
