@@ -590,6 +590,34 @@ fn bad_targets_and_counts_are_refused_up_front() {
 
 /// `plot RUN_DIR` refuses a trajectory it cannot trust: a wrong header,
 /// non-finite numbers, agents out of order; never an SVG with NaN in it.
+/// A trajectory flung far outside the region (an agent near a cylinder's
+/// centre in a superposed swarm, fig. 7) is drawn cut to the region; the
+/// rasteriser used to abort on coordinates that large.
+#[test]
+fn plot_draws_a_trajectory_flung_far_away() {
+    let (_t, out, o) = run_dir("paper/fig03b", &[]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let csv = "t,agent,x,y,vx,vy\n0,0,-3,0.5,1,0\n0,1,-3,-0.5,1,0\n1,0,0,0.5,1,0\n1,1,8e6,-3e6,1,0\n2,0,2,0.5,1,0\n2,1,-1e9,2e8,1,0\n";
+    std::fs::write(out.join("trajectory.csv"), csv).unwrap();
+    for name in ["far.png", "far.svg"] {
+        let target = out.join(name);
+        let o = run(&["plot", out.to_str().unwrap(), "--out", target.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(0), "{name}: {}", stderr(&o));
+        assert!(target.is_file(), "{name}");
+    }
+    let svg = std::fs::read_to_string(out.join("far.svg")).unwrap();
+    // Every number in an attribute value (colours aside).
+    let largest = svg
+        .split('"')
+        .skip(1)
+        .step_by(2)
+        .filter(|v| !v.starts_with('#'))
+        .flat_map(|v| v.split(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-' || c == 'e')))
+        .filter_map(|w| w.parse::<f64>().ok())
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(largest < 1e5, "a coordinate of {largest} reached the SVG");
+}
+
 #[test]
 fn plot_refuses_a_damaged_trajectory() {
     let (_t, out, o) = run_dir("paper/fig03b", &[]);

@@ -79,9 +79,50 @@ struct Map {
     region: Region,
     scale: f64,
     height: f64,
+    /// The drawing's box, in pixels, with a margin of its own size on
+    /// every side: geometry is cut to it before it is written (a
+    /// trajectory flung 10^6 units away would otherwise reach the
+    /// rasteriser, which fails on coordinates that large).
+    bounds: (f64, f64, f64, f64),
 }
 
 impl Map {
+    fn new(region: Region, scale: f64, height: f64, width: f64) -> Map {
+        let bounds = (LEFT - width, TOP - height, LEFT + 2.0 * width, TOP + 2.0 * height);
+        Map {
+            region,
+            scale,
+            height,
+            bounds,
+        }
+    }
+    /// Whether a disk of radius `r` pixels at `(x, y)` reaches the box.
+    fn reaches(&self, (x, y): (f64, f64), r: f64) -> bool {
+        let (x0, y0, x1, y1) = self.bounds;
+        x + r >= x0 && x - r <= x1 && y + r >= y0 && y - r <= y1
+    }
+    /// The part of the segment from `a` to `b` inside the box, as the
+    /// parameters `t0 <= t1` along it (Liang-Barsky), or `None`.
+    fn clip(&self, a: (f64, f64), b: (f64, f64)) -> Option<(f64, f64)> {
+        let (x0, y0, x1, y1) = self.bounds;
+        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+        let (mut t0, mut t1) = (0.0f64, 1.0f64);
+        for (p, q) in [(-dx, a.0 - x0), (dx, x1 - a.0), (-dy, a.1 - y0), (dy, y1 - a.1)] {
+            if p == 0.0 {
+                if q < 0.0 {
+                    return None;
+                }
+            } else {
+                let r = q / p;
+                if p < 0.0 {
+                    t0 = t0.max(r);
+                } else {
+                    t1 = t1.min(r);
+                }
+            }
+        }
+        (t0 <= t1).then_some((t0, t1))
+    }
     fn x(&self, x: f64) -> f64 {
         LEFT + (x - self.region.min.re) * self.scale
     }
@@ -111,8 +152,9 @@ fn nice_step(span: f64, target: usize) -> f64 {
 
 fn fmt_tick(v: f64, step: f64) -> String {
     let decimals = (-step.log10().floor()).max(0.0) as usize;
-    let s = format!("{v:.decimals$}");
-    if s == "-0" { "0".into() } else { s }
+    // A tick within round-off of zero is zero, not "-0.0".
+    let v = if v.abs() < 1e-9 * step { 0.0 } else { v };
+    format!("{v:.decimals$}")
 }
 
 /// Text for an XML element: markup characters escaped, and characters that
@@ -133,11 +175,39 @@ fn escape(s: &str) -> String {
     out
 }
 
+/// The path through `pts`, cut to the map's box: a stretch outside it is
+/// left out and the path starts again where it comes back.
 fn path_d(map: &Map, pts: &[Complex64]) -> String {
     let mut d = String::with_capacity(pts.len() * 16);
-    for (i, &z) in pts.iter().enumerate() {
-        let (x, y) = map.p(z);
-        let _ = write!(d, "{}{:.3} {:.3}", if i == 0 { "M" } else { " L" }, x, y);
+    let mut put = |cmd: &str, (x, y): (f64, f64)| {
+        let _ = write!(d, "{}{cmd}{x:.3} {y:.3}", if d.is_empty() { "" } else { " " });
+    };
+    if let [z] = pts {
+        let p = map.p(*z);
+        if map.reaches(p, 0.0) {
+            put("M", p);
+        }
+        return d;
+    }
+    // Whether the pen is at the start of the next segment.
+    let mut pen = false;
+    for w in pts.windows(2) {
+        let (a, b) = (map.p(w[0]), map.p(w[1]));
+        let at = |t: f64| match t {
+            0.0 => a,
+            1.0 => b,
+            t => (a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1)),
+        };
+        match map.clip(a, b) {
+            Some((t0, t1)) => {
+                if !(pen && t0 == 0.0) {
+                    put("M", at(t0));
+                }
+                put("L", at(t1));
+                pen = t1 == 1.0;
+            }
+            None => pen = false,
+        }
     }
     d
 }
@@ -147,7 +217,7 @@ pub fn svg(scene: &Scene) -> String {
     let r = scene.region;
     let scale = scene.width / r.width();
     let height = r.height() * scale;
-    let map = Map { region: r, scale, height };
+    let map = Map::new(r, scale, height, scene.width);
     let has_legend = scene.run.is_some() || !scene.stagnation.is_empty();
     let right = if has_legend { RIGHT_LEGEND } else { RIGHT_PLAIN };
     let (w, h) = (LEFT + scene.width + right, TOP + height + BOTTOM);
@@ -214,16 +284,17 @@ pub fn svg(scene: &Scene) -> String {
         let n = Complex64::new(-d.im, d.re);
         let p = d * g.x;
         let reach = r.diagonal() * 2.0;
-        let (x1, y1) = map.p(p - n * reach);
-        let (x2, y2) = map.p(p + n * reach);
-        let _ = writeln!(
-            s,
-            r##"<line x1="{x1:.3}" y1="{y1:.3}" x2="{x2:.3}" y2="{y2:.3}" stroke="#2ca02c" stroke-width="1.5" stroke-dasharray="6 4"/>"##
-        );
+        let d = path_d(&map, &[p - n * reach, p + n * reach]);
+        if !d.is_empty() {
+            let _ = writeln!(s, r##"<path d="{d}" stroke="#2ca02c" stroke-width="1.5" stroke-dasharray="6 4"/>"##);
+        }
     }
     // Obstacles: flow cylinder (dashed) and body (filled).
     for o in scene.field.obstacles() {
         let (cx, cy) = map.p(o.center);
+        if !map.reaches((cx, cy), o.radius.max(o.body) * scale) {
+            continue;
+        }
         let _ = writeln!(
             s,
             r##"<circle cx="{cx:.3}" cy="{cy:.3}" r="{:.3}" fill="#d9d9d9" stroke="#404040" stroke-width="1.2"/>"##,
@@ -240,6 +311,9 @@ pub fn svg(scene: &Scene) -> String {
     // Sinks.
     for k in &scene.field.free_stream().sinks {
         let (x, y) = map.p(k.at);
+        if !map.reaches((x, y), (k.capture * scale).max(8.0)) {
+            continue;
+        }
         let _ = writeln!(
             s,
             r##"<circle cx="{x:.3}" cy="{y:.3}" r="4.5" fill="#000"/><circle cx="{x:.3}" cy="{y:.3}" r="8" fill="none" stroke="#000" stroke-width="1"/>"##
@@ -266,6 +340,9 @@ pub fn svg(scene: &Scene) -> String {
             let last = k + 1 == run.snapshots.len();
             for (i, &z) in pts.iter().enumerate() {
                 let (x, y) = map.p(z);
+                if !map.reaches((x, y), 8.0) {
+                    continue;
+                }
                 let fill = if last { PALETTE[i % 10] } else { "white" };
                 let _ = writeln!(
                     s,
@@ -276,6 +353,9 @@ pub fn svg(scene: &Scene) -> String {
         }
         for &(_, z) in &run.collisions {
             let (x, y) = map.p(z);
+            if !map.reaches((x, y), 8.0) {
+                continue;
+            }
             let _ = writeln!(
                 s,
                 r##"<path d="M{:.2} {:.2} L{:.2} {:.2} M{:.2} {:.2} L{:.2} {:.2}" stroke="#d00" stroke-width="2.4"/>"##,
@@ -291,6 +371,9 @@ pub fn svg(scene: &Scene) -> String {
         }
         for &(_, z) in &run.stuck {
             let (x, y) = map.p(z);
+            if !map.reaches((x, y), 8.0) {
+                continue;
+            }
             let _ = writeln!(
                 s,
                 r##"<rect x="{:.2}" y="{:.2}" width="12" height="12" fill="none" stroke="#000" stroke-width="1.6"/>"##,
@@ -302,6 +385,9 @@ pub fn svg(scene: &Scene) -> String {
     // Stagnation points.
     for &z in &scene.stagnation {
         let (x, y) = map.p(z);
+        if !map.reaches((x, y), 8.0) {
+            continue;
+        }
         let _ = writeln!(
             s,
             r##"<path d="M{:.2} {:.2} L{:.2} {:.2} L{:.2} {:.2} L{:.2} {:.2} Z" fill="#ff7f0e" stroke="#7a3b00" stroke-width="0.8"/>"##,
@@ -415,7 +501,49 @@ pub fn svg(scene: &Scene) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::escape;
+    use super::{Map, escape, fmt_tick, path_d};
+    use swarmflow::Complex64;
+    use swarmflow::geometry::Region;
+
+    fn numbers(d: &str) -> Vec<f64> {
+        d.split(['M', 'L', ' '])
+            .filter_map(|w| w.parse().ok())
+            .collect()
+    }
+
+    #[test]
+    fn ticks_near_zero_read_zero() {
+        assert_eq!(fmt_tick(-1e-17, 0.2), "0.0");
+        assert_eq!(fmt_tick(-0.0, 1.0), "0");
+        assert_eq!(fmt_tick(-0.2, 0.2), "-0.2");
+        assert_eq!(fmt_tick(4.0, 2.0), "4");
+    }
+
+    /// Paths are cut to the box around the drawing: far points never reach
+    /// the SVG, a segment that leaves and comes back restarts with a move,
+    /// and one wholly inside is written as it is.
+    #[test]
+    fn paths_are_cut_to_the_drawing() {
+        let region = Region {
+            min: Complex64::new(0.0, 0.0),
+            max: Complex64::new(10.0, 10.0),
+        };
+        let map = Map::new(region, 10.0, 100.0, 100.0);
+        let inside = [Complex64::new(1.0, 1.0), Complex64::new(2.0, 3.0), Complex64::new(4.0, 4.0)];
+        let d = path_d(&map, &inside);
+        assert_eq!(d.matches('M').count(), 1, "{d}");
+        assert_eq!(d.matches('L').count(), 2, "{d}");
+        let out_and_back = [Complex64::new(5.0, 5.0), Complex64::new(1e9, 5.0), Complex64::new(5.0, 6.0)];
+        let d = path_d(&map, &out_and_back);
+        assert_eq!(d.matches('M').count(), 2, "{d}");
+        assert!(numbers(&d).iter().all(|v| v.abs() <= 400.0), "{d}");
+        // The cut point lies on the box's edge, on the segment's line.
+        let first_l: Vec<f64> = numbers(&d)[2..4].to_vec();
+        let (x0, _, x1, _) = map.bounds;
+        assert!((first_l[0] - x1).abs() < 1e-9 && x0 < first_l[0], "{d}");
+        assert!(path_d(&map, &[Complex64::new(1e9, 1e9), Complex64::new(2e9, 1e9)]).is_empty());
+        assert!(path_d(&map, &[Complex64::new(1e9, 0.0)]).is_empty());
+    }
 
     #[test]
     fn titles_are_well_formed_xml_text() {
