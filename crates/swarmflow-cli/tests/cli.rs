@@ -496,6 +496,41 @@ fn a_run_over_an_earlier_one_leaves_nothing_that_passes_for_it() {
     }
 }
 
+/// A failed simulation takes the earlier run's animation with it; a
+/// failure while writing the outputs after a whole simulation keeps this
+/// run's trajectory.
+#[test]
+fn failures_remove_only_what_the_run_would_have_replaced() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let gif = tmp.path().join("anim.gif");
+    let base = [
+        "run",
+        "paper/fig03b",
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+        "--animate",
+        gif.to_str().unwrap(),
+    ];
+    let o = run(&base);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(gif.is_file());
+    let mut blow_up = base.to_vec();
+    blow_up.extend(["--set", "swarm.attraction=1000", "--set", "sim.dt=0.1", "--set", "sim.duration=50"]);
+    let o = run(&blow_up);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(!gif.exists(), "the earlier run's animation is still there");
+    // `plot.svg` cannot be written (a folder holds its name): the run's
+    // trajectory, written whole before it, stays.
+    std::fs::create_dir_all(out.join("plot.svg")).unwrap();
+    let o = run(&["run", "paper/fig03b", "--out", out.to_str().unwrap(), "-q"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("plot.svg"), "{}", stderr(&o));
+    assert!(out.join("trajectory.csv").is_file() && out.join("scenario.toml").is_file());
+    assert!(!out.join("metrics.json").exists());
+}
+
 #[test]
 fn paper_reproduces_every_figure() {
     let tmp = tempfile::tempdir().unwrap();

@@ -506,9 +506,7 @@ mod tests {
     use swarmflow::geometry::Region;
 
     fn numbers(d: &str) -> Vec<f64> {
-        d.split(['M', 'L', ' '])
-            .filter_map(|w| w.parse().ok())
-            .collect()
+        d.split(['M', 'L', ' ']).filter_map(|w| w.parse().ok()).collect()
     }
 
     #[test]

@@ -229,7 +229,7 @@ fn split_path(path: &str) -> Option<Vec<Step>> {
             }
             rest = &rest[end..];
         }
-        while let Some(body) = rest.strip_prefix('[') {
+        while let Some(body) = rest.trim_start().strip_prefix('[') {
             let close = body.find(']')?;
             let idx: usize = body[..close].trim().parse().ok()?;
             steps.push(Step::Index(idx));
@@ -277,10 +277,28 @@ fn basic_string(body: &str) -> Option<(String, &str)> {
     None
 }
 
+/// Splits `KEY=VALUE` at the first `=` outside a quoted key.
+fn split_assignment(arg: &str) -> Option<(&str, &str)> {
+    let mut quote = None;
+    let mut escaped = false;
+    for (i, c) in arg.char_indices() {
+        match quote {
+            Some('"') if escaped => escaped = false,
+            Some('"') if c == '\\' => escaped = true,
+            Some(q) if c == q => quote = None,
+            Some(_) => {}
+            None if c == '"' || c == '\'' => quote = Some(c),
+            None if c == '=' => return Some((&arg[..i], &arg[i + 1..])),
+            None => {}
+        }
+    }
+    None
+}
+
 /// Applies `KEY=VALUE` to the document. Missing tables on the way are
 /// created; array elements must exist.
 pub fn apply_override(doc: &mut Node, arg: &str) -> Result<(), String> {
-    let Some((key, value)) = arg.split_once('=') else {
+    let Some((key, value)) = split_assignment(arg) else {
         return Err(format!("--set {arg}: expected KEY=VALUE, e.g. --set sim.seed=7"));
     };
     let key = key.trim();
@@ -386,6 +404,13 @@ mod tests {
             split_path("obstacles[0][2]"),
             Some(vec![Step::Key("obstacles".into()), Step::Index(0), Step::Index(2)])
         );
+        assert_eq!(split_path("obstacles [0] .radius"), split_path("obstacles[0].radius"));
+        // `=` inside a quoted key is part of it.
+        assert_eq!(split_assignment("\"a=b\".c=1"), Some(("\"a=b\".c", "1")));
+        assert_eq!(split_assignment("'a=b'.c = 'x=y'"), Some(("'a=b'.c ", " 'x=y'")));
+        assert_eq!(split_assignment("\"a\\\"=\".c=1"), Some(("\"a\\\"=\".c", "1")));
+        assert_eq!(split_assignment("sim.dt=0.1=2"), Some(("sim.dt", "0.1=2")));
+        assert_eq!(split_assignment("\"unclosed=1"), None);
     }
 
     #[test]

@@ -69,7 +69,7 @@ pub enum FlowError {
     },
     /// The exact method could not reach its tolerance.
     #[error(
-        "the exact flow cannot reach the boundary tolerance 1e-10 within {terms} Laurent terms per obstacle (best residual {residual:.2e}): obstacles {first} and {second} are only {gap} apart; move them apart or use method = \"thresholded\""
+        "the exact flow cannot reach its boundary target, 1e-11 of the speed scale (a margin below the contract's 1e-10 for what the samples miss), within {terms} Laurent terms per obstacle (best residual {residual:.2e}): obstacles {first} and {second} are only {gap} apart; move them apart or use method = \"thresholded\""
     )]
     ExactNotConverged {
         /// Best relative normal velocity reached.

@@ -284,10 +284,11 @@ fn exact_with_escape_is_tangent_at_every_time() {
 /// Close but separated disks converge slowly (the coefficients' change
 /// shrinks by a factor near 1/2 per sweep at a gap of 3% of a radius): the
 /// solve must run to the tolerance, not take the slow steady decrease for
-/// its round-off floor. Equal and unequal radii, gaps down to 0.2%.
+/// its round-off floor. Equal and unequal radii, gaps down to 0.08% (which
+/// needs the full 1024 terms).
 #[test]
 fn close_disks_are_solved_to_the_tolerance() {
-    for (b, gap) in [(1.0, 0.03), (1.0, 0.01), (0.3, 0.02), (1.0, 0.002)] {
+    for (b, gap) in [(1.0, 0.03), (1.0, 0.01), (0.3, 0.02), (1.0, 0.002), (1.0, 0.0008)] {
         let obstacles = vec![Obstacle::new(c(0.0, 0.0), 1.0), Obstacle::new(c(1.0 + b + gap, 0.0), b)];
         let f = Field::build(FieldSpec {
             free: uniform(1.0, 0.3),

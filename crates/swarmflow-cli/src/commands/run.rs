@@ -322,7 +322,7 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Field) -> Result {
     if other.is_file() && !same_file(&other, Path::new(&args.scenario.scenario)) {
         std::fs::remove_file(&other).map_err(|e| io(&other, e))?;
     }
-    write_outputs(s, field, &result, &args.out).inspect_err(|_| remove_earlier_outputs(args))?;
+    write_outputs(s, field, &result, &args.out)?;
     if let Some(a) = &args.animate {
         super::animate::animate(s, field, &result, a)?;
     }
@@ -351,13 +351,17 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Field) -> Result {
     Ok(())
 }
 
-/// After a run that failed: the files that it would have replaced, so
-/// that the folder holds no earlier run's outputs that would pass for this
-/// one's (the scenario being run is never touched). Best effort: the
-/// run's own error is what is reported.
+/// After a run whose simulation failed (before any of its own files took
+/// their names): the earlier run's files that it would have replaced,
+/// `--animate`'s included, so that nothing there passes for this run's
+/// outputs. The scenario being run is never touched. Best effort: the
+/// run's own error is what is reported. (A failure while writing the
+/// outputs afterwards keeps what this run has written: its trajectory is
+/// whole.)
 fn remove_earlier_outputs(args: &RunArgs) {
-    for name in ["trajectory.csv", "trajectory.arrow", "scenario.toml", "plot.svg", "metrics.json"] {
-        let p = args.out.join(name);
+    let names = ["trajectory.csv", "trajectory.arrow", "scenario.toml", "plot.svg", "metrics.json"];
+    let files = names.iter().map(|n| args.out.join(n)).chain(args.animate.clone());
+    for p in files {
         if p.is_file() && !same_file(&p, Path::new(&args.scenario.scenario)) {
             std::fs::remove_file(&p).ok();
         }

@@ -22,7 +22,7 @@
 //! unit amplitude, scaled by `sin(omega t)` at evaluation.
 
 use super::circle_theorem::image_dw;
-use super::{Field, FreeStream, Obstacle};
+use super::{Field, FreeStream, Obstacle, Sink};
 use crate::error::FlowError;
 use num_complex::Complex64;
 use rayon::prelude::*;
@@ -391,31 +391,48 @@ fn residual_times(field: &Field) -> Vec<f64> {
     }
 }
 
-/// Initial term counts from the geometry. The series of disk `k` decays
-/// like `rho^n`, where `rho a_k` is the distance from its centre of the
-/// farthest singularity of the flow inside it. For a pair of disks that is
-/// their limit point inside disk `k` (the point whose images in the two
-/// circles are each other), the limit of the image sequence; with more
-/// disks the doubling in [`solve`] makes up for any further ones.
-fn initial_terms(obstacles: &[Obstacle]) -> Vec<usize> {
-    obstacles
+/// How fast the series of each disk decays, from the geometry: `rho_k`
+/// such that its coefficients shrink like `rho_k^n`. `rho_k a_k` is the
+/// distance from its centre of the farthest singularity that its series
+/// must cancel: for each other disk `j`, the limit point of the pair's
+/// image sequence (the point inside disk `k` whose inverses in both
+/// circles coincide), and the reflection into disk `k` of each sink's
+/// image in disk `j` (close to the boundary when the sink sits in a narrow
+/// gap). Further images of three or more disks are left to the doubling
+/// in [`solve`]. Also the pair `(k, j)` that sets the largest `rho`.
+fn decay(obstacles: &[Obstacle], sinks: &[Sink]) -> (Vec<f64>, (usize, usize)) {
+    let mut worst = (0.0, (0, 0));
+    let rho = obstacles
         .iter()
         .enumerate()
         .map(|(k, o)| {
-            let rho = obstacles
-                .iter()
-                .enumerate()
-                .filter(|&(j, _)| j != k)
-                .map(|(_, p)| limit_ratio(o.radius, p.radius, (o.center - p.center).norm()))
-                .fold(0.0, f64::max);
-            let n = (-37.0 / rho.ln()).ceil();
-            if n.is_finite() && n >= 0.0 {
-                (n as usize).max(4)
-            } else {
-                usize::MAX
+            let mut rho: f64 = 0.0;
+            for (j, p) in obstacles.iter().enumerate().filter(|&(j, _)| j != k) {
+                let mut r = limit_ratio(o.radius, p.radius, (o.center - p.center).norm());
+                for s in sinks {
+                    let image = p.center + p.radius * p.radius / (s.at - p.center).conj();
+                    r = r.max(o.radius / (image - o.center).norm());
+                }
+                if r > worst.0 {
+                    worst = (r, (k.min(j), k.max(j)));
+                }
+                rho = rho.max(r);
             }
+            rho
         })
-        .collect()
+        .collect();
+    (rho, worst.1)
+}
+
+/// Terms for a series decaying like `rho^n` to shrink by `e^-digits`
+/// (`usize::MAX` when it does not decay).
+fn terms_for(rho: f64, digits: f64) -> usize {
+    let n = (-digits / rho.ln()).ceil();
+    if n.is_finite() && n >= 0.0 {
+        (n as usize).max(4)
+    } else {
+        usize::MAX
+    }
 }
 
 /// For disks of radii `a` and `b` whose centres are `d` apart, the distance
@@ -443,18 +460,25 @@ pub(super) fn solve(field: &Field) -> Result<Corrections, FlowError> {
             .max(field.escape_amplitude.iter().map(|k| k.abs()).fold(0.0, f64::max))
             .max(f64::MIN_POSITIVE)
     });
-    let mut terms = initial_terms(obstacles);
-    let needed = terms.iter().copied().max().unwrap_or(0);
+    let (rho, (first, second)) = decay(obstacles, &field.free_stream().sinks);
+    let gap = (obstacles.len() > 1).then(|| {
+        let (a, b) = (&obstacles[first], &obstacles[second]);
+        (a.center - b.center).norm() - a.radius - b.radius
+    });
+    // Refused only if even the target (not the coefficients' own 1e-16)
+    // would need more terms than allowed; the solve starts from the terms
+    // for 1e-16, up to that limit.
+    let needed = rho.iter().map(|&r| terms_for(r, -TARGET.ln())).max().unwrap_or(0);
     if needed > MAX_TERMS {
-        let (first, second, gap) = closest_pair(obstacles);
         return Err(FlowError::ExactTooClose {
             needed: if needed == usize::MAX { f64::INFINITY } else { needed as f64 },
             terms: MAX_TERMS,
             first,
             second,
-            gap,
+            gap: gap.unwrap_or(f64::INFINITY),
         });
     }
+    let mut terms: Vec<usize> = rho.iter().map(|&r| terms_for(r, 37.0).min(MAX_TERMS)).collect();
     loop {
         let base = Problem {
             obstacles,
@@ -502,35 +526,18 @@ pub(super) fn solve(field: &Field) -> Result<Corrections, FlowError> {
             return Ok(corr);
         }
         if max_terms >= MAX_TERMS {
-            if res < TOLERANCE {
-                return Ok(corr);
-            }
-            let (first, second, gap) = closest_pair(obstacles);
             return Err(FlowError::ExactNotConverged {
                 residual: res,
                 terms: max_terms,
                 first,
                 second,
-                gap,
+                gap: gap.unwrap_or(f64::INFINITY),
             });
         }
         for t in &mut terms {
             *t = (*t * 2).min(MAX_TERMS);
         }
     }
-}
-
-fn closest_pair(obstacles: &[Obstacle]) -> (usize, usize, f64) {
-    let mut best = (0, 0, f64::INFINITY);
-    for (i, a) in obstacles.iter().enumerate() {
-        for (j, b) in obstacles.iter().enumerate().skip(i + 1) {
-            let gap = (a.center - b.center).norm() - a.radius - b.radius;
-            if gap < best.2 {
-                best = (i, j, gap);
-            }
-        }
-    }
-    best
 }
 
 #[cfg(test)]
@@ -561,6 +568,38 @@ mod tests {
         assert_eq!(limit_ratio(1.0, 1.0, 1.5), 1.0);
     }
 
+    /// A sink in a narrow gap: its image in one disk, reflected into the
+    /// other, sets that disk's decay (closer to its boundary than the
+    /// pair's limit point). And the pair named is the one that sets the
+    /// largest decay, not the one with the smallest gap in absolute terms.
+    #[test]
+    fn decay_counts_sink_images_and_names_the_tightest_pair() {
+        let pair = [
+            Obstacle::new(Complex64::new(0.0, 0.0), 1.0),
+            Obstacle::new(Complex64::new(2.1, 0.0), 1.0),
+        ];
+        let sink = Sink {
+            at: Complex64::new(1.05, 0.0),
+            strength: 1.0,
+            capture: 0.0,
+        };
+        let (plain, _) = decay(&pair, &[]);
+        let (with_sink, _) = decay(&pair, &[sink]);
+        let limit = limit_ratio(1.0, 1.0, 2.1);
+        assert!((plain[0] - limit).abs() < 1e-15 && (plain[1] - limit).abs() < 1e-15);
+        // The sink's image in disk 1 is at 2.1 - 1 / 1.05; seen from disk 0's centre.
+        let image = 2.1 - 1.0 / 1.05;
+        assert!((with_sink[0] - 1.0 / image).abs() < 1e-14, "{with_sink:?}");
+        assert!(with_sink[0] > limit && with_sink[1] > limit);
+        let four = [
+            Obstacle::new(Complex64::new(0.0, 0.0), 100.0),
+            Obstacle::new(Complex64::new(200.1, 0.0), 100.0),
+            Obstacle::new(Complex64::new(0.0, 300.0), 0.001),
+            Obstacle::new(Complex64::new(0.0, 300.012), 0.001),
+        ];
+        assert_eq!(decay(&four, &[]).1, (0, 1));
+    }
+
     /// The series left out on far circles change no coefficient by more
     /// than round-off: a 6 x 6 grid of touching-close disks (gaps of half
     /// a radius) and a line of spread ones, against the solve that uses
@@ -581,7 +620,7 @@ mod tests {
                 circ: (0..obstacles.len()).map(|k| 0.1 * k as f64).collect(),
                 scale: 2.0,
             };
-            let terms = initial_terms(&obstacles);
+            let terms: Vec<usize> = decay(&obstacles, &[]).0.iter().map(|&r| terms_for(r, 37.0)).collect();
             let (_, cut, _) = gauss_seidel(&p, &terms, TRUNCATION).unwrap();
             let (_, full, _) = gauss_seidel(&p, &terms, 0.0).unwrap();
             let worst = cut.iter().zip(&full).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
