@@ -37,7 +37,7 @@ use std::ops::ControlFlow;
 /// The velocity passes run one chunk per task (`with_max_len(1)`). Rayon's
 /// own splitting leaves each thread a few long pieces, and the first thread
 /// to finish then waits for the other's last one: 2.5-5% of the pass idle at
-/// 10^5 agents on 2 threads, against 0.6% with one chunk per task, whose
+/// 10^5 agents on 2 threads, against 0.6-1% with one chunk per task, whose
 /// overhead (a few hundred microseconds of work per task) is negligible.
 const CHUNK: usize = 512;
 
