@@ -498,7 +498,7 @@ fn a_run_over_an_earlier_one_leaves_nothing_that_passes_for_it() {
 
 /// A failed simulation takes the earlier run's animation with it; a
 /// failure while writing the outputs after a whole simulation keeps this
-/// run's trajectory.
+/// run's trajectory, and removes the earlier animation too.
 #[test]
 fn failures_remove_only_what_the_run_would_have_replaced() {
     let tmp = tempfile::tempdir().unwrap();
@@ -523,12 +523,16 @@ fn failures_remove_only_what_the_run_would_have_replaced() {
     assert!(!gif.exists(), "the earlier run's animation is still there");
     // `plot.svg` cannot be written (a folder holds its name): the run's
     // trajectory, written whole before it, stays.
+    // The earlier animation goes, as it would pass for this run's.
+    let o = run(&base);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    std::fs::remove_file(out.join("plot.svg")).unwrap();
     std::fs::create_dir_all(out.join("plot.svg")).unwrap();
-    let o = run(&["run", "paper/fig03b", "--out", out.to_str().unwrap(), "-q"]);
+    let o = run(&base);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("plot.svg"), "{}", stderr(&o));
     assert!(out.join("trajectory.csv").is_file() && out.join("scenario.toml").is_file());
-    assert!(!out.join("metrics.json").exists());
+    assert!(!out.join("metrics.json").exists() && !gif.exists());
 }
 
 #[test]

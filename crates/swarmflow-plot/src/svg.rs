@@ -101,13 +101,27 @@ impl Map {
         let (x0, y0, x1, y1) = self.bounds;
         x + r >= x0 && x - r <= x1 && y + r >= y0 && y - r <= y1
     }
-    /// The part of the segment from `a` to `b` inside the box, as the
-    /// parameters `t0 <= t1` along it (Liang-Barsky), or `None`.
-    fn clip(&self, a: (f64, f64), b: (f64, f64)) -> Option<(f64, f64)> {
+    /// Whether a disk of radius `r` pixels at `(x, y)` holds the whole box
+    /// (its edge is then not in the drawing).
+    fn covers(&self, (x, y): (f64, f64), r: f64) -> bool {
+        let (x0, y0, x1, y1) = self.bounds;
+        let (fx, fy) = ((x - x0).abs().max((x - x1).abs()), (y - y0).abs().max((y - y1).abs()));
+        fx.hypot(fy) <= r
+    }
+    /// The part of the segment from `a` to `b` inside the box, or `None`
+    /// (Liang-Barsky). Each end comes with whether it is the segment's own
+    /// end; a cut end is the crossing of the box's edge, computed from the
+    /// segment's end nearer that edge, so that a far end does not cost the
+    /// crossing its digits.
+    fn clip(&self, a: (f64, f64), b: (f64, f64)) -> Option<[((f64, f64), bool); 2]> {
         let (x0, y0, x1, y1) = self.bounds;
         let (dx, dy) = (b.0 - a.0, b.1 - a.1);
         let (mut t0, mut t1) = (0.0f64, 1.0f64);
-        for (p, q) in [(-dx, a.0 - x0), (dx, x1 - a.0), (-dy, a.1 - y0), (dy, y1 - a.1)] {
+        let (mut e0, mut e1) = (None, None);
+        for (k, (p, q)) in [(-dx, a.0 - x0), (dx, x1 - a.0), (-dy, a.1 - y0), (dy, y1 - a.1)]
+            .into_iter()
+            .enumerate()
+        {
             if p == 0.0 {
                 if q < 0.0 {
                     return None;
@@ -115,13 +129,28 @@ impl Map {
             } else {
                 let r = q / p;
                 if p < 0.0 {
-                    t0 = t0.max(r);
-                } else {
-                    t1 = t1.min(r);
+                    if r > t0 {
+                        (t0, e0) = (r, Some(k));
+                    }
+                } else if r < t1 {
+                    (t1, e1) = (r, Some(k));
                 }
             }
         }
-        (t0 <= t1).then_some((t0, t1))
+        if t0 > t1 {
+            return None;
+        }
+        let cross = |k: usize| {
+            let edge = [x0, x1, y0, y1][k];
+            if k < 2 {
+                let p = if (edge - a.0).abs() <= (edge - b.0).abs() { a } else { b };
+                (edge, (p.1 + (edge - p.0) * (dy / dx)).clamp(y0, y1))
+            } else {
+                let p = if (edge - a.1).abs() <= (edge - b.1).abs() { a } else { b };
+                ((p.0 + (edge - p.1) * (dx / dy)).clamp(x0, x1), edge)
+            }
+        };
+        Some([(e0.map_or(a, cross), e0.is_none()), (e1.map_or(b, cross), e1.is_none())])
     }
     fn x(&self, x: f64) -> f64 {
         LEFT + (x - self.region.min.re) * self.scale
@@ -192,19 +221,13 @@ fn path_d(map: &Map, pts: &[Complex64]) -> String {
     // Whether the pen is at the start of the next segment.
     let mut pen = false;
     for w in pts.windows(2) {
-        let (a, b) = (map.p(w[0]), map.p(w[1]));
-        let at = |t: f64| match t {
-            0.0 => a,
-            1.0 => b,
-            t => (a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1)),
-        };
-        match map.clip(a, b) {
-            Some((t0, t1)) => {
-                if !(pen && t0 == 0.0) {
-                    put("M", at(t0));
+        match map.clip(map.p(w[0]), map.p(w[1])) {
+            Some([(start, own_start), (end, own_end)]) => {
+                if !(pen && own_start) {
+                    put("M", start);
                 }
-                put("L", at(t1));
-                pen = t1 == 1.0;
+                put("L", end);
+                pen = own_end;
             }
             None => pen = false,
         }
@@ -295,12 +318,24 @@ pub fn svg(scene: &Scene) -> String {
         if !map.reaches((cx, cy), o.radius.max(o.body) * scale) {
             continue;
         }
+        if map.covers((cx, cy), o.body * scale) {
+            // The body fills the whole drawing: a rectangle, not a circle
+            // too large for the rasteriser.
+            let (x0, y0, x1, y1) = map.bounds;
+            let _ = writeln!(
+                s,
+                r##"<rect x="{x0:.3}" y="{y0:.3}" width="{:.3}" height="{:.3}" fill="#d9d9d9"/>"##,
+                x1 - x0,
+                y1 - y0
+            );
+            continue;
+        }
         let _ = writeln!(
             s,
             r##"<circle cx="{cx:.3}" cy="{cy:.3}" r="{:.3}" fill="#d9d9d9" stroke="#404040" stroke-width="1.2"/>"##,
             o.body * scale
         );
-        if o.body < o.radius {
+        if o.body < o.radius && !map.covers((cx, cy), o.radius * scale) {
             let _ = writeln!(
                 s,
                 r##"<circle cx="{cx:.3}" cy="{cy:.3}" r="{:.3}" fill="none" stroke="#404040" stroke-width="0.9" stroke-dasharray="4 3"/>"##,
@@ -318,7 +353,7 @@ pub fn svg(scene: &Scene) -> String {
             s,
             r##"<circle cx="{x:.3}" cy="{y:.3}" r="4.5" fill="#000"/><circle cx="{x:.3}" cy="{y:.3}" r="8" fill="none" stroke="#000" stroke-width="1"/>"##
         );
-        if k.capture > 0.0 {
+        if k.capture > 0.0 && !map.covers((x, y), k.capture * scale) {
             let _ = writeln!(
                 s,
                 r##"<circle cx="{x:.3}" cy="{y:.3}" r="{:.3}" fill="none" stroke="#000" stroke-width="0.7" stroke-dasharray="2 2"/>"##,
@@ -540,6 +575,23 @@ mod tests {
         let (x0, _, x1, _) = map.bounds;
         assert!((first_l[0] - x1).abs() < 1e-9 && x0 < first_l[0], "{d}");
         assert!(path_d(&map, &[Complex64::new(1e9, 1e9), Complex64::new(2e9, 1e9)]).is_empty());
+        // Ends far beyond f64's digits of the box: the crossings are still
+        // on the segment's line, from the nearer end.
+        let (x0, y0, x1, y1) = map.bounds;
+        let across = path_d(&map, &[Complex64::new(-1e100, 5.0), Complex64::new(1e100, 5.0)]);
+        let y = map.y(5.0);
+        assert_eq!(numbers(&across), vec![x0, y, x1, y], "{across}");
+        let back = path_d(
+            &map,
+            &[Complex64::new(3.0, 5.0), Complex64::new(1e100, 5.0), Complex64::new(4.0, 5.0)],
+        );
+        assert_eq!(numbers(&back), vec![map.x(3.0), y, x1, y, x1, y, map.x(4.0), y], "{back}");
+        let diagonal = path_d(&map, &[Complex64::new(5.0, 5.0), Complex64::new(5.0 + 1e90, 5.0 + 1e90)]);
+        let n = numbers(&diagonal);
+        assert!(
+            (n[2] - n[0] + (n[3] - n[1])).abs() < 1e-2 && n[2] <= x1 && n[3] >= y0 && n[3] <= y1,
+            "{diagonal}"
+        );
         assert!(path_d(&map, &[Complex64::new(1e9, 0.0)]).is_empty());
     }
 

@@ -322,7 +322,17 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Field) -> Result {
     if other.is_file() && !same_file(&other, Path::new(&args.scenario.scenario)) {
         std::fs::remove_file(&other).map_err(|e| io(&other, e))?;
     }
-    write_outputs(s, field, &result, &args.out)?;
+    write_outputs(s, field, &result, &args.out).inspect_err(|_| {
+        // This run's trajectory is whole and stays; an earlier animation
+        // would pass for this run's.
+        if let Some(a) = args
+            .animate
+            .as_deref()
+            .filter(|a| a.is_file() && !same_file(a, Path::new(&args.scenario.scenario)))
+        {
+            std::fs::remove_file(a).ok();
+        }
+    })?;
     if let Some(a) = &args.animate {
         super::animate::animate(s, field, &result, a)?;
     }
