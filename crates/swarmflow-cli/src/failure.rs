@@ -9,18 +9,23 @@ pub enum Failure {
     Input(String),
     /// A failure while running: exit code 1.
     Run(String),
+    /// Standard output was closed by its reader (`swarmflow ... | head`):
+    /// the command stops quietly, with exit code 0.
+    Closed,
 }
 
 impl Failure {
     pub fn message(&self) -> &str {
         match self {
             Failure::Input(m) | Failure::Run(m) => m,
+            Failure::Closed => "",
         }
     }
     pub fn code(&self) -> u8 {
         match self {
             Failure::Input(_) => 2,
             Failure::Run(_) => 1,
+            Failure::Closed => 0,
         }
     }
 }
@@ -37,3 +42,24 @@ pub fn io(what: &std::path::Path, e: std::io::Error) -> Failure {
 }
 
 pub type Result<T = ()> = std::result::Result<T, Failure>;
+
+/// Writes one line to standard output (what `println!` does, but a closed
+/// pipe is [`Failure::Closed`], not a panic). Use through `say!`.
+pub fn write_line(args: std::fmt::Arguments) -> Result {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_fmt(args).and_then(|()| out.write_all(b"\n")) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Err(Failure::Closed),
+        Err(e) => Err(Failure::Run(format!("standard output: {e}"))),
+    }
+}
+
+/// `println!` for commands: returns from the command when standard output
+/// is closed or fails.
+macro_rules! say {
+    ($($arg:tt)*) => {
+        $crate::failure::write_line(format_args!($($arg)*))?
+    };
+}
+pub(crate) use say;

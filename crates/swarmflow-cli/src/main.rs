@@ -107,6 +107,7 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(failure::Failure::Closed) => ExitCode::SUCCESS,
         Err(f) => {
             eprintln!("error: {}", f.message());
             ExitCode::from(f.code())

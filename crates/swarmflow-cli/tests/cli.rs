@@ -168,6 +168,33 @@ fn quoted_keys_and_singular_region_corners_are_accepted() {
     }
 }
 
+/// A reader that closes the pipe early (`swarmflow probe ... | head -1`)
+/// ends the command quietly, with exit code 0, not a panic.
+#[test]
+fn a_closed_pipe_ends_a_command_quietly() {
+    let points: Vec<String> = (0..2000).map(|k| format!("{},3", k as f64 * 0.01)).collect();
+    let mut args = vec!["probe", "paper/fig01a"];
+    for p in &points {
+        args.extend(["--at", p.as_str()]);
+    }
+    for json in [false, true] {
+        let mut a = args.clone();
+        if json {
+            a.push("--json");
+        }
+        let mut child = bin()
+            .args(&a)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let o = child.wait_with_output().unwrap();
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+    }
+}
+
 #[test]
 fn list_and_check_every_builtin() {
     let o = run(&["list"]);

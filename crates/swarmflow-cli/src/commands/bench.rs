@@ -3,7 +3,7 @@
 //! thresholded flow, front view, repellents on) for growing swarms, every
 //! connectivity, one thread and two.
 
-use crate::failure::{Failure, Result};
+use crate::failure::{Failure, Result, say};
 use serde_json::json;
 use std::time::Instant;
 use swarmflow::sim::{Frame, Simulation};
@@ -238,14 +238,21 @@ pub fn bench(args: &BenchArgs) -> Result {
     }
     let mut rows = Vec::new();
     if !args.json {
-        println!(
+        say!(
             "constant density: 0.7 agents/unit^2, 1 obstacle/50 unit^2, sensor range 3, {} flow, front view, repellents; {} cores available",
             args.method,
             std::thread::available_parallelism().map_or(1, |n| n.get())
         );
-        println!(
+        say!(
             "{:>9} {:>14} {:>7} {:>6} {:>14} {:>12} {:>9} {:>6}",
-            "agents", "connectivity", "threads", "steps", "agent-steps/s", "ns/agent-step", "speed-up", "steal"
+            "agents",
+            "connectivity",
+            "threads",
+            "steps",
+            "agent-steps/s",
+            "ns/agent-step",
+            "speed-up",
+            "steal"
         );
     }
     for &n in &agents {
@@ -271,7 +278,7 @@ pub fn bench(args: &BenchArgs) -> Result {
                     base = Some(r.rate());
                 }
                 if !args.json {
-                    println!(
+                    say!(
                         "{:>9} {:>14} {:>7} {:>6} {:>14.0} {:>12.1} {:>8.2}x {:>6}",
                         r.agents,
                         r.connectivity,
@@ -293,7 +300,7 @@ pub fn bench(args: &BenchArgs) -> Result {
     let ceiling_steal = steal_since(ticks);
     if !args.json && !ceiling.is_empty() {
         let gains: Vec<String> = ceiling.iter().skip(1).map(|(t, g)| format!("{t} threads {g:.2}x")).collect();
-        println!(
+        say!(
             "ceiling, measured after the table (steal {}): independent arithmetic on this machine runs {} the speed of {} thread(s); the speed-ups above cannot go much past it",
             ceiling_steal.map_or("-".to_string(), |s| format!("{:.0}%", 100.0 * s)),
             gains.join(", "),
@@ -306,7 +313,7 @@ pub fn bench(args: &BenchArgs) -> Result {
         .flat_map(|(r, _)| r.rounds.iter().filter_map(|q| q.1))
         .fold(0.0, f64::max);
     if !args.json && worst > 0.05 {
-        println!(
+        say!(
             "note: the hypervisor took up to {:.0}% of this machine's CPU time during these measurements (steal); times and speed-ups are unreliable",
             100.0 * worst
         );
@@ -322,7 +329,7 @@ pub fn bench(args: &BenchArgs) -> Result {
                        "cpu_steal_fraction_of_each_round": r.rounds.iter().map(|q| q.1).collect::<Vec<_>>()})
             })
             .collect();
-        println!(
+        say!(
             "{}",
             json!({"method": args.method, "density": 0.7, "sensor_range": 3.0, "rounds": args.rounds, "results": out,
                    "ceiling": ceiling.iter().map(|(t, g)| json!({"threads": t, "speedup_over_first_thread_count": g})).collect::<Vec<_>>(),

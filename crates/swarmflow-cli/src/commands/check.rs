@@ -1,13 +1,13 @@
 //! `swarmflow list` and `swarmflow check`.
 
 use crate::ScenarioArgs;
-use crate::failure::Result;
+use crate::failure::{Result, say};
 use swarmflow::swarm::Connectivity;
 use swarmflow_scenario::{Starts, builtin};
 
 pub fn list() -> Result {
     for (name, what, _) in builtin::SCENARIOS {
-        println!("{name:<20} {what}");
+        say!("{name:<20} {what}");
     }
     Ok(())
 }
@@ -62,6 +62,6 @@ pub fn check(args: &ScenarioArgs) -> Result {
             sim.dt
         ));
     }
-    println!("ok: {}: {}", s.name, parts.join(", "));
+    say!("ok: {}: {}", s.name, parts.join(", "));
     Ok(())
 }

@@ -1,7 +1,7 @@
 //! `swarmflow probe` and `swarmflow stagnation`.
 
 use crate::ScenarioArgs;
-use crate::failure::{Failure, Result};
+use crate::failure::{Failure, Result, say};
 use serde_json::{Value, json};
 use swarmflow::Complex64;
 use swarmflow::flow::stagnation;
@@ -64,12 +64,12 @@ pub fn probe(args: &ScenarioArgs, at: &[String], time: f64, as_json: bool) -> Re
         })
         .collect();
     if as_json {
-        println!("{}", json!({"time": time, "points": rows}));
+        say!("{}", json!({"time": time, "points": rows}));
     } else {
-        println!("{:>12} {:>12} {:>14} {:>14} {:>14} {:>14}", "x", "y", "u", "v", "psi", "phi");
+        say!("{:>12} {:>12} {:>14} {:>14} {:>14} {:>14}", "x", "y", "u", "v", "psi", "phi");
         let show = |v: &Value| v.as_f64().map_or("null".to_string(), |f| format!("{f:.8}"));
         for r in &rows {
-            println!(
+            say!(
                 "{:>12} {:>12} {:>14} {:>14} {:>14} {:>14}",
                 show(&r["x"]),
                 show(&r["y"]),
@@ -93,17 +93,17 @@ pub fn stagnation(args: &ScenarioArgs, time: f64, as_json: bool) -> Result {
             .iter()
             .map(|p| json!({"x": p.z.re, "y": p.z.im, "on_boundary": p.on_boundary.is_some()}))
             .collect();
-        println!("{}", json!({"time": time, "points": rows}));
+        say!("{}", json!({"time": time, "points": rows}));
     } else {
-        println!(
+        say!(
             "{} stagnation point{} at t = {time}:",
             pts.len(),
             if pts.len() == 1 { "" } else { "s" }
         );
         for p in &pts {
             match p.on_boundary {
-                Some(k) => println!("  ({:.10}, {:.10})  on obstacle {k}", p.z.re, p.z.im),
-                None => println!("  ({:.10}, {:.10})", p.z.re, p.z.im),
+                Some(k) => say!("  ({:.10}, {:.10})  on obstacle {k}", p.z.re, p.z.im),
+                None => say!("  ({:.10}, {:.10})", p.z.re, p.z.im),
             }
         }
     }
