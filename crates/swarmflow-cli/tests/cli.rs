@@ -642,6 +642,12 @@ fn bad_targets_and_counts_are_refused_up_front() {
         "{}",
         stderr(&o)
     );
+    // Past i64: it used to wrap to a negative count and pass the check.
+    for n in ["9223372036854775808", "18446744073709551615"] {
+        let o = run(&["bench", "--agents", n, "--work", "1"]);
+        assert_eq!(o.status.code(), Some(2), "{n}: {}", stderr(&o));
+        assert!(stderr(&o).contains("must be from 1 to 50000000"), "{}", stderr(&o));
+    }
     let o = run(&["bench", "--threads", "0"]);
     assert_eq!(o.status.code(), Some(2));
     let file = write(tmp.path(), "f", "");

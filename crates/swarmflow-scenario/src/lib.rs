@@ -158,6 +158,21 @@ impl Scenario {
     pub fn field(&self) -> Result<Field, ScenarioError> {
         let field = self.build_field()?;
         let r = self.region();
+        // A region narrower than f64 resolves where it lies cannot be drawn
+        // or searched (streamline steps would not move).
+        let far = r.min.norm().max(r.max.norm());
+        if !(r.width() >= 1e-12 * far && r.height() >= 1e-12 * far) {
+            return Err(self.error(
+                None,
+                "plot.region",
+                format!(
+                    "{} by {} at {far:e} from the origin: narrower than 1e-12 of that distance, which f64 positions cannot resolve; move the scenario nearer the origin{}",
+                    r.width(),
+                    r.height(),
+                    if self.plot_region.is_some() { "" } else { " (this is the default region around its elements: or set [plot] region)" }
+                ),
+            ));
+        }
         let probes = [
             r.min,
             r.max,

@@ -379,6 +379,17 @@ pub fn read_trajectory_csv(path: &Path, max_agents: usize) -> Result<Frames, Rea
 /// Reads `trajectory.arrow` back, with the checks of
 /// [`read_trajectory_csv`].
 pub fn read_trajectory_arrow(path: &Path, max_agents: usize) -> Result<Frames, ReadError> {
+    // arrow-ipc trusts some of a file's footer and can panic on a damaged
+    // one (an `unwrap` in its reader): such a file is refused as damaged,
+    // without the panic's message.
+    let hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let read = std::panic::catch_unwind(|| read_arrow_frames(path, max_agents));
+    std::panic::set_hook(hook);
+    read.unwrap_or_else(|_| Err(ReadError::new(None, "a damaged Arrow file: its footer or batches cannot be read")))
+}
+
+fn read_arrow_frames(path: &Path, max_agents: usize) -> Result<Frames, ReadError> {
     use arrow_array::{Array, Float64Array, UInt32Array};
     let other = |e: &dyn std::fmt::Display| ReadError::new(None, e.to_string());
     let file = std::fs::File::open(path).map_err(|e| other(&e))?;

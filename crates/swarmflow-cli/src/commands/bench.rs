@@ -224,7 +224,7 @@ pub fn bench(args: &BenchArgs) -> Result {
             args.method
         )));
     }
-    if let Some(n) = agents.iter().find(|&&n| n == 0 || n as i64 > swarmflow_scenario::MAX_AGENTS) {
+    if let Some(n) = agents.iter().find(|&&n| n == 0 || n as u64 > swarmflow_scenario::MAX_AGENTS as u64) {
         return Err(Failure::Input(format!(
             "--agents {n}: must be from 1 to {}",
             swarmflow_scenario::MAX_AGENTS
