@@ -63,3 +63,13 @@ macro_rules! say {
     };
 }
 pub(crate) use say;
+
+/// `eprintln!` that cannot panic: a message to a closed or full standard
+/// error is lost, and the command goes on (its exit code still tells).
+macro_rules! tell {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
+pub(crate) use tell;

@@ -6,6 +6,7 @@ mod commands;
 mod failure;
 
 use clap::{Args, Parser, Subcommand};
+use failure::tell;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -109,7 +110,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(failure::Failure::Closed) => ExitCode::SUCCESS,
         Err(f) => {
-            eprintln!("error: {}", f.message());
+            tell!("error: {}", f.message());
             ExitCode::from(f.code())
         }
     }

@@ -193,6 +193,15 @@ fn a_closed_pipe_ends_a_command_quietly() {
         assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
         assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
     }
+    // A closed standard error loses the message, not the exit code.
+    let mut child = bin()
+        .args(["check", "/no/such/file.toml"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stderr.take());
+    assert_eq!(child.wait().unwrap().code(), Some(2));
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //! scenarios, with the metrics that say whether each of its claims holds.
 
 use super::run::{RunResult, simulate_into, write_outputs};
-use crate::failure::{Result, io};
+use crate::failure::{Result, io, tell};
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 use swarmflow::Complex64;
@@ -289,7 +289,7 @@ pub fn paper(args: &PaperArgs) -> Result {
     }
     write_summary(&args.out, &rows)?;
     let held = rows.iter().filter(|r| r.holds).count();
-    eprintln!(
+    tell!(
         "paper: {held} of {} claims hold; wrote {}",
         rows.len(),
         args.out.join("summary.md").display()

@@ -1,7 +1,7 @@
 //! `swarmflow run`: a scenario from start to end, and its outputs.
 
 use crate::ScenarioArgs;
-use crate::failure::{Failure, Result, io};
+use crate::failure::{Failure, Result, io, tell};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::ops::ControlFlow;
@@ -201,7 +201,7 @@ fn jump_warning(s: &Scenario, field: &Field, starts: &[Complex64]) {
     let thinnest = s.obstacles.iter().map(|o| o.obstacle.body).fold(f64::INFINITY, f64::min);
     let reach = 2.0 * swarmflow::flow::speed_scale_at(field, starts) * sim.dt;
     if reach > thinnest {
-        eprintln!(
+        tell!(
             "warning: {}: a step at twice the speed scale moves {reach:.3e}, more than the smallest body radius ({thinnest:.3e}): collisions are counted at the states only, so an agent may cross a body between two; a smaller sim.dt avoids it",
             s.source
         );
@@ -346,7 +346,7 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Field) -> Result {
     }
     if !args.quiet {
         let m = &result.metrics;
-        eprintln!(
+        tell!(
             "{}: {} agents, {} steps in {:.2} s: {} collided with obstacles, {} arrived, {} stuck; wrote {}",
             s.name,
             m.agents,
