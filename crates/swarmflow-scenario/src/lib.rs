@@ -17,6 +17,7 @@ pub use scenario::{AgentsSpec, FlowSpec, MAX_AGENTS, MAX_MAGNITUDE, ObstacleSpec
 pub use tree::Origin;
 
 use rayon::prelude::*;
+use std::sync::Arc;
 use swarmflow::Complex64;
 use swarmflow::FlowError;
 use swarmflow::flow::{Field, FieldSpec, FreeStream, Obstacle, Uniform};
@@ -24,11 +25,11 @@ use swarmflow::geometry::Region;
 use swarmflow::sim::{CounterRng, Goal, SimConfig};
 use swarmflow::swarm::Repellent;
 
-/// A scenario built and ready to simulate: the field, the obstacles and
-/// repellents the world borrows, the starts and the run's numbers.
+/// A scenario built and ready to simulate: the field (shared), the
+/// obstacles and repellents, the starts and the run's numbers.
 pub struct Prepared {
     /// The flow field.
-    pub field: Field,
+    pub field: Arc<Field>,
     /// The obstacles.
     pub obstacles: Vec<Obstacle>,
     /// One repellent slot per obstacle.
@@ -42,16 +43,21 @@ pub struct Prepared {
 }
 
 impl Prepared {
-    /// The world the simulation runs in.
-    pub fn world(&self) -> swarmflow::sim::World<'_, Field> {
+    /// The world the simulation runs in (the field shared with it).
+    pub fn world(&self) -> swarmflow::sim::World<Field> {
         swarmflow::sim::World {
-            flow: &self.field,
-            obstacles: &self.obstacles,
-            repellents: &self.repellents,
-            sinks: &self.field.free_stream().sinks,
+            flow: Arc::clone(&self.field),
+            obstacles: self.obstacles.clone(),
+            repellents: self.repellents.clone(),
+            sinks: self.field.free_stream().sinks.clone(),
             swarm: self.swarm,
             goal: self.goal,
         }
+    }
+
+    /// A simulation of the scenario, ready to step or run.
+    pub fn simulation(&self) -> Result<swarmflow::sim::Simulation<Field>, swarmflow::SimError> {
+        swarmflow::sim::Simulation::new(self.world(), self.config, &self.starts)
     }
 }
 
@@ -299,10 +305,10 @@ impl Scenario {
 
     /// Builds everything a run needs (`field`: an already built field, or
     /// `None` to build it).
-    pub fn prepare(&self, field: Option<Field>) -> Result<Prepared, ScenarioError> {
+    pub fn prepare(&self, field: Option<Arc<Field>>) -> Result<Prepared, ScenarioError> {
         let field = match field {
             Some(f) => f,
-            None => self.field()?,
+            None => Arc::new(self.field()?),
         };
         let starts = self.starts_in(&field)?;
         let config = self.sim_config(swarmflow::flow::speed_scale_at(&field, &starts))?;

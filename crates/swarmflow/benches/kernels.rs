@@ -4,6 +4,7 @@
 
 use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
+use std::sync::Arc;
 use swarmflow::Complex64;
 use swarmflow::flow::{Field, FieldSpec, FreeStream, Method, Obstacle, Uniform};
 use swarmflow::sim::grid::NeighborGrid;
@@ -148,10 +149,10 @@ fn step(c: &mut Criterion) {
             switching: None,
         };
         let world = World {
-            flow: &f,
-            obstacles: &obs,
-            repellents: &rep,
-            sinks: &[],
+            flow: Arc::new(f.clone()),
+            obstacles: obs.clone(),
+            repellents: rep.clone(),
+            sinks: vec![],
             swarm: Some(laws),
             goal: None,
         };
@@ -167,8 +168,8 @@ fn step(c: &mut Criterion) {
         };
         g.bench_function(BenchmarkId::new("20k_agents_5_states", name), |b| {
             b.iter_batched(
-                || Simulation::new(world, cfg, &starts).unwrap(),
-                |s| black_box(s.run(&mut NoObserver).unwrap().x.len()),
+                || Simulation::new(world.clone(), cfg, &starts).unwrap(),
+                |mut s| black_box(s.run(&mut NoObserver).unwrap().x.len()),
                 BatchSize::LargeInput,
             )
         });

@@ -92,6 +92,12 @@ pub enum SimError {
     /// The configuration is unusable.
     #[error("invalid simulation: {0}")]
     InvalidConfig(String),
+    /// The run is over: every step was taken, or it was ended.
+    #[error("the run is over at step {step}: a finished simulation takes no more steps")]
+    Finished {
+        /// The step it ended at.
+        step: u64,
+    },
     /// A velocity or position became NaN or infinite.
     #[error("agent {agent} got a non-finite velocity at step {step} (t = {time}{}) at ({}, {}): {cause}", rk_stage(*stage), short(*x), short(*y))]
     NonFinite {

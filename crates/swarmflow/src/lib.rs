@@ -26,6 +26,7 @@
 //! use swarmflow::flow::{Field, FieldSpec, FreeStream, Method, Obstacle, Uniform};
 //! use swarmflow::sim::{Integrator, NoObserver, SimConfig, Simulation, World};
 //! use swarmflow::Complex64;
+//! use std::sync::Arc;
 //!
 //! // Paper Fig. 1: one cylinder of radius 2 in a uniform flow.
 //! let field = Field::build(FieldSpec {
@@ -41,8 +42,7 @@
 //! assert_eq!(sp.len(), 2);
 //!
 //! // A robot that follows the streamlines past it.
-//! let obstacles = field.obstacles().to_vec();
-//! let world = World { flow: &field, obstacles: &obstacles, repellents: &[None], sinks: &[], swarm: None, goal: None };
+//! let world = World::of_field(Arc::new(field));
 //! let config = SimConfig {
 //!     dt: 0.01, steps: 800, integrator: Integrator::Rk4, seed: 0, record_every: 1,
 //!     stuck_speed: 1e-3, stuck_window: 100, agent_radius: 0.0,

@@ -3,10 +3,11 @@
 //! frequencies, determinism across thread counts, and a golden run.
 
 use proptest::prelude::*;
+use std::sync::Arc;
 use swarmflow::Complex64;
 use swarmflow::flow::{Field, FieldSpec, FlowField, FreeStream, Method, Obstacle, Sink, Uniform};
 use swarmflow::sim::{CounterRng, Frame, Goal, Integrator, NoObserver, Outcome, SimConfig, Simulation, World};
-use swarmflow::swarm::{Connectivity, Interaction, Repellent, SwarmLaws, View, random_partner};
+use swarmflow::swarm::{Connectivity, Interaction, Repellent, Sensing, SwarmLaws, View, agent_velocity, random_partner};
 
 /// The flow of one sink alone.
 fn sink_field(sink: Sink) -> Field {
@@ -62,13 +63,12 @@ fn all_to_all() -> SwarmLaws {
     }
 }
 
-fn run<F: FlowField>(flow: &F, obstacles: &[Obstacle], swarm: Option<SwarmLaws>, cfg: SimConfig, starts: &[Complex64]) -> Outcome {
-    let repellents = vec![None; obstacles.len()];
+fn run<F: FlowField>(flow: F, obstacles: &[Obstacle], swarm: Option<SwarmLaws>, cfg: SimConfig, starts: &[Complex64]) -> Outcome {
     let world = World {
-        flow,
-        obstacles,
-        repellents: &repellents,
-        sinks: &[],
+        flow: Arc::new(flow),
+        obstacles: obstacles.to_vec(),
+        repellents: vec![None; obstacles.len()],
+        sinks: vec![],
         swarm,
         goal: None,
     };
@@ -86,12 +86,12 @@ fn scatter(n: usize, seed: u64, side: f64) -> Vec<Complex64> {
 }
 
 /// A world with the flow off and no obstacles, for swarm-only oracles.
-fn still_world(law: SwarmLaws) -> World<'static, Still> {
+fn still_world(law: SwarmLaws) -> World<Still> {
     World {
-        flow: &Still,
-        obstacles: &[],
-        repellents: &[],
-        sinks: &[],
+        flow: Arc::new(Still),
+        obstacles: vec![],
+        repellents: vec![],
+        sinks: vec![],
         swarm: Some(law),
         goal: None,
     }
@@ -105,7 +105,7 @@ fn mean(x: &[f64]) -> f64 {
 fn gazi_passino_centre_does_not_move() {
     let starts = scatter(12, 1, 6.0);
     let c0 = starts.iter().sum::<Complex64>() / 12.0;
-    let out = run(&Still, &[], Some(all_to_all()), config(0.005, 4000), &starts);
+    let out = run(Still, &[], Some(all_to_all()), config(0.005, 4000), &starts);
     let (mx, my) = (mean(&out.x), mean(&out.y));
     assert!(
         (mx - c0.re).abs() < 1e-12 && (my - c0.im).abs() < 1e-12,
@@ -119,7 +119,7 @@ fn two_agents_settle_at_the_equilibrium_distance() {
     let d = law.interaction.equilibrium_distance().unwrap();
     assert!((d - (0.2f64 * 20f64.ln()).sqrt()).abs() < 1e-15);
     for start in [c(0.1, 0.0), c(3.0, -2.0)] {
-        let out = run(&Still, &[], Some(law), config(0.005, 20000), &[c(0.0, 0.0), start]);
+        let out = run(Still, &[], Some(law), config(0.005, 20000), &[c(0.0, 0.0), start]);
         let dist = ((out.x[0] - out.x[1]).powi(2) + (out.y[0] - out.y[1]).powi(2)).sqrt();
         assert!((dist - d).abs() < 1e-9, "settled at {dist}, expected {d}");
     }
@@ -130,7 +130,7 @@ fn every_agent_ends_within_the_gazi_passino_bound() {
     let law = all_to_all();
     let bound = law.interaction.swarm_radius_bound();
     let starts = scatter(20, 9, 12.0);
-    let out = run(&Still, &[], Some(law), config(0.002, 20000), &starts);
+    let out = run(Still, &[], Some(law), config(0.002, 20000), &starts);
     let (mx, my) = (mean(&out.x), mean(&out.y));
     for i in 0..20 {
         let r = ((out.x[i] - mx).powi(2) + (out.y[i] - my).powi(2)).sqrt();
@@ -173,7 +173,7 @@ proptest! {
         let mut cfg = config(0.002, 5000);
         cfg.integrator = Integrator::Rk4;
         let repellents = vec![None; 2];
-        let world = World { flow: &field, obstacles: &obstacles, repellents: &repellents, sinks: &[], swarm: None, goal: None };
+        let world = World { flow: Arc::new(field.clone()), obstacles: obstacles.clone(), repellents: repellents.clone(), sinks: vec![], swarm: None, goal: None };
         let out = Simulation::new(world, cfg, &[start]).unwrap().run(&mut obs).unwrap();
         prop_assert!(worst < 1e-6, "psi drifted by {worst}");
         prop_assert!(!inside);
@@ -280,10 +280,10 @@ fn big_world_run(threads: usize) -> Outcome {
         ..all_to_all()
     };
     let world = World {
-        flow: &field,
-        obstacles: &obstacles,
-        repellents: &repellents,
-        sinks: &[],
+        flow: Arc::new(field.clone()),
+        obstacles: obstacles.clone(),
+        repellents: repellents.clone(),
+        sinks: vec![],
         swarm: Some(law),
         goal: None,
     };
@@ -362,10 +362,10 @@ impl LosWorld {
 
     fn run_with_sinks(&self, cfg: SimConfig, threads: usize, sinks: &[Sink]) -> Outcome {
         let world = World {
-            flow: &self.field,
-            obstacles: &self.obstacles,
-            repellents: &self.repellents,
-            sinks,
+            flow: Arc::new(self.field.clone()),
+            obstacles: self.obstacles.clone(),
+            repellents: self.repellents.clone(),
+            sinks: sinks.to_vec(),
             swarm: Some(self.law),
             goal: None,
         };
@@ -466,10 +466,10 @@ fn a_captured_agent_freezes_but_stays_a_neighbour() {
     };
     let field = sink_field(sink);
     let world = World {
-        flow: &field,
-        obstacles: &[],
-        repellents: &[],
-        sinks: &[sink],
+        flow: Arc::new(field.clone()),
+        obstacles: vec![],
+        repellents: vec![],
+        sinks: vec![sink],
         swarm: None,
         goal: None,
     };
@@ -494,10 +494,10 @@ fn a_goal_line_counts_but_does_not_stop() {
         direction: c(1.0, 0.0),
     };
     let world = World {
-        flow: &field,
-        obstacles: &[],
-        repellents: &[],
-        sinks: &[],
+        flow: Arc::new(field.clone()),
+        obstacles: vec![],
+        repellents: vec![],
+        sinks: vec![],
         swarm: None,
         goal: Some(goal),
     };
@@ -514,10 +514,10 @@ fn a_goal_line_counts_but_does_not_stop() {
 
 #[test]
 fn a_still_agent_is_stuck_after_the_window() {
-    let out = run(&Still, &[], None, config(0.1, 20), &[c(0.0, 0.0)]);
+    let out = run(Still, &[], None, config(0.1, 20), &[c(0.0, 0.0)]);
     assert_eq!(out.metrics.stuck_agents, vec![0]);
     // Shorter than the window: nobody is stuck.
-    let out = run(&Still, &[], None, config(0.1, 9), &[c(0.0, 0.0)]);
+    let out = run(Still, &[], None, config(0.1, 9), &[c(0.0, 0.0)]);
     assert!(out.metrics.stuck_agents.is_empty());
     assert_eq!(out.metrics.min_agent_distance, None);
     assert_eq!(out.metrics.min_clearance, None);
@@ -526,7 +526,7 @@ fn a_still_agent_is_stuck_after_the_window() {
     for (speed, stuck) in [(1e-170, true), (1e-320, true), (1e200, true), (0.0, false)] {
         let mut cfg = config(0.1, 20);
         cfg.stuck_speed = speed;
-        let out = run(&Still, &[], None, cfg, &[c(0.0, 0.0)]);
+        let out = run(Still, &[], None, cfg, &[c(0.0, 0.0)]);
         assert_eq!(out.metrics.stuck_agents.len(), usize::from(stuck), "stuck speed {speed:e}");
     }
 }
@@ -577,10 +577,10 @@ fn the_chokepoint_names_the_first_bad_agent_of_a_large_swarm() {
     for threads in [1, 3] {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         let world = World {
-            flow: &Wall,
-            obstacles: &[],
-            repellents: &[],
-            sinks: &[],
+            flow: Arc::new(Wall),
+            obstacles: vec![],
+            repellents: vec![],
+            sinks: vec![],
             swarm: None,
             goal: None,
         };
@@ -669,10 +669,10 @@ fn the_velocity_pass_matches_brute_force() {
             ..all_to_all()
         };
         let world = World {
-            flow: &field,
-            obstacles: &obstacles,
-            repellents: &repellents,
-            sinks: &[],
+            flow: Arc::new(field.clone()),
+            obstacles: obstacles.clone(),
+            repellents: repellents.clone(),
+            sinks: vec![],
             swarm: Some(law),
             goal: None,
         };
@@ -690,6 +690,21 @@ fn the_velocity_pass_matches_brute_force() {
             assert!(
                 err <= 1e-12 * (1.0 + scale),
                 "{range} {view:?} {connectivity:?}: agent {i} got {} want {want} (error {err:e})",
+                v0[i]
+            );
+            // The scalar twin, from the agent's own sensing.
+            let others: Vec<Complex64> = starts.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, &z)| z).collect();
+            let sensing = Sensing {
+                position: starts[i],
+                flow: field.velocity(starts[i], 0.0),
+                others: &others,
+                obstacles: &obstacles,
+                repellents: &repellents,
+            };
+            let twin = agent_velocity(Some(&law), &sensing, true, None).velocity;
+            assert!(
+                (twin - v0[i]).norm() <= 1e-12 * (1.0 + scale),
+                "{range} {view:?} {connectivity:?}: agent {i}: the twin gives {twin}, the pass {}",
                 v0[i]
             );
         }
@@ -739,10 +754,10 @@ fn the_random_partner_matches_brute_force() {
             ..all_to_all()
         };
         let world = World {
-            flow: &field,
-            obstacles: &obstacles,
-            repellents: &repellents,
-            sinks: &[],
+            flow: Arc::new(field.clone()),
+            obstacles: obstacles.clone(),
+            repellents: repellents.clone(),
+            sinks: vec![],
             swarm: Some(law),
             goal: None,
         };
@@ -781,6 +796,23 @@ fn the_random_partner_matches_brute_force() {
                 candidates.len(),
                 v0[i]
             );
+            // The scalar twin draws the same partner from the same number.
+            let others: Vec<Complex64> = starts.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, &z)| z).collect();
+            let sensing = Sensing {
+                position: zi,
+                flow,
+                others: &others,
+                obstacles: &obstacles,
+                repellents: &repellents,
+            };
+            let twin = agent_velocity(Some(&law), &sensing, true, Some(rng.partner_draw(i, 0)));
+            let partner = twin.partner.map(|m| if m < i { m } else { m + 1 });
+            let expected = random_partner::choose(&d, rng.partner_draw(i, 0)).map(|m| candidates[m]);
+            assert_eq!(partner, expected, "agent {i}: the twin's partner");
+            assert!(
+                (twin.velocity - v0[i]).norm() <= 1e-12 * (1.0 + want.norm()),
+                "agent {i}: the twin's velocity"
+            );
         }
     }
     assert!(most > 100, "the dense clump should give over a hundred candidates, not {most}");
@@ -812,10 +844,10 @@ fn a_stop_request_ends_on_the_state_with_its_own_velocity() {
     };
     let field = sink_field(sink);
     let world = World {
-        flow: &field,
-        obstacles: &[],
-        repellents: &[],
-        sinks: &[],
+        flow: Arc::new(field.clone()),
+        obstacles: vec![],
+        repellents: vec![],
+        sinks: vec![],
         swarm: None,
         goal: None,
     };

@@ -108,7 +108,7 @@ fn measure(agents: usize, connectivity: &str, method: &str, threads: usize, step
     let (seconds, run_seconds) = pool.install(|| -> Result<(f64, f64)> {
         let (mut steady, mut whole) = (0.0, 0.0);
         for _ in 0..repeats {
-            let sim = Simulation::new(world, cfg, starts).map_err(|e| Failure::Run(e.to_string()))?;
+            let mut sim = Simulation::new(world.clone(), cfg, starts).map_err(|e| Failure::Run(e.to_string()))?;
             let mut first = None;
             let mut last = None;
             let mut watch = |f: &Frame| {

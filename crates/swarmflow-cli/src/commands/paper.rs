@@ -63,7 +63,7 @@ impl Ctx<'_> {
     /// Runs a scenario, writes its run directory and figure.
     fn run_figure(&self, name: &str, stem: &str, overrides: &[String]) -> Result<(RunResult, Value, Vec<String>)> {
         let s = self.load(name, overrides)?;
-        let field = s.field()?;
+        let field = std::sync::Arc::new(s.field()?);
         let dir = self.out.join("runs").join(stem);
         super::run::make_dir(&dir)?;
         let traj = dir.join("trajectory.csv");

@@ -58,14 +58,14 @@ pub struct RunResult {
 /// given; `stop` ends it early.
 fn simulate(
     s: &Scenario,
-    field: &Field,
+    field: &Arc<Field>,
     mut csv: Option<&mut TrajectorySink>,
     stop: Option<&AtomicBool>,
     progress: bool,
 ) -> Result<RunResult> {
-    let prepared = s.prepare(Some(field.clone()))?;
+    let prepared = s.prepare(Some(Arc::clone(field)))?;
     let (config, starts) = (prepared.config, &prepared.starts);
-    let sim = Simulation::new(prepared.world(), config, starts).map_err(|e| Failure::Input(format!("{}: {e}", s.source)))?;
+    let mut sim = Simulation::new(prepared.world(), config, starts).map_err(|e| Failure::Input(format!("{}: {e}", s.source)))?;
     let bar = progress.then(|| {
         let b = ProgressBar::new(config.steps);
         b.set_style(
@@ -158,7 +158,7 @@ pub fn layer_from(frames: &[(f64, Vec<Complex64>)], m: &Metrics, _dt: f64) -> Ru
 /// finished when the run succeeds, its temporary file removed when not.
 pub fn simulate_into(
     s: &Scenario,
-    field: &Field,
+    field: &Arc<Field>,
     mut sink: TrajectorySink,
     path: &Path,
     stop: Option<&AtomicBool>,
@@ -254,7 +254,7 @@ pub fn run(args: &RunArgs) -> Result {
         if let Some(a) = &args.animate {
             super::animate::check_folder(a)?;
         }
-        let field = s.field()?;
+        let field = Arc::new(s.field()?);
         let starts = s.starts_in(&field)?;
         if !args.quiet {
             jump_warning(&s, &field, &starts);
@@ -279,7 +279,7 @@ pub fn run(args: &RunArgs) -> Result {
     result
 }
 
-fn run_into(args: &RunArgs, s: &Scenario, field: &Field) -> Result {
+fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>) -> Result {
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();

@@ -92,7 +92,7 @@ pub struct FieldSpec {
 ///
 /// The simulation is generic over this trait; [`Field`] is the implementation
 /// that scenario files build.
-pub trait FlowField: Sync {
+pub trait FlowField: Send + Sync {
     /// Velocity `u + i v` at `z` and time `t`.
     fn velocity(&self, z: Complex64, t: f64) -> Complex64;
 }

@@ -1,4 +1,7 @@
-//! Events and metrics of a run (MODEL.md section 7, SCENARIO.md `metrics.json`).
+//! Events and metrics of a run (MODEL.md section 7, SCENARIO.md `metrics.json`):
+//! [`Metrics`], and the recorder that gathers them state by state.
+
+use std::collections::BTreeSet;
 
 /// The metrics of a run, as `metrics.json` reports them.
 #[derive(Debug, Clone, PartialEq)]
@@ -79,5 +82,80 @@ impl DisjointSets {
     pub(crate) fn count(&mut self) -> usize {
         let n = self.parent.len();
         (0..n as u32).filter(|&i| self.find(i) == i).count()
+    }
+}
+
+/// What a run has seen so far, state by state: everything its metrics are
+/// made from (MODEL.md sections 7 and 9). The simulation feeds it at each
+/// state; [`Recorder::metrics`] turns it into [`Metrics`] at any point.
+#[derive(Debug, Clone)]
+pub(crate) struct Recorder {
+    /// `(step, x, y)` of each agent's first body collision.
+    pub collided_first: Vec<Option<(u64, f64, f64)>>,
+    /// Pairs that came closer than twice the agent radius.
+    pub pair_set: BTreeSet<(u32, u32)>,
+    pub min_clearance: f64,
+    pub min_pair: f64,
+    /// Step of each agent's arrival.
+    pub arrival: Vec<Option<u64>>,
+    /// First step of each agent's current run of slow states.
+    pub slow_since: Vec<Option<u64>>,
+    /// Path lengths.
+    pub path: Vec<f64>,
+    pub max_radius: f64,
+    pub final_radius: f64,
+    /// The last state recorded.
+    pub last_step: u64,
+}
+
+impl Recorder {
+    pub fn new(n: usize) -> Self {
+        Recorder {
+            collided_first: vec![None; n],
+            pair_set: BTreeSet::new(),
+            min_clearance: f64::INFINITY,
+            min_pair: f64::INFINITY,
+            arrival: vec![None; n],
+            slow_since: vec![None; n],
+            path: vec![0.0; n],
+            max_radius: 0.0,
+            final_radius: 0.0,
+            last_step: 0,
+        }
+    }
+
+    /// The metrics, with the last recorded state as the run's last.
+    pub fn metrics(&self, dt: f64, stuck_window: u64, has_obstacles: bool, complete: bool, final_components: usize) -> Metrics {
+        let n = self.arrival.len();
+        let last_step = self.last_step;
+        let agents_collided: Vec<usize> = (0..n).filter(|&i| self.collided_first[i].is_some()).collect();
+        let first_collisions = agents_collided
+            .iter()
+            .filter_map(|&i| self.collided_first[i].map(|(s, x, y)| (i, s, x, y)))
+            .collect();
+        let arrived_times: Vec<f64> = self.arrival.iter().flatten().map(|&s| s as f64 * dt).collect();
+        let w = stuck_window;
+        let stuck_agents = (0..n)
+            .filter(|&i| self.arrival[i].is_none() && last_step >= w && self.slow_since[i].is_some_and(|s| s <= last_step - w))
+            .collect();
+        Metrics {
+            agents: n,
+            steps: last_step,
+            time: last_step as f64 * dt,
+            complete,
+            agents_collided,
+            agent_agent_collisions: self.pair_set.len(),
+            min_clearance: (has_obstacles && n > 0).then_some(self.min_clearance),
+            min_agent_distance: (n > 1).then_some(self.min_pair),
+            arrived: arrived_times.len(),
+            arrival_time_mean: (!arrived_times.is_empty()).then(|| arrived_times.iter().sum::<f64>() / arrived_times.len() as f64),
+            stuck_agents,
+            max_swarm_radius: self.max_radius,
+            final_swarm_radius: self.final_radius,
+            final_components,
+            path_length_mean: if n == 0 { 0.0 } else { self.path.iter().sum::<f64>() / n as f64 },
+            first_collisions,
+            arrival_steps: self.arrival.clone(),
+        }
     }
 }

@@ -8,8 +8,10 @@ pub mod metrics;
 mod pass;
 pub mod rng;
 pub mod simulation;
+pub mod world;
 
 pub use config::{Goal, Integrator, SimConfig, step_count};
 pub use metrics::Metrics;
 pub use rng::CounterRng;
-pub use simulation::{Frame, NoObserver, Observer, Outcome, Simulation, StopReason, World};
+pub use simulation::{Both, Frame, NoObserver, Observer, Outcome, Simulation, StepEvents, StopReason};
+pub use world::World;

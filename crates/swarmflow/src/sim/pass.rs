@@ -24,7 +24,7 @@
 //! results do not depend on the number of threads.
 
 use super::grid::{NeighborGrid, Rows};
-use super::simulation::World;
+use super::world::World;
 use crate::flow::FlowField;
 use crate::geometry::DiskIndex;
 use crate::swarm::{Connectivity, Interaction, View, neighbors, random_partner};
@@ -252,7 +252,7 @@ impl Scratch {
 
 /// One velocity pass over a state.
 pub(super) struct Pass<'p, F: FlowField + ?Sized> {
-    pub world: &'p World<'p, F>,
+    pub world: &'p World<F>,
     pub t: f64,
     /// Positions in agent order (for a fixed partner).
     pub x: &'p [f64],
@@ -275,7 +275,7 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
         let (i, x, y) = self.grid.slot(slot);
         let z = Complex64::new(x, y);
         let near = self.index.near(z);
-        let obstacles = self.world.obstacles;
+        let obstacles = &self.world.obstacles;
         let frozen = self.any_frozen && self.frozen[i as usize];
         let v_flow = if frozen {
             Complex64::new(0.0, 0.0)

@@ -1,5 +1,7 @@
-//! The step loop (MODEL.md sections 5-7, 9): the world, the state, the
-//! integrators and the events, driven step by step with observers watching.
+//! The step loop (MODEL.md sections 5-7, 9): the state, the integrators
+//! and the events, driven step by step ([`Simulation::step`]) or to the
+//! end with observers watching ([`Simulation::run`], a short loop over the
+//! same three phases).
 //!
 //! Each step, from the state at `t_n`:
 //! 1. arrivals (a captured agent freezes), the switching state;
@@ -8,27 +10,29 @@
 //!    with the events of the state: clearance, body and agent collisions,
 //!    the closest pair, the random partner draws;
 //! 3. RK4 repeats the velocity pass at its three further stages with the
-//!    partners and switching fixed;
+//!    partners and switching fixed; the control input (an extra velocity
+//!    per agent, [`Simulation::set_extra_velocity`]) is added at every stage;
 //! 4. every velocity is checked for NaN or infinity (the one chokepoint),
-//!    the observer sees the state, and the agents move.
+//!    the observer sees the state, stuck agents and the swarm radius are
+//!    recorded, and the agents move.
 //!
 //! Every quantity of an agent depends only on the state and on the
 //! counter-based random stream keyed by `(seed, agent, step)`, and
 //! reductions are exact (minima, counts) or in a fixed order, so results
 //! are bit-identical for any number of threads.
 
-use super::config::{Goal, Integrator, SimConfig};
+use super::config::{Integrator, SimConfig};
 use super::grid::NeighborGrid;
-use super::metrics::Metrics;
+use super::metrics::{Metrics, Recorder};
 use super::pass::{ChunkEvents, NO_PARTNER, Pass, Scratch};
 use super::rng::CounterRng;
+use super::world::World;
 use crate::error::SimError;
-use crate::flow::{FlowField, Obstacle, Sink};
+use crate::flow::{Field, FlowField};
 use crate::geometry::DiskIndex;
-use crate::swarm::{Connectivity, Repellent, SwarmLaws, switching};
+use crate::swarm::{Connectivity, switching};
 use num_complex::Complex64;
 use rayon::prelude::*;
-use std::collections::BTreeSet;
 use std::ops::ControlFlow;
 
 /// Agents per parallel task; fixed, so that chunked sums do not depend on
@@ -40,30 +44,6 @@ use std::ops::ControlFlow;
 /// 10^5 agents on 2 threads, against 0.6-1% with one chunk per task, whose
 /// overhead (a few hundred microseconds of work per task) is negligible.
 const CHUNK: usize = 512;
-
-/// Everything that acts on the agents.
-pub struct World<'a, F: FlowField + ?Sized> {
-    /// The flow.
-    pub flow: &'a F,
-    /// The obstacles (for line of sight, repellents, switching, collisions).
-    pub obstacles: &'a [Obstacle],
-    /// One repellent slot per obstacle.
-    pub repellents: &'a [Option<Repellent>],
-    /// The sinks (for capture).
-    pub sinks: &'a [Sink],
-    /// The swarm's laws; `None`: pure streamlines.
-    pub swarm: Option<SwarmLaws>,
-    /// A goal line.
-    pub goal: Option<Goal>,
-}
-
-impl<F: FlowField + ?Sized> Clone for World<'_, F> {
-    fn clone(&self) -> Self {
-        *self
-    }
-}
-
-impl<F: FlowField + ?Sized> Copy for World<'_, F> {}
 
 /// A state as observers see it.
 pub struct Frame<'s> {
@@ -89,7 +69,7 @@ pub trait Observer {
     /// Called at every state; `Break` stops the run after this state.
     fn observe(&mut self, frame: &Frame) -> ControlFlow<()>;
 
-    /// Asked once per step, before the state is observed: `true` makes
+    /// Asked once per step, before the state is evaluated: `true` makes
     /// this state the run's last (observed with `last` set and the
     /// velocity at the state, not that of a step; the run then stops as
     /// interrupted). For interrupts that must record the state they stop at.
@@ -113,13 +93,37 @@ impl<F: FnMut(&Frame) -> ControlFlow<()>> Observer for F {
     }
 }
 
+/// Two observers watching one run, the first first: the run stops when
+/// either asks.
+pub struct Both<A, B>(pub A, pub B);
+
+impl<A: Observer, B: Observer> Observer for Both<A, B> {
+    fn observe(&mut self, frame: &Frame) -> ControlFlow<()> {
+        let a = self.0.observe(frame);
+        let b = self.1.observe(frame);
+        if a.is_break() || b.is_break() {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    }
+
+    fn stop_requested(&mut self) -> bool {
+        // Both are asked (an interrupt flag may be read for its side).
+        let a = self.0.stop_requested();
+        let b = self.1.stop_requested();
+        a || b
+    }
+}
+
 /// Why a run ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum StopReason {
     /// All steps were taken.
     Completed,
-    /// An observer stopped it.
+    /// It was stopped before its end (an observer, or
+    /// [`Simulation::finish`] before the last step).
     Interrupted,
 }
 
@@ -136,11 +140,42 @@ pub struct Outcome {
     pub y: Vec<f64>,
 }
 
-/// A simulation, ready to run.
-pub struct Simulation<'a, F: FlowField + ?Sized> {
-    world: World<'a, F>,
+/// The events of one state, as [`Simulation::step`] returns them.
+#[derive(Debug, Clone, Default, PartialEq)]
+#[non_exhaustive]
+pub struct StepEvents {
+    /// The state's step index `n` (the step went from `t_n` to `t_{n+1}`).
+    pub step: u64,
+    /// `t_n`.
+    pub time: f64,
+    /// Agents inside a body at this state, in increasing order.
+    pub inside: Vec<usize>,
+    /// Those of `inside` that touched a body for the first time.
+    pub first_collisions: Vec<usize>,
+    /// Agents that arrived at this state (sink capture or goal line).
+    pub arrived: Vec<usize>,
+    /// The smallest clearance at this state (`None` without obstacles or agents).
+    pub min_clearance: Option<f64>,
+    /// The smallest distance between two agents at this state (`None` for
+    /// fewer than two).
+    pub min_agent_distance: Option<f64>,
+    /// Whether the swarm term was on (switching turns it off near obstacles).
+    pub swarm_on: bool,
+}
+
+/// A simulation: the world, the swarm's state and what the run has seen.
+///
+/// Step it ([`Simulation::step`]), read and set its state between steps
+/// ([`Simulation::positions`], [`Simulation::set_positions`],
+/// [`Simulation::set_extra_velocity`]), or run it to the end with
+/// observers ([`Simulation::run`]). Both give the same bits: `run` is a
+/// loop over the same phases.
+pub struct Simulation<F: FlowField + ?Sized = Field> {
+    world: World<F>,
     config: SimConfig,
     rng: CounterRng,
+    /// The current state's step index `n`.
+    step: u64,
     x: Vec<f64>,
     y: Vec<f64>,
     vx: Vec<f64>,
@@ -156,6 +191,15 @@ pub struct Simulation<'a, F: FlowField + ?Sized> {
     /// `min_k (index radius_k - body_k)`: below it the culled clearance is exact.
     clearance_exact_below: f64,
     rk: Option<Rk4Buffers>,
+    /// The control input: an extra velocity per agent.
+    extra: Option<(Vec<f64>, Vec<f64>)>,
+    recorder: Recorder,
+    /// The grid's search radius.
+    cell: f64,
+    /// Set once the run has ended (its last state evaluated and recorded).
+    ended: Option<Outcome>,
+    /// Set when a step failed: the state is not usable any more.
+    failed: Option<SimError>,
 }
 
 struct Rk4Buffers {
@@ -167,15 +211,21 @@ struct Rk4Buffers {
     ky: Vec<f64>,
 }
 
-impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
+/// What a side evaluation ([`Simulation::metrics`]) puts back.
+struct Saved {
+    recorder: Recorder,
+    vx: Vec<f64>,
+    vy: Vec<f64>,
+    frozen: Vec<bool>,
+}
+
+impl<F: FlowField + ?Sized> Simulation<F> {
     /// A simulation of `world` from `starts`.
-    pub fn new(world: World<'a, F>, config: SimConfig, starts: &[Complex64]) -> Result<Self, SimError> {
+    pub fn new(world: World<F>, config: SimConfig, starts: &[Complex64]) -> Result<Self, SimError> {
         if !(config.dt > 0.0 && config.dt.is_finite()) {
             return Err(SimError::InvalidConfig(format!("dt must be > 0 and finite, got {}", config.dt)));
         }
-        if world.repellents.len() != world.obstacles.len() {
-            return Err(SimError::InvalidConfig("one repellent slot per obstacle is needed".into()));
-        }
+        world.validate()?;
         if config.record_every == 0 {
             return Err(SimError::InvalidConfig("record_every must be at least 1".into()));
         }
@@ -184,6 +234,13 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
                 return Err(SimError::InvalidConfig(format!("agent {i} starts at a non-finite position")));
             }
         }
+        if starts.len() >= NO_PARTNER as usize {
+            return Err(SimError::InvalidConfig(format!(
+                "{} agents: at most {} fit",
+                starts.len(),
+                NO_PARTNER - 1
+            )));
+        }
         let n = starts.len();
         let range = world.swarm.map_or(f64::INFINITY, |s| s.sensor_range);
         let los = world.swarm.is_some_and(|s| !matches!(s.connectivity, Connectivity::All));
@@ -191,7 +248,7 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
         let radii: Vec<(Complex64, f64)> = world
             .obstacles
             .iter()
-            .zip(world.repellents)
+            .zip(&world.repellents)
             .map(|(o, r)| {
                 let mut reach = o.radius * 1.5;
                 if let Some(r) = r {
@@ -219,10 +276,18 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
             kx: vec![0.0; n],
             ky: vec![0.0; n],
         });
+        // The grid's search radius: the sensor range (or the collision
+        // distance if larger); without a swarm, one chosen from the density.
+        let cell = match world.swarm {
+            Some(s) => s.sensor_range.max(2.0 * config.agent_radius),
+            None if config.agent_radius > 0.0 => 2.0 * config.agent_radius,
+            None => f64::NAN,
+        };
         Ok(Simulation {
             world,
             rng: CounterRng::new(config.seed),
             config,
+            step: 0,
             x: starts.iter().map(|z| z.re).collect(),
             y: starts.iter().map(|z| z.im).collect(),
             vx: vec![0.0; n],
@@ -236,244 +301,465 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
             obstacle_index,
             clearance_exact_below,
             rk,
+            extra: None,
+            recorder: Recorder::new(n),
+            cell,
+            ended: None,
+            failed: None,
         })
     }
 
-    /// The grid's search radius: the sensor range (or the collision
-    /// distance if larger); without a swarm, one chosen from the density.
-    fn grid_cell(&self) -> f64 {
-        match self.world.swarm {
-            Some(s) => s.sensor_range.max(2.0 * self.config.agent_radius),
-            None if self.config.agent_radius > 0.0 => 2.0 * self.config.agent_radius,
-            None => f64::NAN,
-        }
+    /// The world.
+    pub fn world(&self) -> &World<F> {
+        &self.world
     }
 
-    /// Runs to the end (or until an observer stops it).
-    pub fn run(mut self, observer: &mut dyn Observer) -> Result<Outcome, SimError> {
+    /// The run's numbers.
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// The number of agents.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// Whether there are no agents.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// The current state's step index `n`.
+    pub fn step_index(&self) -> u64 {
+        self.step
+    }
+
+    /// The current state's time `t_n = n dt`.
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.config.dt
+    }
+
+    /// Whether the run is over: every step taken, or ended by
+    /// [`Simulation::run`] or [`Simulation::finish`]. A finished
+    /// simulation takes no more steps.
+    pub fn is_finished(&self) -> bool {
+        self.ended.is_some() || self.step >= self.config.steps
+    }
+
+    /// The positions `(x, y)` of the current state, in agent order.
+    pub fn positions(&self) -> (&[f64], &[f64]) {
+        (&self.x, &self.y)
+    }
+
+    /// The velocities `(vx, vy)` of the last evaluation: after
+    /// [`Simulation::step`], the velocity that step moved with (eq. 12 plus
+    /// the extra velocity; RK4's average); zero before the first step;
+    /// after the run's end, the velocity at its last state.
+    pub fn velocities(&self) -> (&[f64], &[f64]) {
+        (&self.vx, &self.vy)
+    }
+
+    /// Which agents are frozen (captured by a sink: velocity 0 from then on).
+    pub fn frozen(&self) -> &[bool] {
+        &self.frozen
+    }
+
+    /// The step at which each agent arrived (sink capture or goal line),
+    /// `None` for those that have not.
+    pub fn arrival_steps(&self) -> &[Option<u64>] {
+        &self.recorder.arrival
+    }
+
+    /// Whether each agent has been inside a body at some state so far.
+    pub fn collided(&self) -> Vec<bool> {
+        self.recorder.collided_first.iter().map(Option::is_some).collect()
+    }
+
+    /// The random stream of the run (keyed by seed, agent and step).
+    pub fn rng(&self) -> &CounterRng {
+        &self.rng
+    }
+
+    /// Moves the agents to `(x, y)` (agent order, finite) before the next
+    /// step. The path lengths count only the steps' own moves.
+    pub fn set_positions(&mut self, x: &[f64], y: &[f64]) -> Result<(), SimError> {
+        self.check_lengths("positions", x.len(), y.len())?;
+        check_finite_input("position", x, y)?;
+        self.x.copy_from_slice(x);
+        self.y.copy_from_slice(y);
+        Ok(())
+    }
+
+    /// Freezes an agent (velocity 0 from then on, as a captured one) or
+    /// frees it.
+    pub fn set_frozen(&mut self, agent: usize, frozen: bool) -> Result<(), SimError> {
         let n = self.x.len();
-        let cfg = self.config;
-        let s_total = cfg.steps;
-        let mut collided_first: Vec<Option<(u64, f64, f64)>> = vec![None; n];
-        let mut pair_set: BTreeSet<(u32, u32)> = BTreeSet::new();
-        let mut min_clearance = f64::INFINITY;
-        let mut min_pair = f64::INFINITY;
-        let mut arrival: Vec<Option<u64>> = vec![None; n];
-        let mut slow_since: Vec<Option<u64>> = vec![None; n];
-        let mut path = vec![0.0f64; n];
-        let mut max_radius: f64 = 0.0;
-        let mut final_radius = 0.0;
-        let mut last_step = 0;
-        let mut stop = StopReason::Completed;
-        let cell = self.grid_cell();
-        for step in 0..=s_total {
-            let t = step as f64 * cfg.dt;
-            last_step = step;
-            // 1. Arrivals.
-            let arriving = self.world.goal.is_some() || self.world.sinks.iter().any(|s| s.capture > 0.0);
-            if arriving {
-                // Agent by agent, in parallel.
-                let (world, xs, ys) = (&self.world, &self.x, &self.y);
-                self.frozen
-                    .par_chunks_mut(CHUNK)
-                    .zip(arrival.par_chunks_mut(CHUNK))
-                    .enumerate()
-                    .for_each(|(c, (frozen, arrival))| {
-                        for k in 0..frozen.len() {
-                            if arrival[k].is_some() && (frozen[k] || world.goal.is_none()) {
-                                continue;
-                            }
-                            let i = c * CHUNK + k;
-                            let z = Complex64::new(xs[i], ys[i]);
-                            if world.sinks.iter().any(|s| s.captures(z)) {
-                                frozen[k] = true;
-                                arrival[k].get_or_insert(step);
-                            } else if world.goal.is_some_and(|g| g.reached(z)) {
-                                arrival[k].get_or_insert(step);
-                            }
-                        }
-                    });
-            }
-            // Agents freeze only here: one look for the whole step.
-            let any_frozen = self.frozen.contains(&true);
-            let swarm_on = match self.world.swarm.and_then(|s| s.switching) {
-                Some(d) => !switching::any_near(&self.x, &self.y, self.world.obstacles, d),
-                None => true,
-            };
-            // 2. Grid and the velocity pass with events.
-            self.grid.build(&self.x, &self.y, cell);
-            let events = {
-                let pass = Pass {
-                    world: &self.world,
-                    t,
-                    x: &self.x,
-                    y: &self.y,
-                    frozen: &self.frozen,
-                    any_frozen,
-                    grid: &self.grid,
-                    index: &self.obstacle_index,
-                    swarm_on,
-                    agent_radius: cfg.agent_radius,
-                };
-                let rng = &self.rng;
-                let random = self.world.swarm.is_some_and(|s| s.connectivity == Connectivity::Random);
-                let order = self.grid.order();
-                // Agents in cell order: neighbours and obstacles stay in cache.
-                let chunks: Vec<ChunkEvents> = self
-                    .svx
-                    .par_chunks_mut(CHUNK)
-                    .zip(self.svy.par_chunks_mut(CHUNK))
-                    .zip(self.spartner.par_chunks_mut(CHUNK))
-                    .enumerate()
-                    .with_max_len(1)
-                    .map(|(c, ((vx, vy), partner))| {
-                        let mut ev = ChunkEvents::new();
-                        Scratch::with(|scratch| {
-                            for k in 0..vx.len() {
-                                let slot = c * CHUNK + k;
-                                let draw = random.then(|| rng.partner_draw(order[slot] as usize, step));
-                                partner[k] = NO_PARTNER;
-                                let v = pass.agent(slot, draw, &mut partner[k], scratch, Some(&mut ev));
-                                vx[k] = v.re;
-                                vy[k] = v.im;
-                            }
-                        });
-                        ev
-                    })
-                    .collect();
-                let (svx, svy, spartner) = (&self.svx, &self.svy, &self.spartner);
-                gather(self.grid.slots(), &mut self.vx, svx);
-                gather(self.grid.slots(), &mut self.vy, svy);
-                if random {
-                    gather(self.grid.slots(), &mut self.partner, spartner);
-                }
-                chunks
-            };
-            let mut state_clear = f64::INFINITY;
-            let mut state_pair = f64::INFINITY;
-            for ev in &events {
-                state_clear = state_clear.min(ev.min_clearance);
-                state_pair = state_pair.min(ev.min_pair);
-                for &i in &ev.inside {
-                    let i = i as usize;
-                    if collided_first[i].is_none() {
-                        collided_first[i] = Some((step, self.x[i], self.y[i]));
+        let slot = self
+            .frozen
+            .get_mut(agent)
+            .ok_or_else(|| SimError::InvalidConfig(format!("agent {agent}: there are {n} agents")))?;
+        *slot = frozen;
+        Ok(())
+    }
+
+    /// The control input: an extra velocity `(ux, uy)` for each agent,
+    /// added to eq. 12 at every evaluation until it is changed (`None`
+    /// removes it). It is part of the right-hand side, so RK4 adds it at
+    /// each stage; frozen agents ignore it. Values must be finite.
+    pub fn set_extra_velocity(&mut self, extra: Option<(&[f64], &[f64])>) -> Result<(), SimError> {
+        match extra {
+            None => self.extra = None,
+            Some((ux, uy)) => {
+                self.check_lengths("extra velocities", ux.len(), uy.len())?;
+                check_finite_input("extra velocity", ux, uy)?;
+                match &mut self.extra {
+                    Some((a, b)) => {
+                        a.copy_from_slice(ux);
+                        b.copy_from_slice(uy);
                     }
+                    None => self.extra = Some((ux.to_vec(), uy.to_vec())),
                 }
-                pair_set.extend(ev.pairs.iter().copied());
             }
-            drop(events);
-            if !self.world.obstacles.is_empty() && !(state_clear <= self.clearance_exact_below) {
-                state_clear = self.full_clearance();
-            }
-            if n > 1 && !(state_pair <= self.grid.search_radius()) {
-                state_pair = self.full_min_pair();
-            }
-            min_clearance = min_clearance.min(state_clear);
-            min_pair = min_pair.min(state_pair);
-            // 3. RK4 stages.
-            let stop_now = step < s_total && observer.stop_requested();
-            if step < s_total && !stop_now && self.rk.is_some() {
-                self.rk4_stages(t, swarm_on, any_frozen, cell, step)?;
-            }
-            // 4. The chokepoint.
-            self.check_finite(step, t)?;
-            let last = step == s_total || stop_now;
-            let flow = observer.observe(&Frame {
-                step,
-                time: t,
-                last,
-                x: &self.x,
-                y: &self.y,
-                vx: &self.vx,
-                vy: &self.vy,
-            });
-            // Stuck tracking and swarm radius. Squares where they cannot
-            // underflow or overflow; `hypot` past that.
-            let s = cfg.stuck_speed;
-            let squares = (1e-150..=1e150).contains(&s);
-            slow_since
-                .par_chunks_mut(CHUNK)
-                .zip(self.vx.par_chunks(CHUNK))
-                .zip(self.vy.par_chunks(CHUNK))
-                .for_each(|((slow, vx), vy)| {
-                    for k in 0..slow.len() {
-                        let slow_now = if squares {
-                            vx[k] * vx[k] + vy[k] * vy[k] < s * s
-                        } else {
-                            vx[k].hypot(vy[k]) < s
-                        };
-                        if slow_now {
-                            slow[k].get_or_insert(step);
-                        } else {
-                            slow[k] = None;
-                        }
-                    }
-                });
-            let radius = self.swarm_radius();
-            max_radius = max_radius.max(radius);
-            final_radius = radius;
+        }
+        Ok(())
+    }
+
+    /// The extra velocity in force, if any.
+    pub fn extra_velocity(&self) -> Option<(&[f64], &[f64])> {
+        self.extra.as_ref().map(|(a, b)| (&a[..], &b[..]))
+    }
+
+    fn check_lengths(&self, what: &str, a: usize, b: usize) -> Result<(), SimError> {
+        let n = self.x.len();
+        if a != n || b != n {
+            return Err(SimError::InvalidConfig(format!("{what}: {a} and {b} values for {n} agents")));
+        }
+        Ok(())
+    }
+
+    /// Whether another step can be taken.
+    fn check_open(&self) -> Result<(), SimError> {
+        if let Some(e) = &self.failed {
+            return Err(e.clone());
+        }
+        if self.ended.is_some() || self.step >= self.config.steps {
+            return Err(SimError::Finished { step: self.step });
+        }
+        Ok(())
+    }
+
+    /// One step from the current state `t_n` to `t_{n+1}`: the state's
+    /// events are recorded (and returned), its velocities computed, and
+    /// the agents moved. Fails at the run's end ([`SimError::Finished`])
+    /// and on a non-finite velocity, after which the simulation takes no
+    /// more steps.
+    pub fn step(&mut self) -> Result<StepEvents, SimError> {
+        self.check_open()?;
+        let events = self.evaluate(true).inspect_err(|e| self.failed = Some(e.clone()))?;
+        self.settle();
+        self.advance();
+        Ok(events)
+    }
+
+    /// Runs from the current state to the end, or until an observer stops
+    /// it, then evaluates the last state (observed with `last` set) and
+    /// returns the outcome; the simulation is then finished.
+    pub fn run(&mut self, observer: &mut dyn Observer) -> Result<Outcome, SimError> {
+        if let Some(e) = &self.failed {
+            return Err(e.clone());
+        }
+        if self.ended.is_some() {
+            return Err(SimError::Finished { step: self.step });
+        }
+        let total = self.config.steps;
+        let stop = loop {
+            let last = self.step >= total;
+            let stop_now = !last && observer.stop_requested();
+            self.evaluate(!last && !stop_now).inspect_err(|e| self.failed = Some(e.clone()))?;
+            let flow = observer.observe(&self.frame(last || stop_now));
+            self.settle();
             if stop_now || (flow.is_break() && !last) {
-                stop = StopReason::Interrupted;
-                break;
+                break StopReason::Interrupted;
             }
             if last {
-                break;
+                break StopReason::Completed;
             }
-            let dt = cfg.dt;
-            self.x
+            self.advance();
+        };
+        Ok(self.end(stop))
+    }
+
+    /// Ends the run at the current state: evaluates it as the last
+    /// (events, the velocity at it), and returns the outcome (complete
+    /// when every step was taken). Called again, the same outcome.
+    pub fn finish(&mut self) -> Result<Outcome, SimError> {
+        if let Some(o) = &self.ended {
+            return Ok(o.clone());
+        }
+        if let Some(e) = &self.failed {
+            return Err(e.clone());
+        }
+        self.evaluate(false).inspect_err(|e| self.failed = Some(e.clone()))?;
+        self.settle();
+        let stop = if self.step >= self.config.steps {
+            StopReason::Completed
+        } else {
+            StopReason::Interrupted
+        };
+        Ok(self.end(stop))
+    }
+
+    /// The metrics of the run so far, the current state taken as its last
+    /// (as an interrupted run's: `complete` once every step was taken). The
+    /// simulation is left as it was: stepping goes on from the same state.
+    pub fn metrics(&mut self) -> Result<Metrics, SimError> {
+        if let Some(o) = &self.ended {
+            return Ok(o.metrics.clone());
+        }
+        if let Some(e) = &self.failed {
+            return Err(e.clone());
+        }
+        let saved = Saved {
+            recorder: self.recorder.clone(),
+            vx: self.vx.clone(),
+            vy: self.vy.clone(),
+            frozen: self.frozen.clone(),
+        };
+        let result = self.evaluate(false).map(|_| {
+            self.settle();
+            let complete = self.step >= self.config.steps;
+            let components = self.components();
+            self.recorder_metrics(complete, components)
+        });
+        self.recorder = saved.recorder;
+        self.vx = saved.vx;
+        self.vy = saved.vy;
+        self.frozen = saved.frozen;
+        result
+    }
+
+    /// The current state as observers see it.
+    fn frame(&self, last: bool) -> Frame<'_> {
+        Frame {
+            step: self.step,
+            time: self.time(),
+            last,
+            x: &self.x,
+            y: &self.y,
+            vx: &self.vx,
+            vy: &self.vy,
+        }
+    }
+
+    fn recorder_metrics(&self, complete: bool, components: usize) -> Metrics {
+        let cfg = &self.config;
+        self.recorder
+            .metrics(cfg.dt, cfg.stuck_window, !self.world.obstacles.is_empty(), complete, components)
+    }
+
+    /// The end of the run: its metrics, kept.
+    fn end(&mut self, stop: StopReason) -> Outcome {
+        let components = self.components();
+        let outcome = Outcome {
+            stop,
+            metrics: self.recorder_metrics(stop == StopReason::Completed, components),
+            x: self.x.clone(),
+            y: self.y.clone(),
+        };
+        self.ended = Some(outcome.clone());
+        outcome
+    }
+
+    /// Phases 1-4 at the current state, up to the chokepoint: arrivals,
+    /// switching, the velocity pass with the state's events (recorded),
+    /// the control input, RK4's stages when `take_step`, the NaN check.
+    fn evaluate(&mut self, take_step: bool) -> Result<StepEvents, SimError> {
+        let n = self.x.len();
+        let cfg = self.config;
+        let step = self.step;
+        let t = step as f64 * cfg.dt;
+        self.recorder.last_step = step;
+        // 1. Arrivals.
+        let arriving = self.world.goal.is_some() || self.world.sinks.iter().any(|s| s.capture > 0.0);
+        let mut arrived = Vec::new();
+        if arriving {
+            // Agent by agent, in parallel.
+            let (world, xs, ys) = (&self.world, &self.x, &self.y);
+            self.frozen
                 .par_chunks_mut(CHUNK)
-                .zip(self.y.par_chunks_mut(CHUNK))
-                .zip(path.par_chunks_mut(CHUNK))
-                .zip(self.vx.par_chunks(CHUNK).zip(self.vy.par_chunks(CHUNK)))
-                .for_each(|(((x, y), path), (vx, vy))| {
-                    for k in 0..x.len() {
-                        let (dx, dy) = (dt * vx[k], dt * vy[k]);
-                        x[k] += dx;
-                        y[k] += dy;
-                        path[k] += (dx * dx + dy * dy).sqrt();
+                .zip(self.recorder.arrival.par_chunks_mut(CHUNK))
+                .enumerate()
+                .for_each(|(c, (frozen, arrival))| {
+                    for k in 0..frozen.len() {
+                        if arrival[k].is_some() && (frozen[k] || world.goal.is_none()) {
+                            continue;
+                        }
+                        let i = c * CHUNK + k;
+                        let z = Complex64::new(xs[i], ys[i]);
+                        if world.sinks.iter().any(|s| s.captures(z)) {
+                            frozen[k] = true;
+                            arrival[k].get_or_insert(step);
+                        } else if world.goal.is_some_and(|g| g.reached(z)) {
+                            arrival[k].get_or_insert(step);
+                        }
                     }
                 });
+            arrived = (0..n).filter(|&i| self.recorder.arrival[i] == Some(step)).collect();
         }
-        let final_components = self.components();
-        let agents_collided: Vec<usize> = (0..n).filter(|&i| collided_first[i].is_some()).collect();
-        let first_collisions = agents_collided
-            .iter()
-            .map(|&i| {
-                let (s, x, y) = collided_first[i].unwrap();
-                (i, s, x, y)
-            })
-            .collect();
-        let arrived_times: Vec<f64> = arrival.iter().flatten().map(|&s| s as f64 * cfg.dt).collect();
-        let w = cfg.stuck_window;
-        let stuck_agents = (0..n)
-            .filter(|&i| arrival[i].is_none() && last_step >= w && slow_since[i].is_some_and(|s| s <= last_step - w))
-            .collect();
-        let metrics = Metrics {
-            agents: n,
-            steps: last_step,
-            time: last_step as f64 * cfg.dt,
-            complete: stop == StopReason::Completed,
-            agents_collided,
-            agent_agent_collisions: pair_set.len(),
-            min_clearance: (!self.world.obstacles.is_empty() && n > 0).then_some(min_clearance),
-            min_agent_distance: (n > 1).then_some(min_pair),
-            arrived: arrived_times.len(),
-            arrival_time_mean: (!arrived_times.is_empty()).then(|| arrived_times.iter().sum::<f64>() / arrived_times.len() as f64),
-            stuck_agents,
-            max_swarm_radius: max_radius,
-            final_swarm_radius: final_radius,
-            final_components,
-            path_length_mean: if n == 0 { 0.0 } else { path.iter().sum::<f64>() / n as f64 },
-            first_collisions,
-            arrival_steps: arrival,
+        // Agents freeze only here: one look for the whole step.
+        let any_frozen = self.frozen.contains(&true);
+        let swarm_on = match self.world.swarm.and_then(|s| s.switching) {
+            Some(d) => !switching::any_near(&self.x, &self.y, &self.world.obstacles, d),
+            None => true,
         };
-        Ok(Outcome {
-            stop,
-            metrics,
-            x: self.x,
-            y: self.y,
+        // 2. Grid and the velocity pass with events.
+        self.grid.build(&self.x, &self.y, self.cell);
+        let events = {
+            let pass = Pass {
+                world: &self.world,
+                t,
+                x: &self.x,
+                y: &self.y,
+                frozen: &self.frozen,
+                any_frozen,
+                grid: &self.grid,
+                index: &self.obstacle_index,
+                swarm_on,
+                agent_radius: cfg.agent_radius,
+            };
+            let rng = &self.rng;
+            let random = self.world.swarm.is_some_and(|s| s.connectivity == Connectivity::Random);
+            let order = self.grid.order();
+            // Agents in cell order: neighbours and obstacles stay in cache.
+            let chunks: Vec<ChunkEvents> = self
+                .svx
+                .par_chunks_mut(CHUNK)
+                .zip(self.svy.par_chunks_mut(CHUNK))
+                .zip(self.spartner.par_chunks_mut(CHUNK))
+                .enumerate()
+                .with_max_len(1)
+                .map(|(c, ((vx, vy), partner))| {
+                    let mut ev = ChunkEvents::new();
+                    Scratch::with(|scratch| {
+                        for k in 0..vx.len() {
+                            let slot = c * CHUNK + k;
+                            let draw = random.then(|| rng.partner_draw(order[slot] as usize, step));
+                            partner[k] = NO_PARTNER;
+                            let v = pass.agent(slot, draw, &mut partner[k], scratch, Some(&mut ev));
+                            vx[k] = v.re;
+                            vy[k] = v.im;
+                        }
+                    });
+                    ev
+                })
+                .collect();
+            let (svx, svy, spartner) = (&self.svx, &self.svy, &self.spartner);
+            gather(self.grid.slots(), &mut self.vx, svx);
+            gather(self.grid.slots(), &mut self.vy, svy);
+            if random {
+                gather(self.grid.slots(), &mut self.partner, spartner);
+            }
+            chunks
+        };
+        let rec = &mut self.recorder;
+        let mut state_clear = f64::INFINITY;
+        let mut state_pair = f64::INFINITY;
+        let mut inside = Vec::new();
+        let mut first_collisions = Vec::new();
+        for ev in &events {
+            state_clear = state_clear.min(ev.min_clearance);
+            state_pair = state_pair.min(ev.min_pair);
+            for &i in &ev.inside {
+                let i = i as usize;
+                inside.push(i);
+                if rec.collided_first[i].is_none() {
+                    rec.collided_first[i] = Some((step, self.x[i], self.y[i]));
+                    first_collisions.push(i);
+                }
+            }
+            rec.pair_set.extend(ev.pairs.iter().copied());
+        }
+        drop(events);
+        inside.sort_unstable();
+        first_collisions.sort_unstable();
+        if !self.world.obstacles.is_empty() && !(state_clear <= self.clearance_exact_below) {
+            state_clear = self.full_clearance();
+        }
+        if n > 1 && !(state_pair <= self.grid.search_radius()) {
+            state_pair = self.full_min_pair();
+        }
+        let rec = &mut self.recorder;
+        rec.min_clearance = rec.min_clearance.min(state_clear);
+        rec.min_pair = rec.min_pair.min(state_pair);
+        // The control input, part of the velocity at the state.
+        if let Some((ux, uy)) = &self.extra {
+            add_extra(&mut self.vx, &mut self.vy, ux, uy, &self.frozen);
+        }
+        // 3. RK4 stages.
+        if take_step && self.rk.is_some() {
+            self.rk4_stages(t, swarm_on, any_frozen, self.cell, step)?;
+        }
+        // 4. The chokepoint.
+        self.check_finite(step, t)?;
+        Ok(StepEvents {
+            step,
+            time: t,
+            inside,
+            first_collisions,
+            arrived,
+            min_clearance: (!self.world.obstacles.is_empty() && n > 0).then_some(state_clear),
+            min_agent_distance: (n > 1).then_some(state_pair),
+            swarm_on,
         })
+    }
+
+    /// After the state is observed: stuck tracking and the swarm radius.
+    fn settle(&mut self) {
+        let step = self.step;
+        // Squares where they cannot underflow or overflow; `hypot` past that.
+        let s = self.config.stuck_speed;
+        let squares = (1e-150..=1e150).contains(&s);
+        self.recorder
+            .slow_since
+            .par_chunks_mut(CHUNK)
+            .zip(self.vx.par_chunks(CHUNK))
+            .zip(self.vy.par_chunks(CHUNK))
+            .for_each(|((slow, vx), vy)| {
+                for k in 0..slow.len() {
+                    let slow_now = if squares {
+                        vx[k] * vx[k] + vy[k] * vy[k] < s * s
+                    } else {
+                        vx[k].hypot(vy[k]) < s
+                    };
+                    if slow_now {
+                        slow[k].get_or_insert(step);
+                    } else {
+                        slow[k] = None;
+                    }
+                }
+            });
+        let radius = self.swarm_radius();
+        self.recorder.max_radius = self.recorder.max_radius.max(radius);
+        self.recorder.final_radius = radius;
+    }
+
+    /// The move: `x += dt v`, and the path lengths.
+    fn advance(&mut self) {
+        let dt = self.config.dt;
+        self.x
+            .par_chunks_mut(CHUNK)
+            .zip(self.y.par_chunks_mut(CHUNK))
+            .zip(self.recorder.path.par_chunks_mut(CHUNK))
+            .zip(self.vx.par_chunks(CHUNK).zip(self.vy.par_chunks(CHUNK)))
+            .for_each(|(((x, y), path), (vx, vy))| {
+                for k in 0..x.len() {
+                    let (dx, dy) = (dt * vx[k], dt * vy[k]);
+                    x[k] += dx;
+                    y[k] += dy;
+                    path[k] += (dx * dx + dy * dy).sqrt();
+                }
+            });
+        self.step += 1;
     }
 
     fn rk4_stages(&mut self, t: f64, swarm_on: bool, any_frozen: bool, cell: f64, step: u64) -> Result<(), SimError> {
@@ -531,6 +817,9 @@ impl<'a, F: FlowField + ?Sized> Simulation<'a, F> {
                 });
             gather(self.grid.slots(), &mut rk.kx, &self.svx);
             gather(self.grid.slots(), &mut rk.ky, &self.svy);
+            if let Some((ux, uy)) = &self.extra {
+                add_extra(&mut rk.kx, &mut rk.ky, ux, uy, &self.frozen);
+            }
             if let Some(i) = first_non_finite(&[&rk.kx, &rk.ky]) {
                 self.rk = Some(rk);
                 return Err(self.non_finite(i, step, t, stage + 2));
@@ -672,4 +961,31 @@ fn gather<T: Copy + Send + Sync>(slot: &[u32], out: &mut [T], from: &[T]) {
             *o = from[k as usize];
         }
     });
+}
+
+/// `v += u` for every agent that is not frozen, in parallel.
+fn add_extra(vx: &mut [f64], vy: &mut [f64], ux: &[f64], uy: &[f64], frozen: &[bool]) {
+    vx.par_chunks_mut(CHUNK)
+        .zip(vy.par_chunks_mut(CHUNK))
+        .zip(ux.par_chunks(CHUNK).zip(uy.par_chunks(CHUNK)))
+        .zip(frozen.par_chunks(CHUNK))
+        .for_each(|(((vx, vy), (ux, uy)), frozen)| {
+            for k in 0..vx.len() {
+                if !frozen[k] {
+                    vx[k] += ux[k];
+                    vy[k] += uy[k];
+                }
+            }
+        });
+}
+
+/// Refuses a non-finite value of a user's input, naming the agent.
+fn check_finite_input(what: &str, x: &[f64], y: &[f64]) -> Result<(), SimError> {
+    match x.iter().zip(y).position(|(a, b)| !(a.is_finite() && b.is_finite())) {
+        Some(i) => Err(SimError::InvalidConfig(format!(
+            "agent {i}: {what} ({}, {}) is not finite",
+            x[i], y[i]
+        ))),
+        None => Ok(()),
+    }
 }

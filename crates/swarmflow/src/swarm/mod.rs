@@ -6,8 +6,10 @@
 //! [`neighbors::in_front`] (the paper's Fig. 5 assumption),
 //! [`line_of_sight::blocked`] (connectivity testing),
 //! [`random_partner::choose`] (paper eq. 13),
-//! [`Repellent::push`] (paper eq. 12), [`switching::any_near`] (Fig. 8).
+//! [`Repellent::push`] (paper eq. 12), [`switching::any_near`] (Fig. 8),
+//! and [`agent_velocity`]: all of eq. 12 for one agent from its own sensing.
 
+pub mod agent;
 pub mod interaction;
 pub mod line_of_sight;
 pub mod neighbors;
@@ -15,6 +17,7 @@ pub mod random_partner;
 pub mod repellent;
 pub mod switching;
 
+pub use agent::{AgentVelocity, Sensing, agent_velocity};
 pub use interaction::Interaction;
 pub use repellent::Repellent;
 
