@@ -17,7 +17,7 @@ pub mod random_partner;
 pub mod repellent;
 pub mod switching;
 
-pub use agent::{AgentVelocity, Sensing, agent_velocity};
+pub use agent::{AgentVelocity, Sensing, agent_velocity, visible_neighbors};
 pub use interaction::Interaction;
 pub use repellent::Repellent;
 

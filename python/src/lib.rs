@@ -1,0 +1,727 @@
+//! The native core of the `swarmflow` Python package: scenarios, fields
+//! and simulations of the Rust core, with NumPy arrays in and out.
+//!
+//! Every number comes from the same code as the command-line tool's
+//! (`swarmflow probe`, `stagnation`, `run`): the scenario crate parses and
+//! builds, the core steps. The GIL is released while anything long runs
+//! (the exact solve, steps, stagnation searches).
+
+use numpy::ndarray::{Array1, Array2, Array3};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2, PyReadwriteArray2, PyUntypedArrayMethods};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::ops::ControlFlow;
+use std::sync::{Arc, OnceLock};
+use std::time::Instant;
+use swarmflow::Complex64;
+use swarmflow::flow::{Field, stagnation};
+use swarmflow::geometry::Region;
+use swarmflow::sim::{Frame, Metrics, Simulation};
+use swarmflow::swarm::{Sensing, visible_neighbors};
+use swarmflow_scenario::{Scenario, ScenarioError as RustScenarioError};
+
+create_exception!(
+    _core,
+    ScenarioError,
+    PyValueError,
+    "A scenario that cannot be read, parsed, validated or built; the message is the command-line tool's (file, line, key)."
+);
+create_exception!(
+    _core,
+    SimulationError,
+    PyRuntimeError,
+    "A failure while simulating (a velocity that blew up, a finished run stepped again)."
+);
+
+fn scenario_error(e: RustScenarioError) -> PyErr {
+    ScenarioError::new_err(e.to_string())
+}
+
+fn sim_error(source: &str, e: swarmflow::SimError) -> PyErr {
+    SimulationError::new_err(format!("{source}: {e}"))
+}
+
+/// `(N, 2)` float64 points as complex numbers.
+fn points_of(points: &PyReadonlyArray2<f64>) -> PyResult<Vec<Complex64>> {
+    let shape = points.shape();
+    if shape.len() != 2 || shape[1] != 2 {
+        return Err(PyValueError::new_err(format!(
+            "points: expected an (N, 2) array, got shape {shape:?}"
+        )));
+    }
+    let a = points.as_array();
+    Ok(a.rows().into_iter().map(|r| Complex64::new(r[0], r[1])).collect())
+}
+
+fn array_n2(z: impl ExactSizeIterator<Item = (f64, f64)>) -> Array2<f64> {
+    let n = z.len();
+    let mut flat = Vec::with_capacity(2 * n);
+    for (x, y) in z {
+        flat.push(x);
+        flat.push(y);
+    }
+    Array2::from_shape_vec((n, 2), flat).expect("two columns")
+}
+
+/// `json.loads(text)`.
+fn json_to_py<'py>(py: Python<'py>, value: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
+    let text = serde_json::to_string(value).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    py.import("json")?.call_method1("loads", (text,))
+}
+
+/// A scenario (SCENARIO.md): read from a file or a built-in name, or from
+/// TOML text, with `--set`-style overrides applied before validation.
+#[pyclass(module = "swarmflow._core", name = "Scenario", frozen)]
+struct PyScenario {
+    scenario: Scenario,
+    /// Where it came from: (text, file name) or a path to load again.
+    origin: Origin,
+    overrides: Vec<String>,
+    field: OnceLock<Arc<Field>>,
+}
+
+#[derive(Clone)]
+enum Origin {
+    Path(String),
+    Text { text: String, name: String },
+}
+
+impl PyScenario {
+    fn build(origin: Origin, overrides: Vec<String>) -> PyResult<Self> {
+        let scenario = match &origin {
+            Origin::Path(p) => swarmflow_scenario::load(p, &overrides),
+            Origin::Text { text, name } => swarmflow_scenario::parse(text, name, &overrides),
+        }
+        .map_err(scenario_error)?;
+        Ok(PyScenario {
+            scenario,
+            origin,
+            overrides,
+            field: OnceLock::new(),
+        })
+    }
+
+    /// The built field, once (the exact solve runs without the GIL).
+    fn field_arc(&self, py: Python<'_>) -> PyResult<Arc<Field>> {
+        if let Some(f) = self.field.get() {
+            return Ok(Arc::clone(f));
+        }
+        let built = py.detach(|| self.scenario.field()).map_err(scenario_error)?;
+        Ok(Arc::clone(self.field.get_or_init(|| Arc::new(built))))
+    }
+}
+
+#[pymethods]
+impl PyScenario {
+    /// Reads a scenario file, or a built-in scenario by name
+    /// (`"paper/fig10"`) when no such file exists; `set` holds
+    /// `KEY=VALUE` overrides (dotted keys, as `--set` takes them).
+    #[staticmethod]
+    #[pyo3(signature = (path_or_builtin, set=None))]
+    fn load(path_or_builtin: &str, set: Option<Vec<String>>) -> PyResult<Self> {
+        PyScenario::build(Origin::Path(path_or_builtin.to_string()), set.unwrap_or_default())
+    }
+
+    /// Parses scenario TOML text; `name` stands for the file in errors.
+    #[staticmethod]
+    #[pyo3(signature = (text, set=None, name="<string>"))]
+    fn from_toml(text: &str, set: Option<Vec<String>>, name: &str) -> PyResult<Self> {
+        PyScenario::build(
+            Origin::Text {
+                text: text.to_string(),
+                name: name.to_string(),
+            },
+            set.unwrap_or_default(),
+        )
+    }
+
+    /// The same scenario with more overrides (applied after this one's).
+    fn with_set(&self, set: Vec<String>) -> PyResult<Self> {
+        let mut all = self.overrides.clone();
+        all.extend(set);
+        PyScenario::build(self.origin.clone(), all)
+    }
+
+    /// The scenario's `name`.
+    #[getter]
+    fn name(&self) -> &str {
+        &self.scenario.name
+    }
+
+    /// The file (or built-in name) it was read from.
+    #[getter]
+    fn source(&self) -> &str {
+        &self.scenario.source
+    }
+
+    /// The overrides applied.
+    #[getter]
+    fn overrides(&self) -> Vec<String> {
+        self.overrides.clone()
+    }
+
+    /// The resolved scenario as TOML, every default filled in (what `run`
+    /// writes as `scenario.toml`).
+    fn to_toml(&self) -> String {
+        self.scenario.to_resolved_toml(None)
+    }
+
+    /// The flow field (built once and shared with simulations).
+    fn field(&self, py: Python<'_>) -> PyResult<PyField> {
+        Ok(PyField {
+            field: self.field_arc(py)?,
+            region: self.scenario.region(),
+        })
+    }
+
+    /// The agents' starting positions, `(N, 2)`.
+    fn starts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let s = self.scenario.starts().map_err(scenario_error)?;
+        Ok(array_n2(s.iter().map(|z| (z.re, z.im))).into_pyarray(py))
+    }
+
+    /// The obstacles, `(K, 4)`: centre x, centre y, flow radius `a`, body radius.
+    fn obstacles<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let o = self.scenario.obstacle_list();
+        let flat: Vec<f64> = o.iter().flat_map(|o| [o.center.re, o.center.im, o.radius, o.body]).collect();
+        Array2::from_shape_vec((o.len(), 4), flat).expect("four columns").into_pyarray(py)
+    }
+
+    /// The sinks, `(S, 4)`: x, y, strength, capture radius.
+    fn sinks<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let s = &self.scenario.flow.sinks;
+        let flat: Vec<f64> = s.iter().flat_map(|s| [s.at.re, s.at.im, s.strength, s.capture]).collect();
+        Array2::from_shape_vec((s.len(), 4), flat).expect("four columns").into_pyarray(py)
+    }
+
+    /// The uniform flow as `(speed, angle in degrees)`, or `None`.
+    #[getter]
+    fn uniform(&self) -> Option<(f64, f64)> {
+        self.scenario.flow.uniform.map(|u| (u.speed, u.angle_degrees))
+    }
+
+    /// The goal line's offset `X` along the flow direction, or `None`.
+    #[getter]
+    fn goal_x(&self) -> Option<f64> {
+        self.scenario.goal
+    }
+
+    /// The plot region `((xmin, ymin), (xmax, ymax))`.
+    #[getter]
+    fn region(&self) -> ((f64, f64), (f64, f64)) {
+        let r = self.scenario.region();
+        ((r.min.re, r.min.im), (r.max.re, r.max.im))
+    }
+
+    /// `[sim] dt`, or `None` without a `[sim]` table.
+    #[getter]
+    fn dt(&self) -> Option<f64> {
+        self.scenario.sim.map(|s| s.dt)
+    }
+
+    /// `[sim] duration`, or `None`.
+    #[getter]
+    fn duration(&self) -> Option<f64> {
+        self.scenario.sim.map(|s| s.duration)
+    }
+
+    /// `[swarm] sensor_range` (`inf` when unlimited), or `None` without a swarm.
+    #[getter]
+    fn sensor_range(&self) -> Option<f64> {
+        self.scenario.swarm.map(|s| s.sensor_range)
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Scenario({:?} from {:?})", self.scenario.name, self.scenario.source)
+    }
+}
+
+/// A built flow field: velocity, stream function and potential at points,
+/// and its stagnation points.
+#[pyclass(module = "swarmflow._core", name = "Field", frozen)]
+struct PyField {
+    field: Arc<Field>,
+    region: Region,
+}
+
+#[pymethods]
+impl PyField {
+    /// The velocity `(u, v)` at each of the `(N, 2)` points at `time`
+    /// (non-finite at a singularity: a sink, an obstacle centre).
+    #[pyo3(signature = (points, time=0.0))]
+    fn velocity<'py>(&self, py: Python<'py>, points: PyReadonlyArray2<'py, f64>, time: f64) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let z = points_of(&points)?;
+        let f = &self.field;
+        let v = py.detach(|| z.iter().map(|&z| f.velocity(z, time)).collect::<Vec<_>>());
+        Ok(array_n2(v.iter().map(|v| (v.re, v.im))).into_pyarray(py))
+    }
+
+    /// The stream function `psi` at each point (NaN where the potential is
+    /// singular: `probe` prints null there).
+    #[pyo3(signature = (points, time=0.0))]
+    fn psi<'py>(&self, py: Python<'py>, points: PyReadonlyArray2<'py, f64>, time: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        self.potential(py, points, time, |w| w.im)
+    }
+
+    /// The velocity potential `phi` at each point (NaN where singular).
+    #[pyo3(signature = (points, time=0.0))]
+    fn phi<'py>(&self, py: Python<'py>, points: PyReadonlyArray2<'py, f64>, time: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        self.potential(py, points, time, |w| w.re)
+    }
+
+    /// The stagnation points at `time` inside `region` (default: the
+    /// scenario's plot region, as `swarmflow stagnation`): a tuple of the
+    /// `(M, 2)` points and an `(M,)` bool array, `True` for those on a
+    /// body's circle.
+    #[pyo3(signature = (time=0.0, region=None))]
+    fn stagnation<'py>(
+        &self,
+        py: Python<'py>,
+        time: f64,
+        region: Option<((f64, f64), (f64, f64))>,
+    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<bool>>)> {
+        if !time.is_finite() {
+            return Err(PyValueError::new_err(format!("time: {time} is not finite")));
+        }
+        let region = match region {
+            Some(((x0, y0), (x1, y1))) => {
+                if !(x0 < x1 && y0 < y1) || ![x0, y0, x1, y1].iter().all(|v| v.is_finite()) {
+                    return Err(PyValueError::new_err(
+                        "region: expected ((xmin, ymin), (xmax, ymax)) with min < max, finite",
+                    ));
+                }
+                Region::new(Complex64::new(x0, y0), Complex64::new(x1, y1))
+            }
+            None => self.region,
+        };
+        let f = &self.field;
+        let pts = py.detach(|| stagnation::find(f, time, region));
+        let xy = array_n2(pts.iter().map(|p| (p.z.re, p.z.im))).into_pyarray(py);
+        let on: Array1<bool> = pts.iter().map(|p| p.on_boundary.is_some()).collect();
+        Ok((xy, on.into_pyarray(py)))
+    }
+
+    /// Whether each point is in the flow domain (outside every flow cylinder).
+    fn in_domain<'py>(&self, py: Python<'py>, points: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyArray1<bool>>> {
+        let z = points_of(&points)?;
+        let a: Array1<bool> = z.iter().map(|&z| self.field.in_domain(z)).collect();
+        Ok(a.into_pyarray(py))
+    }
+
+    /// The method's name: `"exact"`, `"thresholded"` or `"superposed"`.
+    #[getter]
+    fn method(&self) -> &'static str {
+        self.field.method().name()
+    }
+}
+
+impl PyField {
+    fn potential<'py>(
+        &self,
+        py: Python<'py>,
+        points: PyReadonlyArray2<'py, f64>,
+        time: f64,
+        part: fn(Complex64) -> f64,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let z = points_of(&points)?;
+        let f = &self.field;
+        let out: Vec<f64> = py.detach(|| {
+            z.iter()
+                .map(|&z| {
+                    let w = f.w(z, time);
+                    if w.re.is_finite() && w.im.is_finite() { part(w) } else { f64::NAN }
+                })
+                .collect()
+        });
+        Ok(Array1::from(out).into_pyarray(py))
+    }
+}
+
+/// A simulation of a scenario, stepped from Python.
+#[pyclass(module = "swarmflow._core", name = "Simulation")]
+struct PySimulation {
+    sim: Simulation<Field>,
+    name: String,
+    source: String,
+    pool: Option<rayon::ThreadPool>,
+    started: Instant,
+}
+
+impl PySimulation {
+    fn in_pool<R: Send>(&mut self, py: Python<'_>, f: impl FnOnce(&mut Simulation<Field>) -> R + Send) -> R {
+        let (sim, pool) = (&mut self.sim, &self.pool);
+        py.detach(|| match pool {
+            Some(p) => p.install(|| f(sim)),
+            None => f(sim),
+        })
+    }
+
+    fn metrics_dict<'py>(&self, py: Python<'py>, m: &Metrics) -> PyResult<Bound<'py, PyAny>> {
+        let json = swarmflow_scenario::output::metrics_json(&self.name, m, self.sim.config().dt, self.started.elapsed().as_secs_f64());
+        json_to_py(py, &json)
+    }
+
+    fn extra_of(&self, extra: &PyReadonlyArray2<f64>) -> PyResult<(Vec<f64>, Vec<f64>)> {
+        let n = self.sim.len();
+        let shape = extra.shape();
+        if shape != [n, 2] {
+            return Err(PyValueError::new_err(format!(
+                "extra_velocity: expected shape ({n}, 2), got {shape:?}"
+            )));
+        }
+        let a = extra.as_array();
+        Ok((a.column(0).to_vec(), a.column(1).to_vec()))
+    }
+}
+
+fn pool_of(threads: Option<usize>) -> PyResult<Option<rayon::ThreadPool>> {
+    match threads {
+        None => Ok(None),
+        Some(t) if (1..=1024).contains(&t) => rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build()
+            .map(Some)
+            .map_err(|e| PyRuntimeError::new_err(e.to_string())),
+        Some(t) => Err(PyValueError::new_err(format!("threads: {t}: expected 1 to 1024"))),
+    }
+}
+
+fn prepare(py: Python<'_>, scenario: &PyScenario) -> PyResult<Simulation<Field>> {
+    let s = &scenario.scenario;
+    if s.agents.is_none() {
+        return Err(ScenarioError::new_err(format!(
+            "{}: agents: missing: a simulation needs an [agents] table (and [sim])",
+            s.source
+        )));
+    }
+    let field = scenario.field_arc(py)?;
+    let prepared = py.detach(|| s.prepare(Some(field))).map_err(scenario_error)?;
+    prepared
+        .simulation()
+        .map_err(|e| ScenarioError::new_err(format!("{}: {e}", s.source)))
+}
+
+#[pymethods]
+impl PySimulation {
+    /// A simulation of `scenario` (it needs `[agents]` and `[sim]`), on
+    /// `threads` worker threads (default: every core; results do not
+    /// depend on it).
+    #[new]
+    #[pyo3(signature = (scenario, threads=None))]
+    fn new(py: Python<'_>, scenario: PyRef<'_, PyScenario>, threads: Option<usize>) -> PyResult<Self> {
+        let pool = pool_of(threads)?;
+        let sim = prepare(py, &scenario)?;
+        Ok(PySimulation {
+            sim,
+            name: scenario.scenario.name.clone(),
+            source: scenario.scenario.source.clone(),
+            pool,
+            started: Instant::now(),
+        })
+    }
+
+    /// Takes `n` steps (fewer if the run ends first; none once it has),
+    /// with `extra_velocity` (an `(N, 2)` array) added to every agent's
+    /// eq. 12 velocity in each of them; `None`: no extra velocity.
+    /// Returns the events of the last step taken: a dict of `step`, `time`,
+    /// `inside`, `first_collisions`, `arrived` (agent indices) and
+    /// `min_clearance`, `min_agent_distance`, `swarm_on`; `None` if no step
+    /// was taken.
+    #[pyo3(signature = (n=1, extra_velocity=None))]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        n: u64,
+        extra_velocity: Option<PyReadonlyArray2<'py, f64>>,
+    ) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let extra = extra_velocity.map(|e| self.extra_of(&e)).transpose()?;
+        self.sim
+            .set_extra_velocity(extra.as_ref().map(|(x, y)| (&x[..], &y[..])))
+            .map_err(|e| sim_error(&self.source, e))?;
+        let result = self.in_pool(py, |sim| {
+            let mut last = None;
+            for _ in 0..n {
+                if sim.is_finished() {
+                    break;
+                }
+                last = Some(sim.step()?);
+            }
+            Ok(last)
+        });
+        self.sim.set_extra_velocity(None).ok();
+        let last = result.map_err(|e| sim_error(&self.source, e))?;
+        let Some(ev) = last else { return Ok(None) };
+        let d = PyDict::new(py);
+        d.set_item("step", ev.step)?;
+        d.set_item("time", ev.time)?;
+        d.set_item("inside", ev.inside)?;
+        d.set_item("first_collisions", ev.first_collisions)?;
+        d.set_item("arrived", ev.arrived)?;
+        d.set_item("min_clearance", ev.min_clearance)?;
+        d.set_item("min_agent_distance", ev.min_agent_distance)?;
+        d.set_item("swarm_on", ev.swarm_on)?;
+        Ok(Some(d))
+    }
+
+    /// The positions of the current state, `(N, 2)` (a copy).
+    #[getter]
+    fn positions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let (x, y) = self.sim.positions();
+        array_n2(x.iter().copied().zip(y.iter().copied())).into_pyarray(py)
+    }
+
+    /// Fills `out`, a writable `(N, 2)` float64 array, with the positions
+    /// (no allocation: for reading them every step).
+    fn positions_into(&self, mut out: PyReadwriteArray2<'_, f64>) -> PyResult<()> {
+        let (x, y) = self.sim.positions();
+        let mut a = out.as_array_mut();
+        if a.shape() != [x.len(), 2] {
+            return Err(PyValueError::new_err(format!(
+                "out: expected shape ({}, 2), got {:?}",
+                x.len(),
+                a.shape()
+            )));
+        }
+        for (i, mut row) in a.rows_mut().into_iter().enumerate() {
+            row[0] = x[i];
+            row[1] = y[i];
+        }
+        Ok(())
+    }
+
+    /// Moves the agents to `positions` (`(N, 2)`, finite) before the next step.
+    #[setter]
+    fn set_positions(&mut self, positions: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
+        let n = self.sim.len();
+        if positions.shape() != [n, 2] {
+            return Err(PyValueError::new_err(format!(
+                "positions: expected shape ({n}, 2), got {:?}",
+                positions.shape()
+            )));
+        }
+        let a = positions.as_array();
+        let (x, y) = (a.column(0).to_vec(), a.column(1).to_vec());
+        self.sim.set_positions(&x, &y).map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+
+    /// The velocities of the last step taken, `(N, 2)` (eq. 12 plus the
+    /// extra velocity; RK4's average); zeros before the first step.
+    #[getter]
+    fn velocities<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let (x, y) = self.sim.velocities();
+        array_n2(x.iter().copied().zip(y.iter().copied())).into_pyarray(py)
+    }
+
+    /// The current state's time `t_n = n dt`.
+    #[getter]
+    fn time(&self) -> f64 {
+        self.sim.time()
+    }
+
+    /// The current state's step index `n`.
+    #[getter]
+    fn step_index(&self) -> u64 {
+        self.sim.step_index()
+    }
+
+    /// The run's number of steps, `ceil(duration / dt - 1e-9)`.
+    #[getter]
+    fn steps(&self) -> u64 {
+        self.sim.config().steps
+    }
+
+    /// `[sim] dt`.
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.sim.config().dt
+    }
+
+    /// The number of agents.
+    fn __len__(&self) -> usize {
+        self.sim.len()
+    }
+
+    /// Whether every step has been taken (or the run was ended).
+    #[getter]
+    fn finished(&self) -> bool {
+        self.sim.is_finished()
+    }
+
+    /// Which agents are frozen (captured by a sink), `(N,)` bool.
+    #[getter]
+    fn frozen<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        Array1::from(self.sim.frozen().to_vec()).into_pyarray(py)
+    }
+
+    /// Which agents have arrived (sink capture or goal line), `(N,)` bool.
+    #[getter]
+    fn arrived<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        let a: Array1<bool> = self.sim.arrival_steps().iter().map(Option::is_some).collect();
+        a.into_pyarray(py)
+    }
+
+    /// Which agents have been inside a body at some state, `(N,)` bool.
+    #[getter]
+    fn collided<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        Array1::from(self.sim.collided()).into_pyarray(py)
+    }
+
+    /// The metrics so far, as a dict with the keys of `metrics.json`; the
+    /// current state counts as the last (`complete` once every step was
+    /// taken). Stepping can go on afterwards.
+    fn metrics<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let m = self.in_pool(py, |sim| sim.metrics()).map_err(|e| sim_error(&self.source, e))?;
+        self.metrics_dict(py, &m)
+    }
+
+    /// For each agent, what it senses: the `k` nearest neighbours it
+    /// follows (in sensor range, in view, in sight, as the swarm's laws
+    /// say; offsets `(K, 2)` and a mask) and the `m` nearest obstacles
+    /// (offset of the centre and flow radius `(M, 3)`, and a mask). A dict
+    /// of `neighbors (N, k, 2)`, `neighbor_mask (N, k)`, `obstacles
+    /// (N, m, 3)`, `obstacle_mask (N, m)`, `flow (N, 2)`. Brute force over
+    /// the agents: O(N^2), meant for learning-sized swarms.
+    #[pyo3(signature = (k=4, m=2))]
+    fn sensing<'py>(&self, py: Python<'py>, k: usize, m: usize) -> PyResult<Bound<'py, PyDict>> {
+        let (x, y) = self.sim.positions();
+        let n = x.len();
+        let world = self.sim.world();
+        let t = self.sim.time();
+        let pos: Vec<Complex64> = (0..n).map(|i| Complex64::new(x[i], y[i])).collect();
+        let per_agent = py.detach(|| {
+            use rayon::prelude::*;
+            (0..n)
+                .into_par_iter()
+                .map(|i| {
+                    let flow = if self.sim.frozen()[i] {
+                        Complex64::new(0.0, 0.0)
+                    } else {
+                        world.flow.velocity(pos[i], t)
+                    };
+                    let others: Vec<Complex64> = pos.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, &z)| z).collect();
+                    let sensing = Sensing {
+                        position: pos[i],
+                        flow,
+                        others: &others,
+                        obstacles: &world.obstacles,
+                        repellents: &world.repellents,
+                    };
+                    let mut seen: Vec<Complex64> = match &world.swarm {
+                        Some(l) => visible_neighbors(l, &sensing).iter().map(|&j| others[j] - pos[i]).collect(),
+                        None => Vec::new(),
+                    };
+                    seen.sort_by(|a, b| a.norm_sqr().total_cmp(&b.norm_sqr()));
+                    let mut obs: Vec<(Complex64, f64)> = world.obstacles.iter().map(|o| (o.center - pos[i], o.radius)).collect();
+                    obs.sort_by(|a, b| (a.0.norm() - a.1).total_cmp(&(b.0.norm() - b.1)));
+                    (flow, seen, obs)
+                })
+                .collect::<Vec<_>>()
+        });
+        let mut nb = Array3::<f64>::zeros((n, k, 2));
+        let mut nb_mask = Array2::<bool>::from_elem((n, k), false);
+        let mut ob = Array3::<f64>::zeros((n, m, 3));
+        let mut ob_mask = Array2::<bool>::from_elem((n, m), false);
+        let mut flow = Array2::<f64>::zeros((n, 2));
+        for (i, (f, seen, obs)) in per_agent.iter().enumerate() {
+            flow[[i, 0]] = f.re;
+            flow[[i, 1]] = f.im;
+            for (j, d) in seen.iter().take(k).enumerate() {
+                nb[[i, j, 0]] = d.re;
+                nb[[i, j, 1]] = d.im;
+                nb_mask[[i, j]] = true;
+            }
+            for (j, (d, r)) in obs.iter().take(m).enumerate() {
+                ob[[i, j, 0]] = d.re;
+                ob[[i, j, 1]] = d.im;
+                ob[[i, j, 2]] = *r;
+                ob_mask[[i, j]] = true;
+            }
+        }
+        let d = PyDict::new(py);
+        d.set_item("neighbors", nb.into_pyarray(py))?;
+        d.set_item("neighbor_mask", nb_mask.into_pyarray(py))?;
+        d.set_item("obstacles", ob.into_pyarray(py))?;
+        d.set_item("obstacle_mask", ob_mask.into_pyarray(py))?;
+        d.set_item("flow", flow.into_pyarray(py))?;
+        Ok(d)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Simulation({:?}: {} agents, step {} of {})",
+            self.name,
+            self.sim.len(),
+            self.sim.step_index(),
+            self.sim.config().steps
+        )
+    }
+}
+
+/// Runs `scenario` from start to end, as `swarmflow run` does, and returns
+/// `(metrics, trajectory)`: the metrics dict (the keys of `metrics.json`)
+/// and a dict of the recorded frames (`t` of shape `(F,)`, `positions`
+/// and `velocities` of shape `(F, N, 2)`: the rows of `trajectory.csv`).
+#[pyfunction]
+#[pyo3(signature = (scenario, threads=None))]
+fn run<'py>(py: Python<'py>, scenario: PyRef<'_, PyScenario>, threads: Option<usize>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyDict>)> {
+    let pool = pool_of(threads)?;
+    let started = Instant::now();
+    let mut sim = prepare(py, &scenario)?;
+    let every = sim.config().record_every;
+    let n = sim.len();
+    let mut t = Vec::new();
+    let mut pos = Vec::new();
+    let mut vel = Vec::new();
+    let mut record = |f: &Frame| {
+        if f.step.is_multiple_of(every) || f.last {
+            t.push(f.time);
+            for i in 0..f.x.len() {
+                pos.extend([f.x[i], f.y[i]]);
+                vel.extend([f.vx[i], f.vy[i]]);
+            }
+        }
+        ControlFlow::Continue(())
+    };
+    let outcome = py.detach(|| match &pool {
+        Some(p) => p.install(|| sim.run(&mut record)),
+        None => sim.run(&mut record),
+    });
+    let outcome = outcome.map_err(|e| sim_error(&scenario.scenario.source, e))?;
+    let frames = t.len();
+    let json = swarmflow_scenario::output::metrics_json(
+        &scenario.scenario.name,
+        &outcome.metrics,
+        sim.config().dt,
+        started.elapsed().as_secs_f64(),
+    );
+    let traj = PyDict::new(py);
+    traj.set_item("t", Array1::from(t).into_pyarray(py))?;
+    let shape = |v: Vec<f64>| Array3::from_shape_vec((frames, n, 2), v).map_err(|e| PyRuntimeError::new_err(e.to_string()));
+    traj.set_item("positions", shape(pos)?.into_pyarray(py))?;
+    traj.set_item("velocities", shape(vel)?.into_pyarray(py))?;
+    Ok((json_to_py(py, &json)?, traj))
+}
+
+/// The built-in scenarios: a list of `(name, description)`.
+#[pyfunction]
+fn builtins() -> Vec<(String, String)> {
+    swarmflow_scenario::builtin::SCENARIOS
+        .iter()
+        .map(|(n, d, _)| (n.to_string(), d.to_string()))
+        .collect()
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyScenario>()?;
+    m.add_class::<PyField>()?;
+    m.add_class::<PySimulation>()?;
+    m.add_function(wrap_pyfunction!(run, m)?)?;
+    m.add_function(wrap_pyfunction!(builtins, m)?)?;
+    m.add("ScenarioError", m.py().get_type::<ScenarioError>())?;
+    m.add("SimulationError", m.py().get_type::<SimulationError>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

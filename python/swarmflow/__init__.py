@@ -1,0 +1,43 @@
+"""swarmflow: coordinated motion control of robot swarms in potential flows.
+
+The method of Ye, Wang and Tanaka ("Coordinated motion control of swarms
+with dynamic connectivity in potential flows") from Python: the same Rust
+core as the ``swarmflow`` command-line tool, with NumPy arrays in and out.
+
+>>> import swarmflow
+>>> s = swarmflow.Scenario.load("paper/fig10")
+>>> sim = swarmflow.Simulation(s)
+>>> sim.step(100)                    # doctest: +SKIP
+>>> sim.positions.shape
+(15, 2)
+
+- :class:`Scenario`: a scenario file or built-in (``paper/fig10``), with
+  ``--set``-style overrides.
+- :class:`Field`: the flow (``velocity``, ``psi``, ``phi``, ``stagnation``).
+- :class:`Simulation`: step it, read and set its state, drive agents with an
+  extra velocity, read the metrics.
+- :func:`run`: a whole run, as ``swarmflow run`` makes it.
+- :mod:`swarmflow.env`: a PettingZoo ``ParallelEnv`` (one agent per robot).
+"""
+
+from ._core import (
+    Field,
+    Scenario,
+    ScenarioError,
+    Simulation,
+    SimulationError,
+    __version__,
+    builtins,
+    run,
+)
+
+__all__ = [
+    "Field",
+    "Scenario",
+    "ScenarioError",
+    "Simulation",
+    "SimulationError",
+    "__version__",
+    "builtins",
+    "run",
+]
