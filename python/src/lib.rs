@@ -238,6 +238,9 @@ impl PyScenario {
     }
 }
 
+/// Stagnation points and whether each is on a body.
+type Stagnation<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<bool>>);
+
 /// A built flow field: velocity, stream function and potential at points,
 /// and its stagnation points.
 #[pyclass(module = "swarmflow._core", name = "Field", frozen)]
@@ -281,13 +284,13 @@ impl PyField {
         py: Python<'py>,
         time: f64,
         region: Option<((f64, f64), (f64, f64))>,
-    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<bool>>)> {
+    ) -> PyResult<Stagnation<'py>> {
         if !time.is_finite() {
             return Err(PyValueError::new_err(format!("time: {time} is not finite")));
         }
         let region = match region {
             Some(((x0, y0), (x1, y1))) => {
-                if !(x0 < x1 && y0 < y1) || ![x0, y0, x1, y1].iter().all(|v| v.is_finite()) {
+                if !(x0 < x1 && y0 < y1 && [x0, y0, x1, y1].iter().all(|v| v.is_finite())) {
                     return Err(PyValueError::new_err(
                         "region: expected ((xmin, ymin), (xmax, ymax)) with min < max, finite",
                     ));
