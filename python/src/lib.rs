@@ -279,12 +279,7 @@ impl PyField {
     /// `(M, 2)` points and an `(M,)` bool array, `True` for those on a
     /// body's circle.
     #[pyo3(signature = (time=0.0, region=None))]
-    fn stagnation<'py>(
-        &self,
-        py: Python<'py>,
-        time: f64,
-        region: Option<((f64, f64), (f64, f64))>,
-    ) -> PyResult<Stagnation<'py>> {
+    fn stagnation<'py>(&self, py: Python<'py>, time: f64, region: Option<((f64, f64), (f64, f64))>) -> PyResult<Stagnation<'py>> {
         if !time.is_finite() {
             return Err(PyValueError::new_err(format!("time: {time} is not finite")));
         }

@@ -17,10 +17,16 @@
 //!   [`swarm::Interaction`] (eq. 10), the view and sensor range
 //!   ([`swarm::neighbors`]), [`swarm::line_of_sight`], [`swarm::random_partner`]
 //!   (eq. 13), [`swarm::Repellent`] (eq. 12), [`swarm::switching`].
-//! - [`sim`]: a [`sim::World`] (flow, obstacles, laws) and a
-//!   [`sim::SimConfig`] go into a [`sim::Simulation`], which steps the agents
-//!   (Euler or RK4, in parallel, bit-identical for any thread count) and
-//!   reports [`sim::Metrics`]; [`sim::Observer`]s watch each state.
+//!   [`swarm::agent_velocity`] is all of eq. 12 for one agent from its own
+//!   sensing, for code that runs on one robot.
+//! - [`sim`]: a [`sim::World`] (the flow, shared through an `Arc`;
+//!   obstacles, laws) and a [`sim::SimConfig`] go into a
+//!   [`sim::Simulation`], which steps the agents (Euler or RK4, in
+//!   parallel, bit-identical for any thread count): one step at a time
+//!   ([`sim::Simulation::step`], with the state read and set between steps
+//!   and an extra velocity per agent as control input), or to the end with
+//!   [`sim::Observer`]s watching ([`sim::Simulation::run`]); it reports
+//!   [`sim::Metrics`] at the end or at any point.
 //!
 //! ```
 //! use swarmflow::flow::{Field, FieldSpec, FreeStream, Method, Obstacle, Uniform};
@@ -50,6 +56,23 @@
 //! let out = Simulation::new(world, config, &[Complex64::new(-5.0, 0.5)]).unwrap().run(&mut NoObserver).unwrap();
 //! assert!(out.metrics.agents_collided.is_empty());
 //! assert!(out.x[0] > 2.0);
+//!
+//! // The same robot stepped by hand, pushed upwards by a controller.
+//! let mut sim = Simulation::new(World::of_field(Arc::new(field2())), config, &[Complex64::new(-5.0, 0.5)]).unwrap();
+//! sim.set_extra_velocity(Some((&[0.0], &[0.5]))).unwrap();
+//! while !sim.is_finished() {
+//!     let events = sim.step().unwrap();
+//!     assert!(events.inside.is_empty());
+//! }
+//! assert!(sim.positions().1[0] > 0.5);
+//! # fn field2() -> Field {
+//! #     Field::build(FieldSpec {
+//! #         free: FreeStream { uniform: Some(Uniform { speed: 1.0, angle: 0.0 }), sinks: vec![] },
+//! #         obstacles: vec![Obstacle::new(Complex64::new(0.0, 0.0), 2.0)],
+//! #         method: Method::Exact,
+//! #         escape: None,
+//! #     }).unwrap()
+//! # }
 //! ```
 
 pub mod error;
