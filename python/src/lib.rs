@@ -357,7 +357,7 @@ impl PySimulation {
     }
 
     fn metrics_dict<'py>(&self, py: Python<'py>, m: &Metrics) -> PyResult<Bound<'py, PyAny>> {
-        let json = swarmflow_scenario::output::metrics_json(&self.name, m, self.sim.config().dt, self.started.elapsed().as_secs_f64());
+        let json = swarmflow_io::metrics_json(&self.name, m, self.sim.config().dt, self.started.elapsed().as_secs_f64());
         json_to_py(py, &json)
     }
 
@@ -688,7 +688,7 @@ fn run<'py>(py: Python<'py>, scenario: PyRef<'_, PyScenario>, threads: Option<us
     });
     let outcome = outcome.map_err(|e| sim_error(&scenario.scenario.source, e))?;
     let frames = t.len();
-    let json = swarmflow_scenario::output::metrics_json(
+    let json = swarmflow_io::metrics_json(
         &scenario.scenario.name,
         &outcome.metrics,
         sim.config().dt,

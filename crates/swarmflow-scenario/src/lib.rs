@@ -6,7 +6,6 @@
 
 pub mod builtin;
 mod error;
-pub mod output;
 mod resolved;
 mod scenario;
 pub mod synthetic;

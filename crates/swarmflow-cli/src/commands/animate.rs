@@ -94,7 +94,7 @@ pub fn animate(s: &Scenario, field: &Field, r: &super::run::RunResult, path: &Pa
         rendered.push(swarmflow_plot::rgb(&svg, 1.0).map_err(|e| Failure::Run(e.to_string()))?);
     }
     let (w, h) = (rendered[0].0, rendered[0].1);
-    let tmp = swarmflow_scenario::output::temp_path(path);
+    let tmp = swarmflow_io::temp_path(path);
     if is_mp4(path) {
         let mut child = std::process::Command::new("ffmpeg")
             .args([

@@ -7,8 +7,8 @@ use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 use swarmflow::Complex64;
 use swarmflow::flow::stagnation;
+use swarmflow_io::{TrajectoryCsv, TrajectorySink, metrics_json, write_atomic};
 use swarmflow_scenario::Scenario;
-use swarmflow_scenario::output::{TrajectoryCsv, TrajectorySink, metrics_json, write_atomic};
 
 /// Arguments of `swarmflow paper`.
 #[derive(clap::Args, Debug)]

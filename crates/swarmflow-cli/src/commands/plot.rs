@@ -33,7 +33,7 @@ pub fn write_figure(svg: &str, out: &Path) -> Result {
     if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).map_err(|e| io(parent, e))?;
     }
-    swarmflow_scenario::output::write_atomic(out, &bytes).map_err(|e| io(out, e))
+    swarmflow_io::write_atomic(out, &bytes).map_err(|e| io(out, e))
 }
 
 /// A scene of a scenario's flow with its stagnation points.

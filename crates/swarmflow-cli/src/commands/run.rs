@@ -11,10 +11,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 use swarmflow::Complex64;
 use swarmflow::flow::Field;
-use swarmflow::sim::{Frame, Metrics, Observer, Simulation, StopReason};
+use swarmflow::sim::{Both, Frame, Metrics, Observer, Simulation, StopReason};
+use swarmflow_io::{Recorder, TrajectoryArrow, TrajectoryCsv, TrajectorySink, metrics_json, write_atomic};
 use swarmflow_plot::RunLayer;
 use swarmflow_scenario::Scenario;
-use swarmflow_scenario::output::{TrajectoryArrow, TrajectoryCsv, TrajectorySink, metrics_json, write_atomic};
 
 /// Arguments of `swarmflow run`.
 #[derive(clap::Args, Debug)]
@@ -56,13 +56,7 @@ pub struct RunResult {
 
 /// Runs the simulation of `s` over `field`, streaming frames to `csv` if
 /// given; `stop` ends it early.
-fn simulate(
-    s: &Scenario,
-    field: &Arc<Field>,
-    mut csv: Option<&mut TrajectorySink>,
-    stop: Option<&AtomicBool>,
-    progress: bool,
-) -> Result<RunResult> {
+fn simulate(s: &Scenario, field: &Arc<Field>, sink: &mut TrajectorySink, stop: Option<&AtomicBool>, progress: bool) -> Result<RunResult> {
     let prepared = s.prepare(Some(Arc::clone(field)))?;
     let (config, starts) = (prepared.config, &prepared.starts);
     let mut sim = Simulation::new(prepared.world(), config, starts).map_err(|e| Failure::Input(format!("{}: {e}", s.source)))?;
@@ -78,18 +72,13 @@ fn simulate(
     let kept = n.min(PLOT_AGENTS);
     let stride = (config.steps / config.record_every / PLOT_POINTS as u64).max(1);
     let mut frames_kept: Vec<(f64, Vec<Complex64>)> = Vec::new();
-    let mut write_error: Option<std::io::Error> = None;
     let mut recorded = 0u64;
     let started = Instant::now();
-    let observer = |f: &Frame| {
+    // The plot's frames and the progress bar; the trajectory file is
+    // written by its own observer.
+    let keep = |f: &Frame| {
         // After Ctrl-C the state observed is the run's last (`f.last`).
         if f.step.is_multiple_of(config.record_every) || f.last {
-            if let Some(c) = csv.as_deref_mut()
-                && let Err(e) = c.write_frame(f)
-            {
-                write_error = Some(e);
-                return ControlFlow::Break(());
-            }
             if recorded.is_multiple_of(stride) || f.last {
                 frames_kept.push((f.time, (0..kept).map(|i| Complex64::new(f.x[i], f.y[i])).collect()));
             }
@@ -102,14 +91,15 @@ fn simulate(
         }
         ControlFlow::Continue(())
     };
-    let mut observer = Interruptible { observe: observer, stop };
+    let mut observer = Both(Recorder::new(sink, config.record_every), Interruptible { observe: keep, stop });
     let outcome = sim.run(&mut observer).map_err(|e| Failure::Run(format!("{}: {e}", s.source)))?;
+    let Both(recorder, _) = observer;
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    if let Some(e) = write_error {
-        return Err(Failure::Run(format!("cannot write the trajectory: {e}")));
-    }
+    recorder
+        .finish()
+        .map_err(|e| Failure::Run(format!("cannot write the trajectory: {e}")))?;
     let wall_seconds = started.elapsed().as_secs_f64();
     let layer = layer_from(&frames_kept, &outcome.metrics, config.dt);
     Ok(RunResult {
@@ -164,7 +154,7 @@ pub fn simulate_into(
     stop: Option<&AtomicBool>,
     progress: bool,
 ) -> Result<RunResult> {
-    match simulate(s, field, Some(&mut sink), stop, progress) {
+    match simulate(s, field, &mut sink, stop, progress) {
         Ok(r) => {
             sink.finish().map_err(|e| io(path, e))?;
             Ok(r)
@@ -407,9 +397,9 @@ pub fn plot_run_dir(dir: &Path, set: &[String], out: &Path, time: f64) -> Result
     let s = swarmflow_scenario::load(&scen.to_string_lossy(), set)?;
     let field = s.field()?;
     let read = if traj.is_file() {
-        (&traj, swarmflow_scenario::output::read_trajectory_csv(&traj, PLOT_AGENTS))
+        (&traj, swarmflow_io::read_trajectory_csv(&traj, PLOT_AGENTS))
     } else {
-        (&arrow, swarmflow_scenario::output::read_trajectory_arrow(&arrow, PLOT_AGENTS))
+        (&arrow, quiet_panics(|| swarmflow_io::read_trajectory_arrow(&arrow, PLOT_AGENTS)))
     };
     let frames = match read {
         (_, Ok(frames)) => frames,
@@ -465,4 +455,16 @@ pub fn plot_run_dir(dir: &Path, set: &[String], out: &Path, time: f64) -> Result
     };
     let layer = layer_from(&frames, &m, 1.0);
     super::plot::write_figure(&super::plot::flow_svg(&s, &field, time, Some(layer)), out)
+}
+
+/// Runs `f` with the panic hook silenced: the Arrow reader catches the
+/// panic of a damaged footer inside arrow-ipc and reports the file as
+/// damaged, and its message would only confuse. The binary owns the
+/// process, so it may swap the hook (the library does not).
+fn quiet_panics<R>(f: impl FnOnce() -> R) -> R {
+    let hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let r = f();
+    std::panic::set_hook(hook);
+    r
 }

@@ -1,4 +1,12 @@
-//! Output files: written whole or not at all.
+//! swarmflow's output files (SCENARIO.md): the trajectory (CSV, or Arrow
+//! IPC for big swarms), `metrics.json`, and the readers that take a
+//! trajectory back for plots. Every file is written whole or not at all (a
+//! temporary name, then a rename).
+//!
+//! The trajectory writers are [`Observer`]s of a run: [`Recorder`] hands
+//! the states that a run records (step 0, every `record_every` steps, the
+//! last) to any [`FrameWriter`].
+#![warn(missing_docs)]
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -23,7 +31,8 @@ pub fn temp_path(path: &Path) -> PathBuf {
     path.with_file_name(format!(".{name}.partial"))
 }
 
-use swarmflow::sim::{Frame, Metrics};
+use std::ops::ControlFlow;
+use swarmflow::sim::{Frame, Metrics, Observer};
 
 /// Streams `trajectory.csv` (`t,agent,x,y,vx,vy`) to a temporary file; the
 /// file takes its real name only in [`TrajectoryCsv::finish`].
@@ -234,6 +243,79 @@ impl TrajectorySink {
     }
 }
 
+/// Anything that takes a run's recorded frames, one at a time.
+pub trait FrameWriter {
+    /// Appends one frame.
+    fn write_frame(&mut self, frame: &Frame) -> std::io::Result<()>;
+}
+
+impl FrameWriter for TrajectoryCsv {
+    fn write_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
+        TrajectoryCsv::write_frame(self, frame)
+    }
+}
+
+impl FrameWriter for TrajectoryArrow {
+    fn write_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
+        TrajectoryArrow::write_frame(self, frame)
+    }
+}
+
+impl FrameWriter for TrajectorySink {
+    fn write_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
+        TrajectorySink::write_frame(self, frame)
+    }
+}
+
+impl<W: FrameWriter + ?Sized> FrameWriter for &mut W {
+    fn write_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
+        (**self).write_frame(frame)
+    }
+}
+
+/// An observer that writes the states a run records (MODEL.md section 9:
+/// step 0, every `record_every` steps and the last) to a [`FrameWriter`].
+/// A failed write stops the run; [`Recorder::finish`] reports it.
+pub struct Recorder<W> {
+    writer: W,
+    record_every: u64,
+    error: Option<std::io::Error>,
+}
+
+impl<W: FrameWriter> Recorder<W> {
+    /// Records every `record_every`-th state (at least 1) into `writer`.
+    pub fn new(writer: W, record_every: u64) -> Self {
+        Recorder {
+            writer,
+            record_every: record_every.max(1),
+            error: None,
+        }
+    }
+
+    /// The writer back, or the first write error.
+    pub fn finish(self) -> std::io::Result<W> {
+        match self.error {
+            Some(e) => Err(e),
+            None => Ok(self.writer),
+        }
+    }
+}
+
+impl<W: FrameWriter> Observer for Recorder<W> {
+    fn observe(&mut self, frame: &Frame) -> ControlFlow<()> {
+        if self.error.is_some() {
+            return ControlFlow::Break(());
+        }
+        if (frame.step.is_multiple_of(self.record_every) || frame.last)
+            && let Err(e) = self.writer.write_frame(frame)
+        {
+            self.error = Some(e);
+            return ControlFlow::Break(());
+        }
+        ControlFlow::Continue(())
+    }
+}
+
 /// A trajectory's frames, `(t, the positions of its first agents)`.
 pub type Frames = Vec<(f64, Vec<swarmflow::Complex64>)>;
 
@@ -380,12 +462,11 @@ pub fn read_trajectory_csv(path: &Path, max_agents: usize) -> Result<Frames, Rea
 /// [`read_trajectory_csv`].
 pub fn read_trajectory_arrow(path: &Path, max_agents: usize) -> Result<Frames, ReadError> {
     // arrow-ipc trusts some of a file's footer and can panic on a damaged
-    // one (an `unwrap` in its reader): such a file is refused as damaged,
-    // without the panic's message.
-    let hook = std::panic::take_hook();
-    std::panic::set_hook(Box::new(|_| {}));
+    // one (an `unwrap` in its reader): such a file is refused as damaged.
+    // (The process's panic hook is left alone: a library must not swap it.
+    // A binary that wants the panic's message silent swaps it around the
+    // call.)
     let read = std::panic::catch_unwind(|| read_arrow_frames(path, max_agents));
-    std::panic::set_hook(hook);
     read.unwrap_or_else(|_| Err(ReadError::new(None, "a damaged Arrow file: its footer or batches cannot be read")))
 }
 
@@ -414,4 +495,80 @@ fn read_arrow_frames(path: &Path, max_agents: usize) -> Result<Frames, ReadError
         }
     }
     frames.finish().map_err(|why| ReadError::new(None, why))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use swarmflow::Complex64;
+    use swarmflow::flow::{Field, FieldSpec, FreeStream, Method, Uniform};
+    use swarmflow::sim::{Integrator, SimConfig, Simulation, StopReason, World};
+
+    /// Keeps the steps it is given; fails at `fail_at`.
+    #[derive(Debug)]
+    struct Steps {
+        seen: Vec<u64>,
+        fail_at: Option<u64>,
+    }
+
+    impl FrameWriter for Steps {
+        fn write_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
+            if Some(frame.step) == self.fail_at {
+                return Err(std::io::Error::other("disk full"));
+            }
+            self.seen.push(frame.step);
+            Ok(())
+        }
+    }
+
+    fn sim(steps: u64) -> Simulation {
+        let field = Field::build(FieldSpec {
+            free: FreeStream {
+                uniform: Some(Uniform { speed: 1.0, angle: 0.0 }),
+                sinks: vec![],
+            },
+            obstacles: vec![],
+            method: Method::Exact,
+            escape: None,
+        })
+        .unwrap();
+        let cfg = SimConfig {
+            dt: 0.1,
+            steps,
+            integrator: Integrator::Euler,
+            seed: 0,
+            record_every: 4,
+            stuck_speed: 1e-3,
+            stuck_window: 10,
+            agent_radius: 0.0,
+        };
+        Simulation::new(World::of_field(std::sync::Arc::new(field)), cfg, &[Complex64::new(0.0, 0.0)]).unwrap()
+    }
+
+    /// Frames at step 0, every `record_every` steps and the last
+    /// (MODEL.md section 9); a failed write stops the run and is reported.
+    #[test]
+    fn the_recorder_writes_the_recorded_states() {
+        let mut rec = Recorder::new(
+            Steps {
+                seen: vec![],
+                fail_at: None,
+            },
+            4,
+        );
+        let out = sim(10).run(&mut rec).unwrap();
+        assert_eq!(out.stop, StopReason::Completed);
+        assert_eq!(rec.finish().unwrap().seen, vec![0, 4, 8, 10]);
+        let mut rec = Recorder::new(
+            Steps {
+                seen: vec![],
+                fail_at: Some(8),
+            },
+            4,
+        );
+        let out = sim(20).run(&mut rec).unwrap();
+        assert_eq!(out.stop, StopReason::Interrupted);
+        assert_eq!(out.metrics.steps, 8);
+        assert_eq!(rec.finish().unwrap_err().to_string(), "disk full");
+    }
 }
