@@ -702,6 +702,34 @@ fn run<'py>(py: Python<'py>, scenario: PyRef<'_, PyScenario>, threads: Option<us
     Ok((json_to_py(py, &json)?, traj))
 }
 
+/// The paper's claims, checked on the built-in scenarios as `swarmflow
+/// paper` checks them (no file is written): a list of dicts with the keys
+/// of `summary.json`'s figures (`figure`, `scenario`, `scenarios`, `claim`,
+/// `holds`, `metrics`, `files` (empty)).
+#[pyfunction]
+#[pyo3(signature = (threads=None))]
+fn paper<'py>(py: Python<'py>, threads: Option<usize>) -> PyResult<Bound<'py, PyAny>> {
+    let pool = pool_of(threads)?;
+    let rows = py.detach(|| {
+        let mut runner = swarmflow_paper::Headless;
+        match &pool {
+            Some(p) => p.install(|| swarmflow_paper::reproduce(&mut runner)),
+            None => swarmflow_paper::reproduce(&mut runner),
+        }
+    });
+    let rows = rows.map_err(|e| SimulationError::new_err(e.to_string()))?;
+    json_to_py(py, &swarmflow_paper::summary_json(&rows)["figures"])
+}
+
+/// The benchmarks' synthetic scenario as TOML text (what `swarmflow bench`
+/// runs): `agents` agents at constant density among tiled obstacles, a
+/// uniform flow, sensor range 3, `steps` steps of 0.01.
+#[pyfunction]
+#[pyo3(signature = (agents, connectivity="line-of-sight", method="thresholded", steps=20, seed=1))]
+fn constant_density(agents: usize, connectivity: &str, method: &str, steps: u64, seed: u64) -> String {
+    swarmflow_scenario::synthetic::constant_density(agents, connectivity, method, steps, seed)
+}
+
 /// The built-in scenarios: a list of `(name, description)`.
 #[pyfunction]
 fn builtins() -> Vec<(String, String)> {
@@ -718,6 +746,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PySimulation>()?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(builtins, m)?)?;
+    m.add_function(wrap_pyfunction!(paper, m)?)?;
+    m.add_function(wrap_pyfunction!(constant_density, m)?)?;
     m.add("ScenarioError", m.py().get_type::<ScenarioError>())?;
     m.add("SimulationError", m.py().get_type::<SimulationError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

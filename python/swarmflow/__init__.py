@@ -17,6 +17,7 @@ core as the ``swarmflow`` command-line tool, with NumPy arrays in and out.
 - :class:`Simulation`: step it, read and set its state, drive agents with an
   extra velocity, read the metrics.
 - :func:`run`: a whole run, as ``swarmflow run`` makes it.
+- :func:`paper`: the paper's claims checked, as ``swarmflow paper`` checks them.
 - :mod:`swarmflow.env`: a PettingZoo ``ParallelEnv`` (one agent per robot).
 """
 
@@ -28,6 +29,8 @@ from ._core import (
     SimulationError,
     __version__,
     builtins,
+    constant_density,
+    paper,
     run,
 )
 
@@ -39,5 +42,7 @@ __all__ = [
     "SimulationError",
     "__version__",
     "builtins",
+    "constant_density",
+    "paper",
     "run",
 ]

@@ -212,3 +212,20 @@ def test_the_gil_is_released_while_stepping():
     th.join()
     # With the GIL held for the whole call this thread could not run.
     assert spins > 1000, spins
+
+
+def test_the_papers_claims_match_the_cli(cli, tmp_path):
+    code, _, err = cli("paper", "--no-png", "--out", str(tmp_path))
+    assert code == 0, err
+    want = json.loads((tmp_path / "summary.json").read_text())["figures"]
+    got = swarmflow.paper()
+
+    def strip(v):
+        if isinstance(v, dict):
+            return {k: strip(x) for k, x in v.items() if k not in ("wall_seconds", "files")}
+        if isinstance(v, list):
+            return [strip(x) for x in v]
+        return v
+
+    assert strip(got) == strip(want)
+    assert [r["holds"] for r in got] == [r["figure"] != "2" for r in got]

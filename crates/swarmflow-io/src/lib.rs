@@ -316,6 +316,53 @@ impl<W: FrameWriter> Observer for Recorder<W> {
     }
 }
 
+/// The most agents whose paths a run keeps in memory for its plot.
+pub const PLOT_AGENTS: usize = 400;
+/// The most points kept per path for the plot.
+pub const PLOT_POINTS: usize = 1500;
+
+/// An observer that keeps, of the states a run records, what its plot and
+/// summaries need: the positions of the first [`PLOT_AGENTS`] agents at
+/// every `stride`-th recorded state (about [`PLOT_POINTS`] in all) and at
+/// the last.
+pub struct KeptFrames {
+    agents: usize,
+    record_every: u64,
+    stride: u64,
+    recorded: u64,
+    /// The frames kept so far.
+    pub frames: Frames,
+}
+
+impl KeptFrames {
+    /// For a run of `agents` agents and `steps` steps, recording every
+    /// `record_every`-th state.
+    pub fn new(agents: usize, steps: u64, record_every: u64) -> Self {
+        let record_every = record_every.max(1);
+        KeptFrames {
+            agents: agents.min(PLOT_AGENTS),
+            record_every,
+            stride: (steps / record_every / PLOT_POINTS as u64).max(1),
+            recorded: 0,
+            frames: Vec::new(),
+        }
+    }
+}
+
+impl Observer for KeptFrames {
+    fn observe(&mut self, f: &Frame) -> ControlFlow<()> {
+        // After Ctrl-C the state observed is the run's last (`f.last`).
+        if f.step.is_multiple_of(self.record_every) || f.last {
+            if self.recorded.is_multiple_of(self.stride) || f.last {
+                let z = (0..self.agents).map(|i| swarmflow::Complex64::new(f.x[i], f.y[i])).collect();
+                self.frames.push((f.time, z));
+            }
+            self.recorded += 1;
+        }
+        ControlFlow::Continue(())
+    }
+}
+
 /// A trajectory's frames, `(t, the positions of its first agents)`.
 pub type Frames = Vec<(f64, Vec<swarmflow::Complex64>)>;
 

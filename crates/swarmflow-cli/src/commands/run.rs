@@ -12,7 +12,9 @@ use std::time::Instant;
 use swarmflow::Complex64;
 use swarmflow::flow::Field;
 use swarmflow::sim::{Both, Frame, Metrics, Observer, Simulation, StopReason};
-use swarmflow_io::{Recorder, TrajectoryArrow, TrajectoryCsv, TrajectorySink, metrics_json, write_atomic};
+use swarmflow_io::{
+    KeptFrames, PLOT_AGENTS, PLOT_POINTS, Recorder, TrajectoryArrow, TrajectoryCsv, TrajectorySink, metrics_json, write_atomic,
+};
 use swarmflow_plot::RunLayer;
 use swarmflow_scenario::Scenario;
 
@@ -39,11 +41,6 @@ pub struct RunArgs {
     pub format: String,
 }
 
-/// The most agents whose paths are kept in memory for the plot.
-const PLOT_AGENTS: usize = 400;
-/// The most points kept per path for the plot.
-const PLOT_POINTS: usize = 1500;
-
 /// What a run leaves for plots and summaries.
 pub struct RunResult {
     pub metrics: Metrics,
@@ -68,22 +65,10 @@ fn simulate(s: &Scenario, field: &Arc<Field>, sink: &mut TrajectorySink, stop: O
         );
         b
     });
-    let n = starts.len();
-    let kept = n.min(PLOT_AGENTS);
-    let stride = (config.steps / config.record_every / PLOT_POINTS as u64).max(1);
-    let mut frames_kept: Vec<(f64, Vec<Complex64>)> = Vec::new();
-    let mut recorded = 0u64;
     let started = Instant::now();
-    // The plot's frames and the progress bar; the trajectory file is
-    // written by its own observer.
-    let keep = |f: &Frame| {
-        // After Ctrl-C the state observed is the run's last (`f.last`).
-        if f.step.is_multiple_of(config.record_every) || f.last {
-            if recorded.is_multiple_of(stride) || f.last {
-                frames_kept.push((f.time, (0..kept).map(|i| Complex64::new(f.x[i], f.y[i])).collect()));
-            }
-            recorded += 1;
-        }
+    // The progress bar; the plot's frames and the trajectory file are
+    // kept and written by observers of their own.
+    let progress = |f: &Frame| {
         if let Some(b) = &bar
             && f.step.is_multiple_of(64)
         {
@@ -91,9 +76,14 @@ fn simulate(s: &Scenario, field: &Arc<Field>, sink: &mut TrajectorySink, stop: O
         }
         ControlFlow::Continue(())
     };
-    let mut observer = Both(Recorder::new(sink, config.record_every), Interruptible { observe: keep, stop });
+    let kept = KeptFrames::new(starts.len(), config.steps, config.record_every);
+    let mut observer = Both(
+        Recorder::new(sink, config.record_every),
+        Both(kept, Interruptible { observe: progress, stop }),
+    );
     let outcome = sim.run(&mut observer).map_err(|e| Failure::Run(format!("{}: {e}", s.source)))?;
-    let Both(recorder, _) = observer;
+    let Both(recorder, Both(kept, _)) = observer;
+    let frames_kept = kept.frames;
     if let Some(b) = bar {
         b.finish_and_clear();
     }

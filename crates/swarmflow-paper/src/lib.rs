@@ -1,0 +1,447 @@
+//! The paper's claims as checks (Ye, Wang and Tanaka, "Coordinated motion
+//! control of swarms with dynamic connectivity in potential flows"): for
+//! each reproduced figure (1-4, 7-11), the built-in scenarios it runs, the
+//! claim the paper makes of it, the metrics that decide it, and whether it
+//! holds.
+//!
+//! [`reproduce`] walks the figures with a [`Runner`], which computes the
+//! stagnation points of a flow and runs a scenario. [`Headless`] only
+//! computes; the command-line tool's `paper` command writes every run's
+//! files and figures as it goes; tests and Python call [`reproduce`] with
+//! [`Headless`], so the claims are checked without the binary.
+
+use serde_json::{Value, json};
+use std::sync::Arc;
+use swarmflow::Complex64;
+use swarmflow::flow::stagnation;
+use swarmflow::sim::{Both, Metrics, Simulation};
+use swarmflow_io::{Frames, KeptFrames, metrics_json};
+use swarmflow_scenario::{Scenario, ScenarioError};
+
+/// One row of the table: a figure and its claim.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Figure {
+    /// The paper's figure number (`"7"`).
+    pub figure: &'static str,
+    /// The main built-in scenario.
+    pub scenario: &'static str,
+    /// Every built-in scenario the row runs.
+    pub scenarios: Vec<&'static str>,
+    /// The claim, with the numbers that decide it.
+    pub claim: String,
+    /// Whether it holds.
+    pub holds: bool,
+    /// The metrics (as in `metrics.json` for the rows that run a swarm).
+    pub metrics: Value,
+    /// The files the runner wrote for it (none for [`Headless`]).
+    pub files: Vec<String>,
+}
+
+/// What a run gives the table.
+#[derive(Debug, Clone)]
+pub struct PaperRun {
+    /// Its metrics.
+    pub metrics: Metrics,
+    /// Its metrics as `metrics.json` has them, and `mean_swarm_radius`.
+    pub json: Value,
+    /// The swarm radius averaged over the kept frames
+    /// ([`mean_swarm_radius`]).
+    pub mean_swarm_radius: f64,
+    /// The files the runner wrote.
+    pub files: Vec<String>,
+}
+
+/// Computes what the table needs: the stagnation points of a built-in
+/// flow, and a built-in scenario's run.
+pub trait Runner {
+    /// The runner's error.
+    type Error;
+    /// The stagnation points of scenario `name` at `t = 0` in its plot
+    /// region (`stem`: the figure's file name), and the files written.
+    fn flow(&mut self, name: &str, stem: &str) -> Result<(Vec<Complex64>, Vec<String>), Self::Error>;
+    /// A run of scenario `name` with `overrides` (`stem`: its name in files).
+    fn run(&mut self, name: &str, stem: &str, overrides: &[String]) -> Result<PaperRun, Self::Error>;
+}
+
+/// A runner that computes and writes nothing, on the current rayon pool.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct Headless;
+
+/// A failure of [`Headless`]: a scenario error, or a run that failed.
+#[derive(Debug, Clone)]
+pub enum PaperError {
+    /// A built-in scenario could not be read or built.
+    Scenario(ScenarioError),
+    /// A run failed.
+    Run(String),
+}
+
+impl std::fmt::Display for PaperError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PaperError::Scenario(e) => write!(f, "{e}"),
+            PaperError::Run(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for PaperError {}
+
+impl From<ScenarioError> for PaperError {
+    fn from(e: ScenarioError) -> Self {
+        PaperError::Scenario(e)
+    }
+}
+
+impl Runner for Headless {
+    type Error = PaperError;
+
+    fn flow(&mut self, name: &str, _stem: &str) -> Result<(Vec<Complex64>, Vec<String>), PaperError> {
+        let s = swarmflow_scenario::load(name, &[])?;
+        let field = s.field()?;
+        Ok((stagnation::find(&field, 0.0, s.region()).iter().map(|p| p.z).collect(), Vec::new()))
+    }
+
+    fn run(&mut self, name: &str, _stem: &str, overrides: &[String]) -> Result<PaperRun, PaperError> {
+        let s = swarmflow_scenario::load(name, overrides)?;
+        let started = std::time::Instant::now();
+        let (metrics, frames) = simulate(&s)?;
+        Ok(paper_run(&s, metrics, &frames, started.elapsed().as_secs_f64(), Vec::new()))
+    }
+}
+
+/// Runs `s` to its end, keeping the frames its plot would keep.
+fn simulate(s: &Scenario) -> Result<(Metrics, Frames), PaperError> {
+    let prepared = s.prepare(Some(Arc::new(s.field()?)))?;
+    let cfg = prepared.config;
+    let mut sim: Simulation = prepared.simulation().map_err(|e| PaperError::Run(format!("{}: {e}", s.source)))?;
+    let mut observer = Both(
+        KeptFrames::new(prepared.starts.len(), cfg.steps, cfg.record_every),
+        swarmflow::sim::NoObserver,
+    );
+    let outcome = sim.run(&mut observer).map_err(|e| PaperError::Run(format!("{}: {e}", s.source)))?;
+    Ok((outcome.metrics, observer.0.frames))
+}
+
+/// A [`PaperRun`] from a finished run: its metrics as `metrics.json`, with
+/// `mean_swarm_radius` over `frames`.
+pub fn paper_run(s: &Scenario, metrics: Metrics, frames: &Frames, wall_seconds: f64, files: Vec<String>) -> PaperRun {
+    let spread = mean_swarm_radius(frames);
+    let mut json = metrics_json(&s.name, &metrics, s.sim.map_or(1.0, |x| x.dt), wall_seconds);
+    json["mean_swarm_radius"] = json!(spread);
+    PaperRun {
+        metrics,
+        json,
+        mean_swarm_radius: spread,
+        files,
+    }
+}
+
+/// The swarm radius (the largest distance of an agent from the agents'
+/// mean) averaged over the frames.
+pub fn mean_swarm_radius(frames: &Frames) -> f64 {
+    let radii: Vec<f64> = frames
+        .iter()
+        .filter(|f| !f.1.is_empty())
+        .map(|(_, p)| {
+            let c = p.iter().sum::<Complex64>() / p.len() as f64;
+            p.iter().map(|z| (z - c).norm()).fold(0.0, f64::max)
+        })
+        .collect();
+    if radii.is_empty() {
+        0.0
+    } else {
+        radii.iter().sum::<f64>() / radii.len() as f64
+    }
+}
+
+fn max_error(found: &[Complex64], expected: &[Complex64]) -> f64 {
+    if found.len() != expected.len() {
+        return f64::INFINITY;
+    }
+    expected
+        .iter()
+        .map(|e| found.iter().map(|f| (f - e).norm()).fold(f64::INFINITY, f64::min))
+        .fold(0.0, f64::max)
+}
+
+fn points(p: &[Complex64]) -> Value {
+    Value::Array(p.iter().map(|z| json!([z.re, z.im])).collect())
+}
+
+fn finite_or_null(v: f64) -> Value {
+    if v.is_finite() { json!(v) } else { Value::Null }
+}
+
+/// Every figure of the paper with its claim, computed by `runner`.
+pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
+    let mut rows: Vec<Figure> = Vec::new();
+
+    // Fig. 1: stagnation points A and C.
+    let (pa, fa) = runner.flow("paper/fig01a", "fig01a")?;
+    let (pb, fb) = runner.flow("paper/fig01b", "fig01b")?;
+    let ea = max_error(&pa, &[Complex64::new(-2.0, 0.0), Complex64::new(2.0, 0.0)]);
+    let eb = max_error(&pb, &[Complex64::new(-2.0, 0.0), Complex64::new(2.0, 0.0)]);
+    rows.push(Figure {
+        figure: "1",
+        scenario: "paper/fig01a",
+        scenarios: vec!["paper/fig01a", "paper/fig01b"],
+        claim: "A cylinder of radius 2 in a uniform flow and in a sink flow: no streamline enters it, and the stagnation points are A = (-2, 0) and C = (2, 0) in both".into(),
+        holds: ea < 1e-9 && eb < 1e-9,
+        metrics: json!({"uniform": {"stagnation_points": points(&pa), "max_error": finite_or_null(ea)}, "sink": {"stagnation_points": points(&pb), "max_error": finite_or_null(eb)}}),
+        files: [fa, fb].concat(),
+    });
+
+    // Fig. 2: streamlines from upstream reach the goal around three obstacles.
+    let seeds: Vec<String> = (0..25).map(|k| format!("[-8.9, {}]", -5.5 + 11.0 * k as f64 / 24.0)).collect();
+    let over = vec![
+        format!("agents.positions=[{}]", seeds.join(", ")),
+        "sim.dt=0.005".into(),
+        "sim.duration=40.0".into(),
+        "sim.record_every=4".into(),
+    ];
+    let PaperRun {
+        metrics: r2,
+        json: mut m2,
+        files: f2,
+        ..
+    } = runner.run("paper/fig02", "fig02", &over)?;
+    let mut over_exact = over.clone();
+    over_exact.push("flow.method=exact".into());
+    let PaperRun {
+        metrics: r2x,
+        json: m2x,
+        files: f2x,
+        ..
+    } = runner.run("paper/fig02", "fig02exact", &over_exact)?;
+    m2["comparison_exact_method"] = m2x;
+    let m = &r2;
+    rows.push(Figure {
+        figure: "2",
+        scenario: "paper/fig02",
+        scenarios: vec!["paper/fig02"],
+        claim: format!(
+            "Addition and thresholding: 25 robots released along the upstream edge follow the flow around three obstacles to the sink without touching any (thresholded: {} touch; the exact method on the same seeds: {})",
+            m.agents_collided.len(),
+            r2x.agents_collided.len()
+        ),
+        holds: m.agents_collided.is_empty() && m.arrived == m.agents,
+        metrics: m2,
+        files: [f2, f2x].concat(),
+    });
+
+    // Fig. 3: stuck on a stagnation point, freed by the escape vortex.
+    let PaperRun {
+        metrics: ra,
+        json: ma,
+        files: fa,
+        ..
+    } = runner.run("paper/fig03a", "fig03a", &[])?;
+    let PaperRun {
+        metrics: rb,
+        json: mb,
+        files: fb,
+        ..
+    } = runner.run("paper/fig03b", "fig03b", &[])?;
+    rows.push(Figure {
+        figure: "3",
+        scenario: "paper/fig03a",
+        scenarios: vec!["paper/fig03a", "paper/fig03b"],
+        claim: "Without escape a robot is stuck at a stagnation point; with the time-varying escape vortex every robot passes".into(),
+        holds: !ra.stuck_agents.is_empty() && rb.stuck_agents.is_empty() && rb.arrived == rb.agents && rb.agents_collided.is_empty(),
+        metrics: json!({"without_escape": ma, "with_escape": mb}),
+        files: [fa, fb].concat(),
+    });
+
+    // Fig. 4: the three cases of eq. 9.
+    let (u, a) = (1.0f64, 1.0f64);
+    let mut m4 = serde_json::Map::new();
+    let mut f4 = Vec::new();
+    let mut ok4 = true;
+    for (panel, c) in [("a", 1.0f64), ("b", 2.0), ("c", 3.0)] {
+        let (p, f) = runner.flow(&format!("paper/fig04{panel}"), &format!("fig04{panel}"))?;
+        let expected: Vec<Complex64> = if c < 2.0 * a * u {
+            let b = (c / (2.0 * a * u)).asin();
+            vec![
+                Complex64::new(-a * b.cos(), -a * b.sin()),
+                Complex64::new(a * b.cos(), -a * b.sin()),
+            ]
+        } else if c == 2.0 * a * u {
+            vec![Complex64::new(0.0, -a)]
+        } else {
+            vec![Complex64::new(0.0, -(c + (c * c - 4.0 * u * u * a * a).sqrt()) / (2.0 * u))]
+        };
+        let e = max_error(&p, &expected);
+        ok4 &= e < 1e-9;
+        m4.insert(
+            format!("C={c}"),
+            json!({"stagnation_points": points(&p), "expected": points(&expected), "max_error": finite_or_null(e)}),
+        );
+        f4.extend(f);
+    }
+    rows.push(Figure {
+        figure: "4",
+        scenario: "paper/fig04a",
+        scenarios: vec!["paper/fig04a", "paper/fig04b", "paper/fig04c"],
+        claim: "Eq. 9: with circulation C the stagnation points move below the centre on the body (C < 2aU), meet at -ia (C = 2aU), and leave the body to -i(C + sqrt(C^2 - 4U^2a^2))/(2U) (C > 2aU)".into(),
+        holds: ok4,
+        metrics: Value::Object(m4),
+        files: f4,
+    });
+
+    // Figs. 7-9.
+    let PaperRun {
+        metrics: r7,
+        json: m7,
+        files: f7,
+        ..
+    } = runner.run("paper/fig07", "fig07", &[])?;
+    rows.push(Figure {
+        figure: "7",
+        scenario: "paper/fig07",
+        scenarios: vec!["paper/fig07"],
+        claim: "Simple superposition of flow and swarm lets at least one robot hit an obstacle".into(),
+        holds: !r7.agents_collided.is_empty(),
+        metrics: m7,
+        files: f7,
+    });
+    let PaperRun {
+        metrics: r8,
+        json: m8,
+        files: f8,
+        mean_swarm_radius: spread8,
+    } = runner.run("paper/fig08", "fig08", &[])?;
+    rows.push(Figure {
+        figure: "8",
+        scenario: "paper/fig08",
+        scenarios: vec!["paper/fig08"],
+        claim: format!(
+            "Switching: no collision, but the swarm spreads (largest swarm radius {:.2}, mean {:.2})",
+            r8.max_swarm_radius, spread8
+        ),
+        holds: r8.agents_collided.is_empty(),
+        metrics: m8,
+        files: f8,
+    });
+    let PaperRun {
+        metrics: r9,
+        json: m9,
+        files: f9,
+        mean_swarm_radius: spread9,
+    } = runner.run("paper/fig09", "fig09", &[])?;
+    rows.push(Figure {
+        figure: "9",
+        scenario: "paper/fig09",
+        scenarios: vec!["paper/fig09"],
+        claim: format!("Repellents: no collision, and the swarm stays tighter than with switching (mean swarm radius {spread9:.2} vs {spread8:.2} in Fig. 8)"),
+        holds: r9.agents_collided.is_empty() && spread9 < spread8,
+        metrics: m9,
+        files: f9,
+    });
+
+    // Figs. 10-11 and the all-connected comparison on the same starts.
+    let PaperRun {
+        metrics: rall,
+        files: fall,
+        ..
+    } = runner.run("paper/fig10all", "fig10all", &[])?;
+    for (fig, name, stem, what) in [
+        ("10", "paper/fig10", "fig10", "line-of-sight"),
+        ("11", "paper/fig11", "fig11", "random"),
+    ] {
+        let PaperRun {
+            metrics: r,
+            json: mut m,
+            files: mut f,
+            ..
+        } = runner.run(name, stem, &[])?;
+        let c_all = rall.min_clearance.unwrap_or(f64::NAN);
+        let c = r.min_clearance.unwrap_or(f64::NAN);
+        m["comparison_all_connected"] = json!({
+            "scenario": "paper/fig10all",
+            "agent_obstacle": rall.agents_collided.len(),
+            "min_clearance": finite_or_null(c_all),
+            "min_clearance_difference": finite_or_null(c - c_all),
+        });
+        f.extend(fall.clone());
+        rows.push(Figure {
+            figure: fig,
+            scenario: name,
+            scenarios: vec![name, "paper/fig10all"],
+            claim: format!(
+                "{} connectivity: no collision on 15 random starts; the same starts all-connected give {} collision{} (closest approach {:.3} vs {:.3})",
+                if what == "random" { "Random" } else { "Line-of-sight" },
+                rall.agents_collided.len(),
+                if rall.agents_collided.len() == 1 { "" } else { "s" },
+                c,
+                c_all
+            ),
+            holds: r.agents_collided.is_empty(),
+            metrics: m,
+            files: f,
+        });
+    }
+    Ok(rows)
+}
+
+/// `summary.json` of a table: `{"figures": [{"figure", "scenario",
+/// "scenarios", "claim", "holds", "metrics", "files"}, ...]}`.
+pub fn summary_json(rows: &[Figure]) -> Value {
+    let figures: Vec<Value> = rows
+        .iter()
+        .map(|r| {
+            json!({
+                "figure": r.figure,
+                "scenario": r.scenario,
+                "scenarios": r.scenarios,
+                "claim": r.claim,
+                "holds": r.holds,
+                "metrics": r.metrics,
+                "files": r.files,
+            })
+        })
+        .collect();
+    json!({ "figures": figures })
+}
+
+/// `summary.md` of a table: one row per figure, its claim, whether it
+/// holds, collisions, the smallest clearance and its files.
+pub fn summary_markdown(rows: &[Figure]) -> String {
+    let mut md = String::from("# The paper's figures, reproduced by swarmflow\n\n");
+    md.push_str("Ye, Wang and Tanaka, \"Coordinated motion control of swarms with dynamic connectivity in potential flows\". ");
+    md.push_str("Each row runs a built-in scenario (`swarmflow check paper/figNN` shows it; where the paper gives no value the scenario's description says which are ours).\n\n");
+    md.push_str("| Figure | Claim | Holds | Collisions | Min clearance | Files |\n|---|---|---|---|---|---|\n");
+    for r in rows {
+        let (coll, clear) = summary_numbers(&r.metrics);
+        let files: Vec<String> = r.files.iter().map(|f| format!("[{f}]({f})")).collect();
+        md.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} |\n",
+            r.figure,
+            r.claim,
+            if r.holds { "yes" } else { "**no**" },
+            coll,
+            clear,
+            files.join(" ")
+        ));
+    }
+    md.push_str("\nFull metrics per figure: `summary.json`; each run's trajectory, metrics and resolved scenario: `runs/`.\n");
+    md
+}
+
+fn summary_numbers(m: &Value) -> (String, String) {
+    let one = |m: &Value| -> Option<(String, String)> {
+        let c = m.get("collisions")?.get("agent_obstacle")?.as_u64()?;
+        let clear = m
+            .get("min_clearance")
+            .and_then(Value::as_f64)
+            .map_or("-".into(), |v| format!("{v:.3}"));
+        Some((c.to_string(), clear))
+    };
+    if let Some(v) = one(m) {
+        return v;
+    }
+    if let (Some(a), Some(b)) = (m.get("without_escape").and_then(one), m.get("with_escape").and_then(one)) {
+        return (format!("{} / {}", a.0, b.0), format!("{} / {}", a.1, b.1));
+    }
+    ("-".into(), "-".into())
+}

@@ -1,0 +1,34 @@
+//! The paper's claims, checked without the binary: which hold on the
+//! built-in scenarios (docs/paper.md says why Fig. 2's does not), and the
+//! analytic rows to round-off.
+
+use swarmflow_paper::{Headless, reproduce, summary_json, summary_markdown};
+
+#[test]
+fn the_claims_of_the_paper() {
+    let rows = reproduce(&mut Headless).unwrap();
+    let figures: Vec<&str> = rows.iter().map(|r| r.figure).collect();
+    assert_eq!(figures, ["1", "2", "3", "4", "7", "8", "9", "10", "11"]);
+    for r in &rows {
+        // Fig. 2's thresholded flow lets one of the 25 robots touch an
+        // obstacle (the exact method's does not): the honest row.
+        assert_eq!(r.holds, r.figure != "2", "Fig. {}: {}", r.figure, r.claim);
+        assert!(r.files.is_empty());
+    }
+    // Figs. 1 and 4 are analytic: eq. 9's points to round-off.
+    let e1 = rows[0].metrics["uniform"]["max_error"].as_f64().unwrap();
+    assert!(e1 < 1e-9, "{e1}");
+    for c in ["C=1", "C=2", "C=3"] {
+        let e = rows[3].metrics[c]["max_error"].as_f64().unwrap();
+        assert!(e < 1e-9, "{c}: {e}");
+    }
+    // Fig. 2 compares with the exact method on the same releases.
+    let exact = &rows[1].metrics["comparison_exact_method"];
+    assert_eq!(exact["collisions"]["agent_obstacle"], 0);
+    // The tables say the same.
+    let json = summary_json(&rows);
+    assert_eq!(json["figures"].as_array().unwrap().len(), 9);
+    let md = summary_markdown(&rows);
+    assert_eq!(md.matches("| yes |").count(), 8);
+    assert_eq!(md.matches("| **no** |").count(), 1);
+}
