@@ -7,7 +7,7 @@
 //! (the exact solve, steps, stagnation searches).
 
 use numpy::ndarray::{Array1, Array2, Array3};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2, PyReadwriteArray2, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2, PyReadwriteArray2};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -23,13 +23,13 @@ use swarmflow::swarm::{Sensing, visible_neighbors};
 use swarmflow_scenario::{Scenario, ScenarioError as RustScenarioError};
 
 create_exception!(
-    _core,
+    swarmflow,
     ScenarioError,
     PyValueError,
     "A scenario that cannot be read, parsed, validated or built; the message is the command-line tool's (file, line, key)."
 );
 create_exception!(
-    _core,
+    swarmflow,
     SimulationError,
     PyRuntimeError,
     "A failure while simulating (a velocity that blew up, a finished run stepped again)."
@@ -43,16 +43,52 @@ fn sim_error(source: &str, e: swarmflow::SimError) -> PyErr {
     SimulationError::new_err(format!("{source}: {e}"))
 }
 
-/// `(N, 2)` float64 points as complex numbers.
-fn points_of(points: &PyReadonlyArray2<f64>) -> PyResult<Vec<Complex64>> {
-    let shape = points.shape();
+/// Anything NumPy reads as an `(N, 2)` array of numbers (float64 or not,
+/// a list of pairs, any memory layout), as its two columns.
+fn columns(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<(Vec<f64>, Vec<f64>)> {
+    let py = obj.py();
+    let arr = py
+        .import("numpy")?
+        .call_method1("asarray", (obj, "float64"))
+        .map_err(|e| PyValueError::new_err(format!("{what}: not an array of numbers: {e}")))?;
+    let shape: Vec<usize> = arr.getattr("shape")?.extract()?;
     if shape.len() != 2 || shape[1] != 2 {
         return Err(PyValueError::new_err(format!(
-            "points: expected an (N, 2) array, got shape {shape:?}"
+            "{what}: expected an (N, 2) array, got shape {shape:?}"
         )));
     }
-    let a = points.as_array();
-    Ok(a.rows().into_iter().map(|r| Complex64::new(r[0], r[1])).collect())
+    let a: PyReadonlyArray2<f64> = arr.extract()?;
+    let a = a.as_array();
+    Ok((a.column(0).to_vec(), a.column(1).to_vec()))
+}
+
+/// `(N, 2)` points as complex numbers.
+fn points_of(obj: &Bound<'_, PyAny>) -> PyResult<Vec<Complex64>> {
+    let (x, y) = columns(obj, "points")?;
+    Ok(x.into_iter().zip(y).map(|(x, y)| Complex64::new(x, y)).collect())
+}
+
+/// A finite time.
+fn check_time(time: f64) -> PyResult<()> {
+    if time.is_finite() {
+        Ok(())
+    } else {
+        Err(PyValueError::new_err(format!("time: {time} is not finite")))
+    }
+}
+
+/// `set=`: a list of `KEY=VALUE` strings, or one string.
+fn overrides_of(set: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
+    match set {
+        None => Ok(Vec::new()),
+        Some(v) if v.is_none() => Ok(Vec::new()),
+        Some(v) => match v.extract::<String>() {
+            Ok(one) => Ok(vec![one]),
+            Err(_) => v
+                .extract::<Vec<String>>()
+                .map_err(|_| PyValueError::new_err("set: expected a list of \"KEY=VALUE\" strings (or one string)")),
+        },
+    }
 }
 
 fn array_n2(z: impl ExactSizeIterator<Item = (f64, f64)>) -> Array2<f64> {
@@ -120,27 +156,27 @@ impl PyScenario {
     /// `KEY=VALUE` overrides (dotted keys, as `--set` takes them).
     #[staticmethod]
     #[pyo3(signature = (path_or_builtin, set=None))]
-    fn load(path_or_builtin: &str, set: Option<Vec<String>>) -> PyResult<Self> {
-        PyScenario::build(Origin::Path(path_or_builtin.to_string()), set.unwrap_or_default())
+    fn load(path_or_builtin: &str, set: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        PyScenario::build(Origin::Path(path_or_builtin.to_string()), overrides_of(set)?)
     }
 
     /// Parses scenario TOML text; `name` stands for the file in errors.
     #[staticmethod]
     #[pyo3(signature = (text, set=None, name="<string>"))]
-    fn from_toml(text: &str, set: Option<Vec<String>>, name: &str) -> PyResult<Self> {
+    fn from_toml(text: &str, set: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Self> {
         PyScenario::build(
             Origin::Text {
                 text: text.to_string(),
                 name: name.to_string(),
             },
-            set.unwrap_or_default(),
+            overrides_of(set)?,
         )
     }
 
     /// The same scenario with more overrides (applied after this one's).
-    fn with_set(&self, set: Vec<String>) -> PyResult<Self> {
+    fn with_set(&self, set: &Bound<'_, PyAny>) -> PyResult<Self> {
         let mut all = self.overrides.clone();
-        all.extend(set);
+        all.extend(overrides_of(Some(set))?);
         PyScenario::build(self.origin.clone(), all)
     }
 
@@ -236,6 +272,22 @@ impl PyScenario {
     fn __repr__(&self) -> String {
         format!("Scenario({:?} from {:?})", self.scenario.name, self.scenario.source)
     }
+
+    /// Pickling (for multiprocessing and Dask): the scenario is read again
+    /// from its file or text, with the same overrides.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let class = py.get_type::<PyScenario>();
+        Ok(match &self.origin {
+            Origin::Path(p) => (
+                class.getattr("load")?,
+                (p.clone(), self.overrides.clone()).into_pyobject(py)?.into_any(),
+            ),
+            Origin::Text { text, name } => (
+                class.getattr("from_toml")?,
+                (text.clone(), self.overrides.clone(), name.clone()).into_pyobject(py)?.into_any(),
+            ),
+        })
+    }
 }
 
 /// Stagnation points and whether each is on a body.
@@ -254,8 +306,9 @@ impl PyField {
     /// The velocity `(u, v)` at each of the `(N, 2)` points at `time`
     /// (non-finite at a singularity: a sink, an obstacle centre).
     #[pyo3(signature = (points, time=0.0))]
-    fn velocity<'py>(&self, py: Python<'py>, points: PyReadonlyArray2<'py, f64>, time: f64) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let z = points_of(&points)?;
+    fn velocity<'py>(&self, py: Python<'py>, points: &Bound<'py, PyAny>, time: f64) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        check_time(time)?;
+        let z = points_of(points)?;
         let f = &self.field;
         let v = py.detach(|| z.iter().map(|&z| f.velocity(z, time)).collect::<Vec<_>>());
         Ok(array_n2(v.iter().map(|v| (v.re, v.im))).into_pyarray(py))
@@ -264,13 +317,13 @@ impl PyField {
     /// The stream function `psi` at each point (NaN where the potential is
     /// singular: `probe` prints null there).
     #[pyo3(signature = (points, time=0.0))]
-    fn psi<'py>(&self, py: Python<'py>, points: PyReadonlyArray2<'py, f64>, time: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn psi<'py>(&self, py: Python<'py>, points: &Bound<'py, PyAny>, time: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
         self.potential(py, points, time, |w| w.im)
     }
 
     /// The velocity potential `phi` at each point (NaN where singular).
     #[pyo3(signature = (points, time=0.0))]
-    fn phi<'py>(&self, py: Python<'py>, points: PyReadonlyArray2<'py, f64>, time: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn phi<'py>(&self, py: Python<'py>, points: &Bound<'py, PyAny>, time: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
         self.potential(py, points, time, |w| w.re)
     }
 
@@ -280,9 +333,7 @@ impl PyField {
     /// body's circle.
     #[pyo3(signature = (time=0.0, region=None))]
     fn stagnation<'py>(&self, py: Python<'py>, time: f64, region: Option<((f64, f64), (f64, f64))>) -> PyResult<Stagnation<'py>> {
-        if !time.is_finite() {
-            return Err(PyValueError::new_err(format!("time: {time} is not finite")));
-        }
+        check_time(time)?;
         let region = match region {
             Some(((x0, y0), (x1, y1))) => {
                 if !(x0 < x1 && y0 < y1 && [x0, y0, x1, y1].iter().all(|v| v.is_finite())) {
@@ -302,8 +353,8 @@ impl PyField {
     }
 
     /// Whether each point is in the flow domain (outside every flow cylinder).
-    fn in_domain<'py>(&self, py: Python<'py>, points: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyArray1<bool>>> {
-        let z = points_of(&points)?;
+    fn in_domain<'py>(&self, py: Python<'py>, points: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<bool>>> {
+        let z = points_of(points)?;
         let a: Array1<bool> = z.iter().map(|&z| self.field.in_domain(z)).collect();
         Ok(a.into_pyarray(py))
     }
@@ -319,11 +370,12 @@ impl PyField {
     fn potential<'py>(
         &self,
         py: Python<'py>,
-        points: PyReadonlyArray2<'py, f64>,
+        points: &Bound<'py, PyAny>,
         time: f64,
         part: fn(Complex64) -> f64,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let z = points_of(&points)?;
+        check_time(time)?;
+        let z = points_of(points)?;
         let f = &self.field;
         let out: Vec<f64> = py.detach(|| {
             z.iter()
@@ -337,23 +389,25 @@ impl PyField {
     }
 }
 
+/// The most neighbour or obstacle slots `sensing` gives each agent.
+const MAX_SENSED: usize = 4096;
+/// The most slots `sensing` fills in all.
+const MAX_SENSED_VALUES: usize = 50_000_000;
+
 /// A simulation of a scenario, stepped from Python.
 #[pyclass(module = "swarmflow._core", name = "Simulation")]
 struct PySimulation {
     sim: Simulation<Field>,
     name: String,
     source: String,
-    pool: Option<rayon::ThreadPool>,
+    pool: Arc<rayon::ThreadPool>,
     started: Instant,
 }
 
 impl PySimulation {
     fn in_pool<R: Send>(&mut self, py: Python<'_>, f: impl FnOnce(&mut Simulation<Field>) -> R + Send) -> R {
         let (sim, pool) = (&mut self.sim, &self.pool);
-        py.detach(|| match pool {
-            Some(p) => p.install(|| f(sim)),
-            None => f(sim),
-        })
+        py.detach(|| pool.install(|| f(sim)))
     }
 
     fn metrics_dict<'py>(&self, py: Python<'py>, m: &Metrics) -> PyResult<Bound<'py, PyAny>> {
@@ -361,27 +415,41 @@ impl PySimulation {
         json_to_py(py, &json)
     }
 
-    fn extra_of(&self, extra: &PyReadonlyArray2<f64>) -> PyResult<(Vec<f64>, Vec<f64>)> {
+    fn extra_of(&self, extra: &Bound<'_, PyAny>) -> PyResult<(Vec<f64>, Vec<f64>)> {
         let n = self.sim.len();
-        let shape = extra.shape();
-        if shape != [n, 2] {
+        let (x, y) = columns(extra, "extra_velocity")?;
+        if x.len() != n {
             return Err(PyValueError::new_err(format!(
-                "extra_velocity: expected shape ({n}, 2), got {shape:?}"
+                "extra_velocity: expected shape ({n}, 2), got ({}, 2)",
+                x.len()
             )));
         }
-        let a = extra.as_array();
-        Ok((a.column(0).to_vec(), a.column(1).to_vec()))
+        Ok((x, y))
     }
 }
 
-fn pool_of(threads: Option<usize>) -> PyResult<Option<rayon::ThreadPool>> {
-    match threads {
-        None => Ok(None),
-        Some(t) if (1..=1024).contains(&t) => rayon::ThreadPoolBuilder::new()
+/// The worker threads of a simulation: its own pool of `threads`, or one
+/// pool of every core shared by all that name none. (Running rayon's work
+/// from a thread outside any pool sends every parallel loop across threads:
+/// 2.5 times slower for small swarms.)
+fn pool_of(threads: Option<usize>) -> PyResult<Arc<rayon::ThreadPool>> {
+    static DEFAULT: OnceLock<Arc<rayon::ThreadPool>> = OnceLock::new();
+    let build = |t: usize| {
+        rayon::ThreadPoolBuilder::new()
             .num_threads(t)
             .build()
-            .map(Some)
-            .map_err(|e| PyRuntimeError::new_err(e.to_string())),
+            .map(Arc::new)
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))
+    };
+    match threads {
+        None => {
+            if let Some(p) = DEFAULT.get() {
+                return Ok(Arc::clone(p));
+            }
+            let p = build(0)?;
+            Ok(Arc::clone(DEFAULT.get_or_init(|| p)))
+        }
+        Some(t) if (1..=1024).contains(&t) => build(t),
         Some(t) => Err(PyValueError::new_err(format!("threads: {t}: expected 1 to 1024"))),
     }
 }
@@ -426,30 +494,52 @@ impl PySimulation {
     /// Returns the events of the last step taken: a dict of `step`, `time`,
     /// `inside`, `first_collisions`, `arrived` (agent indices) and
     /// `min_clearance`, `min_agent_distance`, `swarm_on`; `None` if no step
-    /// was taken.
+    /// was taken. Ctrl-C interrupts it between steps (`KeyboardInterrupt`),
+    /// leaving the simulation at the last whole step.
     #[pyo3(signature = (n=1, extra_velocity=None))]
-    fn step<'py>(
-        &mut self,
-        py: Python<'py>,
-        n: u64,
-        extra_velocity: Option<PyReadonlyArray2<'py, f64>>,
-    ) -> PyResult<Option<Bound<'py, PyDict>>> {
-        let extra = extra_velocity.map(|e| self.extra_of(&e)).transpose()?;
+    fn step<'py>(&mut self, py: Python<'py>, n: u64, extra_velocity: Option<&Bound<'py, PyAny>>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        if let Some(e) = self.sim.failure() {
+            return Err(sim_error(&self.source, e.clone()));
+        }
+        let extra = extra_velocity.filter(|e| !e.is_none()).map(|e| self.extra_of(e)).transpose()?;
         self.sim
             .set_extra_velocity(extra.as_ref().map(|(x, y)| (&x[..], &y[..])))
             .map_err(|e| sim_error(&self.source, e))?;
-        let result = self.in_pool(py, |sim| {
-            let mut last = None;
-            for _ in 0..n {
-                if sim.is_finished() {
-                    break;
-                }
-                last = Some(sim.step()?);
+        // Steps in chunks without the GIL, looking at Ctrl-C (and other
+        // signals) between them: chunks grow while they take under 25 ms.
+        let mut last = None;
+        let mut left = n;
+        let mut chunk: u64 = 1;
+        let outcome: PyResult<()> = loop {
+            if left == 0 || self.sim.is_finished() {
+                break Ok(());
             }
-            Ok(last)
-        });
+            let k = chunk.min(left);
+            let started = Instant::now();
+            let r = self.in_pool(py, |sim| {
+                let mut last = None;
+                for _ in 0..k {
+                    if sim.is_finished() {
+                        break;
+                    }
+                    last = Some(sim.step()?);
+                }
+                Ok::<_, swarmflow::SimError>(last)
+            });
+            match r {
+                Ok(ev) => last = ev.or(last),
+                Err(e) => break Err(sim_error(&self.source, e)),
+            }
+            left -= k;
+            if let Err(e) = py.check_signals() {
+                break Err(e);
+            }
+            if started.elapsed() < std::time::Duration::from_millis(25) {
+                chunk = chunk.saturating_mul(2);
+            }
+        };
         self.sim.set_extra_velocity(None).ok();
-        let last = result.map_err(|e| sim_error(&self.source, e))?;
+        outcome?;
         let Some(ev) = last else { return Ok(None) };
         let d = PyDict::new(py);
         d.set_item("step", ev.step)?;
@@ -491,16 +581,15 @@ impl PySimulation {
 
     /// Moves the agents to `positions` (`(N, 2)`, finite) before the next step.
     #[setter]
-    fn set_positions(&mut self, positions: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
+    fn set_positions(&mut self, positions: &Bound<'_, PyAny>) -> PyResult<()> {
         let n = self.sim.len();
-        if positions.shape() != [n, 2] {
+        let (x, y) = columns(positions, "positions")?;
+        if x.len() != n {
             return Err(PyValueError::new_err(format!(
-                "positions: expected shape ({n}, 2), got {:?}",
-                positions.shape()
+                "positions: expected shape ({n}, 2), got ({}, 2)",
+                x.len()
             )));
         }
-        let a = positions.as_array();
-        let (x, y) = (a.column(0).to_vec(), a.column(1).to_vec());
         self.sim.set_positions(&x, &y).map_err(|e| PyValueError::new_err(e.to_string()))
     }
 
@@ -585,37 +674,50 @@ impl PySimulation {
     fn sensing<'py>(&self, py: Python<'py>, k: usize, m: usize) -> PyResult<Bound<'py, PyDict>> {
         let (x, y) = self.sim.positions();
         let n = x.len();
+        if k > MAX_SENSED || m > MAX_SENSED {
+            return Err(PyValueError::new_err(format!(
+                "sensing: k = {k} and m = {m}: at most {MAX_SENSED} each"
+            )));
+        }
+        if n.saturating_mul(k.max(m)) > MAX_SENSED_VALUES {
+            return Err(PyValueError::new_err(format!(
+                "sensing: {n} agents with k = {k}, m = {m} slots each: more than {MAX_SENSED_VALUES} slots in all"
+            )));
+        }
         let world = self.sim.world();
         let t = self.sim.time();
         let pos: Vec<Complex64> = (0..n).map(|i| Complex64::new(x[i], y[i])).collect();
+        let pool = &self.pool;
         let per_agent = py.detach(|| {
             use rayon::prelude::*;
-            (0..n)
-                .into_par_iter()
-                .map(|i| {
-                    let flow = if self.sim.frozen()[i] {
-                        Complex64::new(0.0, 0.0)
-                    } else {
-                        world.flow.velocity(pos[i], t)
-                    };
-                    let others: Vec<Complex64> = pos.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, &z)| z).collect();
-                    let sensing = Sensing {
-                        position: pos[i],
-                        flow,
-                        others: &others,
-                        obstacles: &world.obstacles,
-                        repellents: &world.repellents,
-                    };
-                    let mut seen: Vec<Complex64> = match &world.swarm {
-                        Some(l) => visible_neighbors(l, &sensing).iter().map(|&j| others[j] - pos[i]).collect(),
-                        None => Vec::new(),
-                    };
-                    seen.sort_by(|a, b| a.norm_sqr().total_cmp(&b.norm_sqr()));
-                    let mut obs: Vec<(Complex64, f64)> = world.obstacles.iter().map(|o| (o.center - pos[i], o.radius)).collect();
-                    obs.sort_by(|a, b| (a.0.norm() - a.1).total_cmp(&(b.0.norm() - b.1)));
-                    (flow, seen, obs)
-                })
-                .collect::<Vec<_>>()
+            pool.install(|| {
+                (0..n)
+                    .into_par_iter()
+                    .map(|i| {
+                        let flow = if self.sim.frozen()[i] {
+                            Complex64::new(0.0, 0.0)
+                        } else {
+                            world.flow.velocity(pos[i], t)
+                        };
+                        let others: Vec<Complex64> = pos.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, &z)| z).collect();
+                        let sensing = Sensing {
+                            position: pos[i],
+                            flow,
+                            others: &others,
+                            obstacles: &world.obstacles,
+                            repellents: &world.repellents,
+                        };
+                        let mut seen: Vec<Complex64> = match &world.swarm {
+                            Some(l) => visible_neighbors(l, &sensing).iter().map(|&j| others[j] - pos[i]).collect(),
+                            None => Vec::new(),
+                        };
+                        seen.sort_by(|a, b| a.norm_sqr().total_cmp(&b.norm_sqr()));
+                        let mut obs: Vec<(Complex64, f64)> = world.obstacles.iter().map(|o| (o.center - pos[i], o.radius)).collect();
+                        obs.sort_by(|a, b| (a.0.norm() - a.1).total_cmp(&(b.0.norm() - b.1)));
+                        (flow, seen, obs)
+                    })
+                    .collect::<Vec<_>>()
+            })
         });
         let mut nb = Array3::<f64>::zeros((n, k, 2));
         let mut nb_mask = Array2::<bool>::from_elem((n, k), false);
@@ -682,10 +784,7 @@ fn run<'py>(py: Python<'py>, scenario: PyRef<'_, PyScenario>, threads: Option<us
         }
         ControlFlow::Continue(())
     };
-    let outcome = py.detach(|| match &pool {
-        Some(p) => p.install(|| sim.run(&mut record)),
-        None => sim.run(&mut record),
-    });
+    let outcome = py.detach(|| pool.install(|| sim.run(&mut record)));
     let outcome = outcome.map_err(|e| sim_error(&scenario.scenario.source, e))?;
     let frames = t.len();
     let json = swarmflow_io::metrics_json(
@@ -712,10 +811,7 @@ fn paper<'py>(py: Python<'py>, threads: Option<usize>) -> PyResult<Bound<'py, Py
     let pool = pool_of(threads)?;
     let rows = py.detach(|| {
         let mut runner = swarmflow_paper::Headless;
-        match &pool {
-            Some(p) => p.install(|| swarmflow_paper::reproduce(&mut runner)),
-            None => swarmflow_paper::reproduce(&mut runner),
-        }
+        pool.install(|| swarmflow_paper::reproduce(&mut runner))
     });
     let rows = rows.map_err(|e| SimulationError::new_err(e.to_string()))?;
     json_to_py(py, &swarmflow_paper::summary_json(&rows)["figures"])

@@ -8,16 +8,22 @@ Each robot observes what it senses itself (float32, flat):
 - the offsets of the ``k_neighbors`` nearest neighbours it follows (in
   sensor range, in view, in sight, as the scenario's swarm laws say), then
   a 0/1 mask of which slots are filled (``3 k_neighbors``);
-- the offsets of the ``k_obstacles`` nearest obstacles' centres and their
-  flow radii, then a mask (``4 k_obstacles``).
+- the offsets of the centres of the ``k_obstacles`` nearest obstacles (the
+  nearest circle first) and their flow radii, then a mask
+  (``4 k_obstacles``).
 
-Its action is an extra velocity ``(ux, uy)``, clipped to ``max_speed``,
-added to its eq. 12 velocity for the step (``Simulation.step``'s
-``extra_velocity``). Its reward for a step is its progress towards the goal
-(the decrease of its distance to the nearest sink, or its advance along the
-uniform flow's direction) minus ``collision_penalty`` if the step ends with
-it inside a body. A robot is terminated when it arrives (sink capture or
-goal line); every robot is truncated when the scenario's duration is over.
+The neighbours are those the laws would have it follow; switching, which
+turns the swarm term off near obstacles, is not applied to the observation.
+
+Its action is an extra velocity ``(ux, uy)``, scaled back onto the disk of
+radius ``max_speed`` when longer, added to its eq. 12 velocity for the step
+(``Simulation.step``'s ``extra_velocity``). Its reward for a step is its
+progress towards the goal (the decrease of its distance to the nearest
+sink, or its advance along the uniform flow's direction) minus
+``collision_penalty`` if the step ends with it inside a body. A robot is
+terminated when a step ends with it arrived (inside a sink's capture radius,
+or past the goal line); every other robot is truncated when the scenario's
+duration is over.
 
 >>> from swarmflow.env import parallel_env
 >>> env = parallel_env("paper/fig10")
@@ -155,20 +161,43 @@ class SwarmflowParallelEnv(ParallelEnv):
         d = pos[:, None, :] - self._obstacles[None, :, :2]
         return (np.hypot(d[..., 0], d[..., 1]) < self._obstacles[None, :, 3]).any(axis=1)
 
+    def _arrived(self, pos: np.ndarray) -> np.ndarray:
+        """Arrival at the positions (MODEL.md section 7): inside a capture
+        radius, or past the goal line; or arrived before."""
+        done = np.array(self.simulation.arrived, dtype=bool)
+        sinks = self._sinks[self._sinks[:, 3] > 0] if len(self._sinks) else self._sinks
+        if len(sinks):
+            d = pos[:, None, :] - sinks[None, :, :2]
+            done |= ((d**2).sum(axis=2) <= sinks[None, :, 3] ** 2).any(axis=1)
+        goal = self._scenario.goal_x
+        if goal is not None:
+            done |= pos @ self._flow_dir >= goal
+        return done
+
     def step(self, actions: dict[str, Any]):
         sim = self.simulation
         live = list(self.agents)
         extra = np.zeros((self._n, 2))
         for a, act in actions.items():
-            if a in self._index and a in live:
-                extra[self._index[a]] = np.clip(np.asarray(act, dtype=np.float64).reshape(2), -self.max_speed, self.max_speed)
+            if a not in self._index:
+                raise ValueError(f"{a!r}: not an agent of this environment (robot_0 to robot_{self._n - 1})")
+            if a not in live:
+                continue
+            u = np.asarray(act, dtype=np.float64).reshape(2)
+            if not np.isfinite(u).all():
+                raise ValueError(f"{a}: the action {u} is not finite")
+            speed = float(np.hypot(u[0], u[1]))
+            if speed > self.max_speed:
+                u = u * (self.max_speed / speed)
+            extra[self._index[a]] = u
         _, before = self._goal_direction(sim.positions)
         if not sim.finished:
             sim.step(self.steps_per_action, extra_velocity=extra)
         pos = sim.positions
         _, after = self._goal_direction(pos)
-        reward = (after - before) - self.collision_penalty * self._inside(pos)
-        arrived = sim.arrived
+        inside = self._inside(pos)
+        reward = (after - before) - self.collision_penalty * inside
+        arrived = self._arrived(pos)
         finished = sim.finished
         obs = self._observations()
         observations, rewards, terminations, truncations, infos = {}, {}, {}, {}, {}
@@ -178,7 +207,7 @@ class SwarmflowParallelEnv(ParallelEnv):
             rewards[a] = float(reward[i])
             terminations[a] = bool(arrived[i])
             truncations[a] = bool(finished and not arrived[i])
-            infos[a] = {"inside": bool(self._inside(pos[i : i + 1])[0])}
+            infos[a] = {"inside": bool(inside[i])}
         self.agents = [a for a in live if not (terminations[a] or truncations[a])]
         return observations, rewards, terminations, truncations, infos
 

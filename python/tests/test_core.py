@@ -229,3 +229,51 @@ def test_the_papers_claims_match_the_cli(cli, tmp_path):
 
     assert strip(got) == strip(want)
     assert [r["holds"] for r in got] == [r["figure"] != "2" for r in got]
+
+
+def test_inputs_numpy_can_read_are_taken_and_others_refused():
+    f = swarmflow.Scenario.load("paper/fig10").field()
+    want = f.velocity(np.array([[0.0, 10.0], [3.0, -7.0]]))
+    np.testing.assert_array_equal(f.velocity(np.array([[0, 10], [3, -7]])), want)
+    np.testing.assert_array_equal(f.velocity([[0, 10], [3, -7]]), want)
+    np.testing.assert_array_equal(f.velocity(np.array([[0, 10], [3, -7]], dtype=np.float32)), want)
+    np.testing.assert_array_equal(f.velocity(np.asfortranarray([[0.0, 10.0], [3.0, -7.0]])), want)
+    assert f.velocity(np.zeros((0, 2))).shape == (0, 2)
+    for bad in [np.zeros(2), np.zeros((3, 3)), [["a", "b"]]]:
+        with pytest.raises(ValueError, match="points"):
+            f.velocity(bad)
+    with pytest.raises(ValueError, match="time"):
+        f.psi(np.zeros((1, 2)) + 30.0, time=float("nan"))
+    s = swarmflow.Scenario.load("paper/fig10", set="sim.seed=4")
+    assert s.overrides == ["sim.seed=4"]
+    sim = swarmflow.Simulation(s)
+    with pytest.raises(ValueError, match="at most"):
+        sim.sensing(10**12)
+    big = swarmflow.Simulation(swarmflow.Scenario.load("paper/fig11", set=["agents.random.count=20000"]))
+    with pytest.raises(ValueError, match="slots"):
+        big.sensing(4000, 4000)
+
+
+def test_scenarios_and_errors_pickle():
+    import pickle
+
+    for s in [swarmflow.Scenario.load("paper/fig07", set=["sim.seed=2"]), swarmflow.Scenario.from_toml(PLAIN, name="mine")]:
+        t = pickle.loads(pickle.dumps(s))
+        assert (t.name, t.source, t.overrides, t.to_toml()) == (s.name, s.source, s.overrides, s.to_toml())
+    e = pickle.loads(pickle.dumps(swarmflow.ScenarioError("bad")))
+    assert isinstance(e, swarmflow.ScenarioError) and str(e) == "bad"
+    assert swarmflow.ScenarioError.__module__ == "swarmflow"
+
+
+def test_a_failed_simulation_stays_failed():
+    s = swarmflow.Scenario.load("paper/fig07")
+    sim = swarmflow.Simulation(s)
+    # An agent put on an obstacle's centre, where the flow is singular.
+    p = sim.positions
+    p[0] = [0.0, 2.0]
+    sim.positions = p
+    with pytest.raises(swarmflow.SimulationError, match="agent 0"):
+        sim.step()
+    assert sim.finished
+    with pytest.raises(swarmflow.SimulationError, match="agent 0"):
+        sim.step()

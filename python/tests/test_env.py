@@ -84,3 +84,28 @@ def test_a_collision_costs_the_penalty():
     _, rew, _, _, info = env.step({"robot_1": np.array([0.0, 25.0])})
     assert info["robot_1"]["inside"] and rew["robot_1"] < -9.0
     assert not info["robot_0"]["inside"]
+
+
+def test_arrival_ends_the_step_that_reaches_the_sink_and_actions_are_checked():
+    env = parallel_env(swarmflow.Scenario.from_toml(SINK), max_speed=1.0)
+    env.reset()
+    sink = np.array([6.0, 0.0])
+    while env.agents:
+        live = list(env.agents)
+        _, _, term, trunc, _ = env.step({a: np.zeros(2) for a in live})
+        pos = env.simulation.positions
+        for a in live:
+            i = int(a.split("_")[1])
+            inside = np.hypot(*(pos[i] - sink)) <= 0.5
+            # Terminated by the very step that brings it into the capture radius.
+            assert term[a] == inside, (a, env.simulation.step_index)
+    env.reset()
+    obs, _, _, _, _ = env.step({"robot_0": np.array([30.0, 40.0])})
+    idle = swarmflow.Simulation(swarmflow.Scenario.from_toml(SINK))
+    idle.step()
+    # (30, 40) scaled onto the unit disk: (0.6, 0.8), times dt.
+    np.testing.assert_allclose(env.simulation.positions[0] - idle.positions[0], [0.006, 0.008], atol=1e-12)
+    with pytest.raises(ValueError, match="not finite"):
+        env.step({"robot_1": np.array([np.nan, 0.0])})
+    with pytest.raises(ValueError, match="not an agent"):
+        env.step({"robot_99": np.zeros(2)})

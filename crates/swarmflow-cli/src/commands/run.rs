@@ -267,15 +267,13 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>) -> Result {
         // handler cannot be installed, Ctrl-C simply kills the run.
         let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
     }
-    let pool = match args.threads {
-        Some(t) => Some(
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(t)
-                .build()
-                .map_err(|e| Failure::Run(e.to_string()))?,
-        ),
-        None => None,
-    };
+    // The run inside a pool of its own (every core unless --threads): from
+    // the main thread, outside any pool, each parallel loop of a step would
+    // be sent across threads, which costs small swarms more than their work.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads.unwrap_or(0))
+        .build()
+        .map_err(|e| Failure::Run(e.to_string()))?;
     let traj_path = args.out.join(if args.format == "arrow" {
         "trajectory.arrow"
     } else {
@@ -287,10 +285,7 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>) -> Result {
         TrajectorySink::Csv(TrajectoryCsv::create(&traj_path).map_err(|e| io(&traj_path, e))?)
     };
     let progress = !args.quiet && std::io::stderr().is_terminal();
-    let result = match &pool {
-        Some(p) => p.install(|| simulate_into(s, field, csv, &traj_path, Some(&stop), progress)),
-        None => simulate_into(s, field, csv, &traj_path, Some(&stop), progress),
-    };
+    let result = pool.install(|| simulate_into(s, field, csv, &traj_path, Some(&stop), progress));
     let result = result.inspect_err(|_| remove_earlier_outputs(args))?;
     // The other format's trajectory of an earlier run would pass for this
     // run's.

@@ -339,11 +339,16 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         self.step as f64 * self.config.dt
     }
 
-    /// Whether the run is over: every step taken, or ended by
-    /// [`Simulation::run`] or [`Simulation::finish`]. A finished
-    /// simulation takes no more steps.
+    /// Whether the run is over: every step taken, ended by
+    /// [`Simulation::run`] or [`Simulation::finish`], or failed (a
+    /// non-finite velocity). A finished simulation takes no more steps.
     pub fn is_finished(&self) -> bool {
-        self.ended.is_some() || self.step >= self.config.steps
+        self.ended.is_some() || self.failed.is_some() || self.step >= self.config.steps
+    }
+
+    /// The error that ended the run, if a step failed.
+    pub fn failure(&self) -> Option<&SimError> {
+        self.failed.as_ref()
     }
 
     /// The positions `(x, y)` of the current state, in agent order.
