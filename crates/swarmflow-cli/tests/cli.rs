@@ -847,3 +847,41 @@ fn mp4_without_ffmpeg_is_refused_before_running() {
     assert!(stderr(&o).contains("ffmpeg"), "{}", stderr(&o));
     assert!(!out.exists(), "refused before anything was written");
 }
+
+/// `run DIR/scenario.toml --out DIR` (a successful run of the folder's own
+/// scenario) leaves that file as it was: the scenario being run is never
+/// written over (it was, with the resolved TOML, comments lost).
+#[test]
+fn a_run_of_the_folders_own_scenario_keeps_it() {
+    let t = tempfile::tempdir().unwrap();
+    let scenario = t.path().join("scenario.toml");
+    let text = "# my notes\nname = \"mine\"\n[flow]\nuniform = { speed = 1.0 }\n[agents]\npositions = [[0.0, 0.0]]\n[sim]\ndt = 0.1\nduration = 1.0\n";
+    std::fs::write(&scenario, text).unwrap();
+    let o = run(&["run", scenario.to_str().unwrap(), "--out", t.path().to_str().unwrap(), "-q"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(&scenario).unwrap(), text);
+    for name in ["trajectory.csv", "plot.svg", "metrics.json"] {
+        assert!(t.path().join(name).is_file(), "{name}");
+    }
+}
+
+/// `--quiet` hides the progress bar only: the step-length warning and the
+/// closing summary are still printed.
+#[test]
+fn quiet_hides_progress_only() {
+    let t = tempfile::tempdir().unwrap();
+    let o = run(&[
+        "run",
+        "paper/fig07",
+        "--out",
+        t.path().to_str().unwrap(),
+        "-q",
+        "--set",
+        "sim.dt=0.5",
+        "--set",
+        "sim.duration=1.0",
+    ]);
+    let err = stderr(&o);
+    assert!(err.contains("warning:") && err.contains("smallest body radius"), "{err}");
+    assert!(err.contains("5 agents, 2 steps"), "{err}");
+}

@@ -202,3 +202,32 @@ fn positions_can_be_set_between_steps() {
     // vortex, absent here): the same move.
     assert_eq!(a.positions(), b.positions());
 }
+
+/// A path whose squared steps overflow (or underflow) is still measured:
+/// `path_length_mean` stays finite and right (it was infinite, printed as
+/// null).
+#[test]
+fn path_lengths_of_huge_and_tiny_steps() {
+    for (u, steps) in [(3e200, 4u64), (4e-160, 4)] {
+        let world = World::of_flow(Arc::new(Still));
+        let cfg = SimConfig {
+            dt: 0.5,
+            steps,
+            integrator: Integrator::Euler,
+            seed: 0,
+            record_every: 1,
+            stuck_speed: 0.0,
+            stuck_window: 1,
+            agent_radius: 0.0,
+        };
+        let mut sim = Simulation::new(world, cfg, &[c(0.0, 0.0)]).unwrap();
+        sim.set_extra_velocity(Some((&[u], &[u]))).unwrap();
+        let m = sim.run(&mut NoObserver).unwrap().metrics;
+        let want = steps as f64 * 0.5 * u * 2f64.sqrt();
+        assert!(
+            (m.path_length_mean - want).abs() <= 1e-14 * want,
+            "{u}: {} vs {want}",
+            m.path_length_mean
+        );
+    }
+}

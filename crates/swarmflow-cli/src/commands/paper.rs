@@ -60,7 +60,7 @@ impl Runner for Ctx<'_> {
         let traj = dir.join("trajectory.csv");
         let csv = TrajectorySink::Csv(TrajectoryCsv::create(&traj).map_err(|e| io(&traj, e))?);
         let r = simulate_into(&s, &field, csv, &traj, None, false)?;
-        write_outputs(&s, &field, &r, &dir)?;
+        write_outputs(&s, &field, &r, &dir, None)?;
         let svg = super::plot::flow_svg(&s, &field, 0.0, Some(r.layer.clone()));
         let files = self.figure(stem, &svg)?;
         Ok(swarmflow_paper::paper_run(&s, r.metrics, &r.frames_kept, r.wall_seconds, files))

@@ -29,7 +29,7 @@ pub struct RunArgs {
     /// Worker threads (default: every core). Results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
-    /// No progress bar.
+    /// No progress bar (warnings and the closing summary are still printed).
     #[arg(long, short)]
     pub quiet: bool,
     /// Also write an animation of the run (`.gif`, or `.mp4` through ffmpeg).
@@ -236,9 +236,7 @@ pub fn run(args: &RunArgs) -> Result {
         }
         let field = Arc::new(s.field()?);
         let starts = s.starts_in(&field)?;
-        if !args.quiet {
-            jump_warning(&s, &field, &starts);
-        }
+        jump_warning(&s, &field, &starts);
         // An earlier run's `metrics.json` (written last, the mark of a
         // whole run) goes first, so that a failure leaves nothing that
         // passes for a whole run; the rest is replaced only by a run that
@@ -297,7 +295,7 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>) -> Result {
     if other.is_file() && !same_file(&other, Path::new(&args.scenario.scenario)) {
         std::fs::remove_file(&other).map_err(|e| io(&other, e))?;
     }
-    write_outputs(s, field, &result, &args.out).inspect_err(|_| {
+    write_outputs(s, field, &result, &args.out, Some(Path::new(&args.scenario.scenario))).inspect_err(|_| {
         // This run's trajectory is whole and stays; an earlier animation
         // would pass for this run's.
         if let Some(a) = args
@@ -319,7 +317,7 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>) -> Result {
             args.out.display()
         )));
     }
-    if !args.quiet {
+    {
         let m = &result.metrics;
         tell!(
             "{}: {} agents, {} steps in {:.2} s: {} collided with obstacles, {} arrived, {} stuck; wrote {}",
@@ -353,11 +351,16 @@ fn remove_earlier_outputs(args: &RunArgs) {
     }
 }
 
-/// Writes `scenario.toml`, `plot.svg` and, last, `metrics.json`.
-pub fn write_outputs(s: &Scenario, field: &Field, r: &RunResult, dir: &Path) -> Result {
+/// Writes `scenario.toml`, `plot.svg` and, last, `metrics.json`. The
+/// scenario being run (`input`) is never written over: when it is the
+/// folder's own `scenario.toml`, that file stays as it is (it reproduces
+/// the run already).
+pub fn write_outputs(s: &Scenario, field: &Field, r: &RunResult, dir: &Path, input: Option<&Path>) -> Result {
     let resolved = s.to_resolved_toml(Some(r.stuck_speed));
     let p = dir.join("scenario.toml");
-    write_atomic(&p, resolved.as_bytes()).map_err(|e| io(&p, e))?;
+    if !input.is_some_and(|i| same_file(&p, i)) {
+        write_atomic(&p, resolved.as_bytes()).map_err(|e| io(&p, e))?;
+    }
     let svg = super::plot::flow_svg(s, field, 0.0, Some(r.layer.clone()));
     let p = dir.join("plot.svg");
     write_atomic(&p, svg.as_bytes()).map_err(|e| io(&p, e))?;

@@ -761,7 +761,15 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                     let (dx, dy) = (dt * vx[k], dt * vy[k]);
                     x[k] += dx;
                     y[k] += dy;
-                    path[k] += (dx * dx + dy * dy).sqrt();
+                    // The square root of the squares where they neither
+                    // overflow nor lose digits below the normal range;
+                    // `hypot` (slower) past that.
+                    let d2 = dx * dx + dy * dy;
+                    path[k] += if d2 < 1e300 && !(d2 < 1e-290 && d2 > 0.0) {
+                        d2.sqrt()
+                    } else {
+                        dx.hypot(dy)
+                    };
                 }
             });
         self.step += 1;
