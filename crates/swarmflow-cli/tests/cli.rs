@@ -885,3 +885,35 @@ fn quiet_hides_progress_only() {
     assert!(err.contains("warning:") && err.contains("smallest body radius"), "{err}");
     assert!(err.contains("5 agents, 2 steps"), "{err}");
 }
+
+/// A disk that fills up while the outputs are written (a file size limit,
+/// with SIGXFSZ ignored, so that a write fails with EFBIG) fails the run
+/// with exit 1 and leaves no `.NAME.partial` file behind, whichever file
+/// the limit hits: the streamed trajectory, or a file written whole.
+#[test]
+fn a_full_disk_leaves_no_temporary_file() {
+    for duration in ["3.0", "0.002"] {
+        let t = tempfile::tempdir().unwrap();
+        let out = t.path().join("out");
+        let script = format!(
+            "trap '' XFSZ; ulimit -f 16; exec \"$0\" run paper/fig10 --out '{}' -q --set sim.duration={duration}",
+            out.display()
+        );
+        let o = Command::new("sh")
+            .arg("-c")
+            .arg(script)
+            .arg(env!("CARGO_BIN_EXE_swarmflow"))
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(1), "{duration}: {}", stderr(&o));
+        assert!(stderr(&o).contains("error:"), "{}", stderr(&o));
+        let left: Vec<String> = std::fs::read_dir(&out)
+            .map(|d| d.map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect())
+            .unwrap_or_default();
+        assert!(!left.iter().any(|n| n.ends_with(".partial")), "{duration}: {left:?}");
+        assert!(
+            !left.iter().any(|n| n == "metrics.json"),
+            "{duration}: a failed run looks complete: {left:?}"
+        );
+    }
+}

@@ -15,12 +15,15 @@ use std::path::{Path, PathBuf};
 /// and a rename, so a reader never sees a partial file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let tmp = temp_path(path);
-    {
+    let written = (|| {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all().ok();
-    }
-    std::fs::rename(&tmp, path).inspect_err(|_| {
+        std::fs::rename(&tmp, path)
+    })();
+    // A failure anywhere (a full disk while writing, a rename refused)
+    // leaves no temporary file behind.
+    written.inspect_err(|_| {
         std::fs::remove_file(&tmp).ok();
     })
 }

@@ -244,7 +244,7 @@ impl<'a> Walker<'a> {
         if v > 0.0 {
             Ok(v)
         } else {
-            Err(self.err(&n.origin, key, format!("must be > 0, got {v}")))
+            Err(self.err(&n.origin, key, format!("must be > 0, got {}", short(v))))
         }
     }
 
@@ -253,7 +253,7 @@ impl<'a> Walker<'a> {
         if v >= 0.0 {
             Ok(v)
         } else {
-            Err(self.err(&n.origin, key, format!("must be >= 0, got {v}")))
+            Err(self.err(&n.origin, key, format!("must be >= 0, got {}", short(v))))
         }
     }
 }
@@ -556,11 +556,26 @@ fn read_obstacles(w: &Walker, n: &Node, flow: &FlowSpec, origins: &mut Origins) 
                     .get("strength")
                     .ok_or_else(|| w.err(rt.origin, &rt.key("strength"), "missing: A"))?;
                 let width = rt.get("width").ok_or_else(|| w.err(rt.origin, &rt.key("width"), "missing: l"))?;
-                Some(Repellent {
+                let repel = Repellent {
                     strength: w.non_negative(strength, &rt.key("strength"))?,
                     width: w.positive(width, &rt.key("width"))?,
                     reach: rt.get("reach").map(|m| w.positive(m, &rt.key("reach"))).transpose()?.unwrap_or(1.5),
-                })
+                };
+                // The push is (A / l) (x - b) exp(-|x - b|^2 / l): where A / l
+                // overflows it is no number anywhere, whatever dt is.
+                if !(repel.strength / repel.width).is_finite() {
+                    return Err(w.err(
+                        &width.origin,
+                        &rt.key("width"),
+                        format!(
+                            "{} is too small for strength {}: A / l overflows f64, so the push is not a number anywhere; a width of at least {} is needed",
+                            short(repel.width),
+                            short(repel.strength),
+                            short(repel.strength / f64::MAX * 2.0)
+                        ),
+                    ));
+                }
+                Some(repel)
             }
         };
         let obstacle = Obstacle {
