@@ -383,3 +383,38 @@ fn a_nearly_double_point_is_two_points() {
         assert!((gap - 2.0 * 2e-8f64.sqrt()).abs() < 1e-6, "{method:?}: {pts:?}");
     }
 }
+
+/// Points far from everything where every speed is tiny but none is zero
+/// are not stagnation points: a sink and one body searched over +-1e40
+/// gave 132 "points" at |z| = 1e27..1e31, where the speed is the sink's
+/// C / |z|. Every point reported is a zero of w' against the speed scale
+/// around it.
+#[test]
+fn no_stagnation_points_where_the_flow_only_slows() {
+    let f = field(
+        FreeStream {
+            uniform: None,
+            sinks: vec![Sink {
+                at: c(10.0, 0.0),
+                strength: 2.0,
+                capture: 0.0,
+            }],
+        },
+        vec![Obstacle::new(c(0.0, 0.0), 1.0)],
+        Method::Exact,
+    );
+    let huge = Region::new(c(-1e40, -1e40), c(1e40, 1e40));
+    let pts = find(&f, 0.0, huge);
+    assert!(
+        pts.iter().all(|p| p.z.norm() < 100.0),
+        "{:?}",
+        pts.iter().map(|p| p.z).collect::<Vec<_>>()
+    );
+    // The two on the body, on the axis of symmetry, as a region of +-20 finds.
+    let near = find(&f, 0.0, region(20.0));
+    assert_eq!(pts.len(), near.len());
+    for (a, b) in pts.iter().zip(&near) {
+        assert!((a.z - b.z).norm() < 1e-9);
+        assert!(f.dw(a.z, 0.0).norm() <= 1e-9 * f.free_stream().dw(a.z).norm());
+    }
+}

@@ -129,7 +129,7 @@ pub fn find_numerical(field: &Field, t: f64, region: Region) -> Vec<StagnationPo
     let mut found: Vec<StagnationPoint> = Vec::new();
     for seed in seeds {
         let Some(z) = newton(field, seed, t, max_step) else { continue };
-        if !region.contains(z) || !(field.dw(z, t).norm() <= 1e-9 * scale) {
+        if !region.contains(z) || !is_zero(field, z, t, scale, length) {
             continue;
         }
         let mut on_boundary = None;
@@ -162,6 +162,18 @@ pub fn find_numerical(field: &Field, t: f64, region: Region) -> Vec<StagnationPo
     }
     sort(&mut found);
     found
+}
+
+/// Whether `w'` vanishes at `z`: below `1e-9` of the flow's speed scale,
+/// and below `1e-6` of the speed scale around `z` itself (the free stream's
+/// speed there, plus `|w''|` times the local length). The second test
+/// refuses the points far from everything where every speed is tiny (a
+/// sink's `C / |z|` at `|z| = 1e30`) but none is zero.
+fn is_zero(field: &Field, z: Complex64, t: f64, scale: f64, cap: f64) -> bool {
+    let g = field.dw(z, t).norm();
+    let curvature = field.d2w(z, t).map_or(0.0, |h| h.norm());
+    let local = field.free_stream().dw(z).norm() + curvature * local_length(field, z, cap);
+    g <= 1e-9 * scale && g <= 1e-6 * local
 }
 
 fn sort(pts: &mut [StagnationPoint]) {
