@@ -11,10 +11,9 @@
 //! [`Headless`], so the claims are checked without the binary.
 
 use serde_json::{Value, json};
-use std::sync::Arc;
 use swarmflow::Complex64;
 use swarmflow::flow::stagnation;
-use swarmflow::sim::{Both, Metrics, Simulation};
+use swarmflow::sim::{Metrics, Simulation};
 use swarmflow_io::{Frames, KeptFrames, metrics_json};
 use swarmflow_scenario::{Scenario, ScenarioError};
 
@@ -112,15 +111,12 @@ impl Runner for Headless {
 
 /// Runs `s` to its end, keeping the frames its plot would keep.
 fn simulate(s: &Scenario) -> Result<(Metrics, Frames), PaperError> {
-    let prepared = s.prepare(Some(Arc::new(s.field()?)))?;
+    let prepared = s.prepare(None)?;
     let cfg = prepared.config;
     let mut sim: Simulation = prepared.simulation().map_err(|e| PaperError::Run(format!("{}: {e}", s.source)))?;
-    let mut observer = Both(
-        KeptFrames::new(prepared.starts.len(), cfg.steps, cfg.record_every),
-        swarmflow::sim::NoObserver,
-    );
-    let outcome = sim.run(&mut observer).map_err(|e| PaperError::Run(format!("{}: {e}", s.source)))?;
-    Ok((outcome.metrics, observer.0.frames))
+    let mut kept = KeptFrames::new(prepared.starts.len(), cfg.steps, cfg.record_every);
+    let outcome = sim.run(&mut kept).map_err(|e| PaperError::Run(format!("{}: {e}", s.source)))?;
+    Ok((outcome.metrics, kept.frames))
 }
 
 /// A [`PaperRun`] from a finished run: its metrics as `metrics.json`, with
