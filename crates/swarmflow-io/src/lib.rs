@@ -591,6 +591,7 @@ mod tests {
             stuck_speed: 1e-3,
             stuck_window: 10,
             agent_radius: 0.0,
+            contact: swarmflow::sim::Contact::Stop,
         };
         Simulation::new(World::of_field(std::sync::Arc::new(field)), cfg, &[Complex64::new(0.0, 0.0)]).unwrap()
     }

@@ -137,7 +137,7 @@ impl Scenario {
 
     /// The obstacles.
     pub fn obstacle_list(&self) -> Vec<Obstacle> {
-        self.obstacles.iter().map(|o| o.obstacle).collect()
+        self.obstacles.iter().map(|o| o.obstacle.clone()).collect()
     }
 
     /// The repellents, one slot per obstacle.
@@ -348,6 +348,7 @@ impl Scenario {
             stuck_speed: s.stuck_speed.unwrap_or(1e-3 * speed_scale),
             stuck_window: swarmflow::sim::step_count(s.stuck_window, s.dt) as u64,
             agent_radius: self.agents.as_ref().map_or(0.0, |a| a.radius),
+            contact: s.contact,
         })
     }
 
@@ -367,9 +368,22 @@ impl Scenario {
             hi.im = hi.im.max(z.im + r);
         };
         let mut max_radius: f64 = 0.0;
+        let end = self.sim.map_or(0.0, |s| swarmflow::sim::step_count(s.duration, s.dt) * s.dt);
         for o in &self.obstacles {
-            add(o.obstacle.center, o.obstacle.radius);
-            max_radius = max_radius.max(o.obstacle.radius);
+            let ob = &o.obstacle;
+            add(ob.center, ob.radius);
+            max_radius = max_radius.max(ob.radius);
+            // Where a moving body goes during the run.
+            match &ob.motion {
+                None => {}
+                Some(swarmflow::flow::Motion::Velocity(_)) => add(ob.center_at(end), ob.radius),
+                Some(swarmflow::flow::Motion::Path(p)) => {
+                    for q in p.iter().filter(|q| q.t > 0.0 && q.t < end) {
+                        add(q.at, ob.radius);
+                    }
+                    add(ob.center_at(end), ob.radius);
+                }
+            }
         }
         for s in &self.flow.sinks {
             add(s.at, 0.0);

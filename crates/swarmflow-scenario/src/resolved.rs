@@ -2,7 +2,7 @@
 
 use crate::scenario::{Scenario, Starts};
 use swarmflow::Complex64;
-use swarmflow::flow::Method;
+use swarmflow::flow::{Method, Motion};
 use swarmflow::sim::Integrator;
 use swarmflow::swarm::{Connectivity, View};
 use toml::{Table, Value};
@@ -74,6 +74,21 @@ pub(crate) fn write(s: &Scenario, stuck_speed: Option<f64>) -> String {
                     ("body", Value::Float(o.obstacle.body)),
                     ("circulation", Value::Float(o.obstacle.circulation)),
                 ];
+                match &o.obstacle.motion {
+                    None => {}
+                    Some(Motion::Velocity(v)) => t.push(("motion", table(vec![("velocity", point(*v))]))),
+                    Some(Motion::Path(p)) => t.push((
+                        "motion",
+                        table(vec![(
+                            "path",
+                            Value::Array(
+                                p.iter()
+                                    .map(|q| Value::Array(vec![Value::Float(q.t), Value::Float(q.at.re), Value::Float(q.at.im)]))
+                                    .collect(),
+                            ),
+                        )]),
+                    )),
+                }
                 if let Some(r) = o.repel {
                     t.push((
                         "repel",
@@ -169,6 +184,7 @@ pub(crate) fn write(s: &Scenario, stuck_speed: Option<f64>) -> String {
             t.push(("stuck_speed", Value::Float(v)));
         }
         t.push(("stuck_window", Value::Float(sim.stuck_window)));
+        t.push(("contact", Value::String(sim.contact.name().into())));
         doc.insert("sim".into(), table(t));
     }
     let mut text = String::from("# Resolved by swarmflow: every default filled in.\n");

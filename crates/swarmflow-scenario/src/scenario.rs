@@ -4,9 +4,10 @@
 use crate::error::ScenarioError;
 use crate::tree::{Node, Origin, Value};
 use swarmflow::Complex64;
-use swarmflow::flow::{Escape, Method, Obstacle, Sink};
+use swarmflow::error::FlowError;
+use swarmflow::flow::{Escape, Method, Motion, Obstacle, Sink};
 use swarmflow::geometry::Region;
-use swarmflow::sim::Integrator;
+use swarmflow::sim::{Contact, Integrator};
 use swarmflow::swarm::{Connectivity, Interaction, Repellent, SwarmLaws, View};
 
 /// The most agents a scenario may ask for: beyond this the state alone
@@ -49,7 +50,7 @@ pub struct UniformSpec {
 }
 
 /// One `[[obstacles]]` entry.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct ObstacleSpec {
     /// The obstacle.
     pub obstacle: Obstacle,
@@ -99,6 +100,8 @@ pub struct SimSpec {
     pub stuck_speed: Option<f64>,
     /// Stuck window in seconds.
     pub stuck_window: f64,
+    /// Whether bodies are solid.
+    pub contact: Contact,
 }
 
 /// A validated scenario.
@@ -361,6 +364,7 @@ pub fn from_tree(doc: &Node, file: &str) -> Result<Scenario, ScenarioError> {
             "missing: a scenario with [agents] needs a [sim] table with `dt` and `duration`",
         ));
     }
+    check_motions(&w, &obstacles, &flow, sim.as_ref(), &origins)?;
     Ok(Scenario {
         source: file.to_string(),
         name,
@@ -505,11 +509,29 @@ fn read_obstacles(w: &Walker, n: &Node, flow: &FlowSpec, origins: &mut Origins) 
     for (k, item) in items.iter().enumerate() {
         let key = format!("obstacles[{k}]");
         let t = w.table(item, &key)?;
-        w.check_keys(&t, &["center", "radius", "body", "circulation", "repel"])?;
-        let center = t
-            .get("center")
-            .ok_or_else(|| w.err(t.origin, &t.key("center"), "missing: the obstacle's centre [x, y]"))?;
-        let center = w.point(center, &t.key("center"))?;
+        w.check_keys(&t, &["center", "radius", "body", "circulation", "repel", "motion"])?;
+        let motion = t.get("motion").map(|m| read_motion(w, m, &t.key("motion"))).transpose()?;
+        let center = match (t.get("center"), &motion) {
+            (Some(c), _) => {
+                let center = w.point(c, &t.key("center"))?;
+                if let Some(m @ Motion::Path(_)) = &motion {
+                    let at0 = m.position(center, 0.0);
+                    if (at0 - center).norm() > 1e-9 * (1.0 + at0.norm()) {
+                        return Err(w.err(
+                            &c.origin,
+                            &t.key("center"),
+                            format!(
+                                "[{}, {}] is not where motion.path puts the body at t = 0 ([{}, {}]); leave `center` out, or make them agree",
+                                center.re, center.im, at0.re, at0.im
+                            ),
+                        ));
+                    }
+                }
+                center
+            }
+            (None, Some(m @ Motion::Path(_))) => m.position(Complex64::new(0.0, 0.0), 0.0),
+            (None, _) => return Err(w.err(t.origin, &t.key("center"), "missing: the obstacle's centre [x, y]")),
+        };
         let radius = t
             .get("radius")
             .ok_or_else(|| w.err(t.origin, &t.key("radius"), "missing: the flow cylinder's radius"))?;
@@ -578,12 +600,9 @@ fn read_obstacles(w: &Walker, n: &Node, flow: &FlowSpec, origins: &mut Origins) 
                 Some(repel)
             }
         };
-        let obstacle = Obstacle {
-            center,
-            radius,
-            body,
-            circulation,
-        };
+        let mut obstacle = Obstacle::new(center, radius).with_circulation(circulation);
+        obstacle.body = body;
+        obstacle.motion = motion;
         for (i, s) in flow.sinks.iter().enumerate() {
             let d = (s.at - center).norm();
             if d <= radius {
@@ -611,6 +630,129 @@ fn read_obstacles(w: &Walker, n: &Node, flow: &FlowSpec, origins: &mut Origins) 
         ));
     }
     Ok(out)
+}
+
+/// Moving obstacles stay apart, and off every sink, over the whole run
+/// (`t` from 0 to the last state; 0 alone without a `[sim]`).
+fn check_motions(
+    w: &Walker,
+    obstacles: &[ObstacleSpec],
+    flow: &FlowSpec,
+    sim: Option<&SimSpec>,
+    origins: &Origins,
+) -> Result<(), ScenarioError> {
+    if !obstacles.iter().any(|o| o.obstacle.moves()) {
+        return Ok(());
+    }
+    let end = sim.map_or(0.0, |s| swarmflow::sim::step_count(s.duration, s.dt) * s.dt);
+    let list: Vec<Obstacle> = obstacles.iter().map(|o| o.obstacle.clone()).collect();
+    let at = |k: usize| origins.obstacles.get(k).cloned().unwrap_or(Origin::Line(1));
+    match swarmflow::flow::motion::check_motions(&list, &flow.sinks, 0.0, end) {
+        Ok(()) => Ok(()),
+        Err(FlowError::OverlapInMotion {
+            first,
+            second,
+            time,
+            distance,
+            radii,
+        }) => {
+            // Name the moving one (the second, unless only the first moves).
+            let k = if list[second].moves() { second } else { first };
+            let j = if k == second { first } else { second };
+            Err(w.err(
+                &at(k),
+                &format!("obstacles[{k}].motion"),
+                format!(
+                    "meets obstacles[{j}] at t = {}: centres {} apart, radii sum {}; moving obstacles must never overlap or touch during the run (t from 0 to {})",
+                    short(time),
+                    short(distance),
+                    short(radii),
+                    short(end)
+                ),
+            ))
+        }
+        Err(FlowError::SinkInMotion {
+            sink,
+            obstacle,
+            time,
+            distance,
+            radius,
+        }) => Err(w.err(
+            &at(obstacle),
+            &format!("obstacles[{obstacle}].motion"),
+            format!(
+                "reaches flow.sinks[{sink}] at t = {}: {} from the centre, radius {}; every sink must stay outside every obstacle during the run",
+                short(time),
+                short(distance),
+                short(radius)
+            ),
+        )),
+        Err(e) => Err(w.err(&Origin::Line(1), "obstacles", e.to_string())),
+    }
+}
+
+/// `motion = { velocity = [vx, vy] }` or `motion = { path = [[t, x, y], ...] }`.
+fn read_motion(w: &Walker, n: &Node, key: &str) -> Result<Motion, ScenarioError> {
+    let t = w.table(n, key)?;
+    w.check_keys(&t, &["velocity", "path"])?;
+    let motion = match (t.get("velocity"), t.get("path")) {
+        (Some(v), None) => Motion::Velocity(w.point(v, &t.key("velocity"))?),
+        (None, Some(p)) => {
+            let pk = t.key("path");
+            let Value::Array(items) = &p.value else {
+                return Err(w.err(
+                    &p.origin,
+                    &pk,
+                    format!("expected an array of points [t, x, y], got {}", p.value.type_name()),
+                ));
+            };
+            if items.len() < 2 {
+                return Err(w.err(
+                    &p.origin,
+                    &pk,
+                    format!("a path needs at least two points [t, x, y], got {}", items.len()),
+                ));
+            }
+            let mut points = Vec::with_capacity(items.len());
+            for (i, item) in items.iter().enumerate() {
+                let ik = format!("{pk}[{i}]");
+                let Value::Array(v) = &item.value else {
+                    return Err(w.err(
+                        &item.origin,
+                        &ik,
+                        format!("expected a point [t, x, y], got {}", item.value.type_name()),
+                    ));
+                };
+                if v.len() != 3 {
+                    return Err(w.err(
+                        &item.origin,
+                        &ik,
+                        format!("expected a point [t, x, y], got an array of {} elements", v.len()),
+                    ));
+                }
+                let time = w.number(&v[0], &format!("{ik}[0]"))?;
+                let x = w.number(&v[1], &format!("{ik}[1]"))?;
+                let y = w.number(&v[2], &format!("{ik}[2]"))?;
+                if let Some(&(prev, _, _)) = points.last()
+                    && !(time > prev)
+                {
+                    return Err(w.err(
+                        &v[0].origin,
+                        &format!("{ik}[0]"),
+                        format!("times must be strictly increasing: t = {time} follows t = {prev}"),
+                    ));
+                }
+                points.push((time, x, y));
+            }
+            Motion::path(&points)
+        }
+        (Some(_), Some(p)) => {
+            return Err(w.err(&p.origin, key, "give either `velocity` or `path`, not both"));
+        }
+        (None, None) => return Err(w.err(t.origin, key, "expected `velocity = [vx, vy]` or `path = [[t, x, y], ...]`")),
+    };
+    motion.check().map_err(|m| w.err(t.origin, key, m))?;
+    Ok(motion)
 }
 
 fn read_swarm(w: &Walker, n: &Node) -> Result<SwarmLaws, ScenarioError> {
@@ -764,6 +906,7 @@ fn read_sim(w: &Walker, n: &Node) -> Result<SimSpec, ScenarioError> {
             "record_every",
             "stuck_speed",
             "stuck_window",
+            "contact",
         ],
     )?;
     let dt = t.get("dt").ok_or_else(|| w.err(t.origin, "sim.dt", "missing: the time step"))?;
@@ -823,7 +966,15 @@ fn read_sim(w: &Walker, n: &Node) -> Result<SimSpec, ScenarioError> {
         .map(|v| w.positive(v, "sim.stuck_window"))
         .transpose()?
         .unwrap_or(1.0);
+    let contact = match t.get("contact") {
+        None => Contact::Stop,
+        Some(v) => match w.choice(v, "sim.contact", &["stop", "pass"])? {
+            "stop" => Contact::Stop,
+            _ => Contact::Pass,
+        },
+    };
     Ok(SimSpec {
+        contact,
         dt: dt_v,
         duration,
         integrator,

@@ -165,6 +165,7 @@ fn step(c: &mut Criterion) {
             stuck_speed: 1e-3,
             stuck_window: 100,
             agent_radius: 0.0,
+            contact: swarmflow::sim::Contact::Stop,
         };
         g.bench_function(BenchmarkId::new("20k_agents_5_states", name), |b| {
             b.iter_batched(

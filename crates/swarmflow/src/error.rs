@@ -40,6 +40,36 @@ pub enum FlowError {
         /// Radius of the obstacle.
         radius: f64,
     },
+    /// Two obstacles' circles meet during the run, one of them moving.
+    #[error(
+        "obstacles {first} and {second} meet at t = {time}: their centres come {distance} apart, less than or equal to the sum of their radii {radii}"
+    )]
+    OverlapInMotion {
+        /// Index of the first obstacle.
+        first: usize,
+        /// Index of the second obstacle.
+        second: usize,
+        /// The time of their closest approach.
+        time: f64,
+        /// The distance of the centres then.
+        distance: f64,
+        /// Sum of the radii.
+        radii: f64,
+    },
+    /// A moving obstacle's circle reaches a sink during the run.
+    #[error("moving obstacle {obstacle} reaches sink {sink} at t = {time}: {distance} from its centre, radius {radius}")]
+    SinkInMotion {
+        /// Index of the sink.
+        sink: usize,
+        /// Index of the obstacle.
+        obstacle: usize,
+        /// The time of the closest approach.
+        time: f64,
+        /// The distance then.
+        distance: f64,
+        /// Radius of the obstacle.
+        radius: f64,
+    },
     /// The exact method's iteration did not settle.
     #[error(
         "the exact flow's iteration did not converge after {sweeps} sweeps; obstacles may be nearly touching: use method = \"thresholded\" or \"superposed\", or move them apart"
@@ -97,6 +127,15 @@ pub enum SimError {
     Finished {
         /// The step it ended at.
         step: u64,
+    },
+    /// The flow could not be built at a time of the run (moving obstacles:
+    /// their geometry at that time).
+    #[error("the flow at t = {time}: {source}")]
+    Flow {
+        /// The time.
+        time: f64,
+        /// Why.
+        source: FlowError,
     },
     /// A velocity or position became NaN or infinite.
     #[error("agent {agent} got a non-finite velocity at step {step} (t = {time}{}) at ({}, {}): {cause}", rk_stage(*stage), short(*x), short(*y))]

@@ -376,7 +376,7 @@ fn a_nearly_double_point_is_two_points() {
     let mut o = Obstacle::new(c(0.3, 0.2), 1.0);
     o.circulation = 2.0 * (1.0 - 1e-8);
     for method in METHODS {
-        let f = field(uniform(1.0, 0.0), vec![o], method);
+        let f = field(uniform(1.0, 0.0), vec![o.clone()], method);
         let pts = find_numerical(&f, 0.0, region(4.0));
         assert_eq!(pts.len(), 2, "{method:?}: {pts:?}");
         let gap = (pts[0].z - pts[1].z).norm();

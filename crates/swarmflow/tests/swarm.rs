@@ -46,6 +46,7 @@ fn config(dt: f64, steps: u64) -> SimConfig {
         stuck_speed: 1e-3,
         stuck_window: 10,
         agent_radius: 0.0,
+        contact: swarmflow::sim::Contact::Stop,
     }
 }
 

@@ -181,14 +181,19 @@ fn horner_dw(c: &[Complex64], q: Complex64) -> Complex64 {
     acc
 }
 
-/// The known part of obstacle `j`'s terms: its image of the free stream (if
-/// `free` is given) and its vortex of strength `circ[j]`.
+/// The known part of obstacle `j`'s terms: its image of the free stream
+/// and its translating-cylinder term (if `free` is given: the base
+/// problem) and its vortex of strength `circ[j]`.
 #[inline]
 fn known_dw(free: Option<&FreeStream>, o: &Obstacle, circ: f64, z: Complex64) -> Complex64 {
     let r = z - o.center;
     let mut d = Complex64::new(0.0, circ) / r;
     if let Some(f) = free {
-        d += image_dw(f, z, o.center, o.radius * o.radius);
+        let a2 = o.radius * o.radius;
+        d += image_dw(f, z, o.center, a2);
+        if o.velocity != Complex64::new(0.0, 0.0) {
+            d += super::translating_dw(o, a2, z);
+        }
     }
     d
 }
@@ -370,8 +375,10 @@ fn residual(field: &Field, terms: &[usize], speed: f64) -> f64 {
                 let theta = TAU * (j as f64 + 0.5) / m as f64;
                 let n = Complex64::from_polar(1.0, theta);
                 let z = o.center + o.radius * n;
+                // The body's own normal velocity, which the flow matches.
+                let own = (o.velocity.conj() * n).re;
                 for &t in &times {
-                    let radial = (n * field.dw(z, t)).re;
+                    let radial = (n * field.dw(z, t)).re - own;
                     worst = worst.max(radial.abs() / speed);
                 }
             }
@@ -458,6 +465,7 @@ pub(super) fn solve(field: &Field) -> Result<Corrections, FlowError> {
             .map(|o| o.circulation.abs() / o.radius)
             .fold(0.0, f64::max)
             .max(field.escape_amplitude.iter().map(|k| k.abs()).fold(0.0, f64::max))
+            .max(obstacles.iter().map(|o| o.velocity.norm()).fold(0.0, f64::max))
             .max(f64::MIN_POSITIVE)
     });
     let (rho, (first, second)) = decay(obstacles, &field.free_stream().sinks);

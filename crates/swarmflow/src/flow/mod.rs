@@ -12,17 +12,20 @@
 pub mod circle_theorem;
 pub mod elements;
 mod exact;
+pub mod motion;
 pub mod obstacle;
 pub mod stagnation;
 
 pub use elements::{FreeStream, Sink, Uniform, Vortex};
 pub use exact::{ExactReport, TOLERANCE as EXACT_TOLERANCE};
+pub use motion::{Motion, PathPoint};
 pub use obstacle::Obstacle;
 
 use crate::error::FlowError;
 use crate::geometry::DiskIndex;
 use circle_theorem::{image_d2w, image_dw, image_w};
 use num_complex::Complex64;
+use std::sync::{Arc, Mutex};
 
 const I: Complex64 = Complex64 { re: 0.0, im: 1.0 };
 
@@ -95,6 +98,17 @@ pub struct FieldSpec {
 pub trait FlowField: Send + Sync {
     /// Velocity `u + i v` at `z` and time `t`.
     fn velocity(&self, z: Complex64, t: f64) -> Complex64;
+
+    /// The flow frozen at time `t`, for many evaluations at that one time,
+    /// where that is cheaper than evaluating `self` at `t` each time: a
+    /// field whose obstacles move places them and re-solves once
+    /// ([`Field::frozen_at`]). `Ok(None)` (the default): evaluate `self`.
+    /// The simulation asks once per time it evaluates (each state, each
+    /// RK4 stage).
+    fn frozen_at(&self, t: f64) -> Result<Option<Arc<dyn FlowField>>, FlowError> {
+        let _ = t;
+        Ok(None)
+    }
 }
 
 /// A built flow field, ready to evaluate.
@@ -113,6 +127,30 @@ pub struct Field {
     uniform_coef: Complex64,
     /// Whether any obstacle has circulation or an escape vortex.
     circulating: bool,
+    /// Whether any obstacle has a motion: then every evaluation goes
+    /// through the field frozen at its time ([`Field::frozen_at`]).
+    moving: bool,
+    /// Whether any obstacle has a non-zero body velocity (a field frozen
+    /// at an instant): the translating-cylinder terms are evaluated.
+    translating: bool,
+    /// The last field frozen at a time, for evaluations of a moving field.
+    snapshot: Snapshot,
+}
+
+/// The last frozen field of a moving one, keyed by the time's bits.
+#[derive(Default)]
+struct Snapshot(Mutex<Option<(u64, Arc<Field>)>>);
+
+impl Clone for Snapshot {
+    fn clone(&self) -> Self {
+        Snapshot::default()
+    }
+}
+
+impl std::fmt::Debug for Snapshot {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Snapshot")
+    }
 }
 
 /// The value of a term's weight in the thresholded method, `s(r)`.
@@ -133,9 +171,14 @@ impl Field {
     ///
     /// Fails when an obstacle has a non-positive radius, obstacles overlap,
     /// a sink lies inside an obstacle, or the exact method cannot converge.
-    pub fn build(spec: FieldSpec) -> Result<Field, FlowError> {
+    pub fn build(mut spec: FieldSpec) -> Result<Field, FlowError> {
+        // A path says where its body is at t = 0.
+        for o in &mut spec.obstacles {
+            if let Some(m) = &o.motion {
+                o.center = m.position(o.center, 0.0);
+            }
+        }
         validate(&spec)?;
-        let a2 = spec.obstacles.iter().map(|o| o.radius * o.radius).collect();
         let speed_scale = free_stream_speed_scale(&spec.free, &spec.obstacles);
         let escape_amplitude = match spec.escape {
             None => Vec::new(),
@@ -151,9 +194,18 @@ impl Field {
                 })
                 .collect(),
         };
+        Field::assemble(spec, escape_amplitude, speed_scale)
+    }
+
+    /// The field of a validated spec, with its escape amplitudes and speed
+    /// scale given (a frozen field keeps those of the field it froze).
+    fn assemble(spec: FieldSpec, escape_amplitude: Vec<f64>, speed_scale: Option<f64>) -> Result<Field, FlowError> {
+        let a2 = spec.obstacles.iter().map(|o| o.radius * o.radius).collect();
+        let moving = spec.obstacles.iter().any(|o| o.motion.is_some());
+        let translating = !moving && spec.obstacles.iter().any(|o| o.velocity != Complex64::new(0.0, 0.0));
         let spec_uniform_coef = spec.free.uniform.map_or(Complex64::new(0.0, 0.0), |u| u.coefficient());
         let threshold_index = match spec.method {
-            Method::Thresholded { influence } => Some(DiskIndex::new(
+            Method::Thresholded { influence } if !moving => Some(DiskIndex::new(
                 &spec
                     .obstacles
                     .iter()
@@ -172,11 +224,53 @@ impl Field {
             threshold_index,
             uniform_coef: spec_uniform_coef,
             circulating,
+            moving,
+            translating,
+            snapshot: Snapshot::default(),
         };
-        if matches!(field.spec.method, Method::Exact) && field.spec.obstacles.len() > 1 {
+        if !moving && matches!(field.spec.method, Method::Exact) && field.spec.obstacles.len() > 1 {
             field.exact = Some(exact::solve(&field)?);
         }
         Ok(field)
+    }
+
+    /// Whether any obstacle moves.
+    pub fn is_moving(&self) -> bool {
+        self.moving
+    }
+
+    /// The field at the instant `t`: every moving obstacle placed at its
+    /// centre `b_k(t)` with its velocity `V_k(t)` as the body velocity the
+    /// flow matches on its circle (the translating-cylinder term
+    /// `-V_k a_k^2 / (z - b_k)`, MODEL.md section 10), the exact method's
+    /// corrections solved for that geometry. Evaluated at `t` (the escape
+    /// vortex still turns with `t`), it is this field at `t`. A field with
+    /// no moving obstacle is returned as it is. Fails where the obstacles
+    /// overlap at `t`, or a sink is inside one, or the exact solve fails.
+    pub fn frozen_at(&self, t: f64) -> Result<Field, FlowError> {
+        if !self.moving {
+            return Ok(self.clone());
+        }
+        let spec = FieldSpec {
+            obstacles: self.spec.obstacles.iter().map(|o| o.at(t)).collect(),
+            ..self.spec.clone()
+        };
+        check_geometry(&spec)?;
+        Field::assemble(spec, self.escape_amplitude.clone(), self.speed_scale)
+    }
+
+    /// The frozen field at `t` through the one-entry cache (`None` where
+    /// it cannot be built).
+    fn now(&self, t: f64) -> Option<Arc<Field>> {
+        let mut slot = self.snapshot.0.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((bits, f)) = &*slot
+            && *bits == t.to_bits()
+        {
+            return Some(Arc::clone(f));
+        }
+        let f = Arc::new(self.frozen_at(t).ok()?);
+        *slot = Some((t.to_bits(), Arc::clone(&f)));
+        Some(f)
     }
 
     /// The spec the field was built from.
@@ -251,7 +345,14 @@ impl Field {
 
     /// The complex velocity `w'(z) = u - i v` at time `t`.
     #[inline]
+    ///
+    /// For a moving field this goes through the field frozen at `t` (one
+    /// kept: evaluate many points at one time, or use
+    /// [`Field::frozen_at`]); NaN where it cannot be built at `t`.
     pub fn dw(&self, z: Complex64, t: f64) -> Complex64 {
+        if self.moving {
+            return self.now(t).map_or(Complex64::new(f64::NAN, f64::NAN), |f| f.dw(z, t));
+        }
         let f = &self.spec.free;
         let mut d = self.uniform_coef;
         for s in &f.sinks {
@@ -278,6 +379,9 @@ impl Field {
                     };
                     if s > 0.0 {
                         let mut term = self.image_dw(z, o.center, self.a2[k]);
+                        if self.translating {
+                            term += translating_dw(o, self.a2[k], z);
+                        }
                         if let Some(e) = spin {
                             let c = self.circulation_at(k, e);
                             if c != 0.0 {
@@ -291,6 +395,9 @@ impl Field {
             Method::Superposed | Method::Exact => {
                 for (k, o) in self.spec.obstacles.iter().enumerate() {
                     d += self.image_dw(z, o.center, self.a2[k]);
+                    if self.translating {
+                        d += translating_dw(o, self.a2[k], z);
+                    }
                     if let Some(e) = spin {
                         let c = self.circulation_at(k, e);
                         if c != 0.0 {
@@ -328,11 +435,17 @@ impl Field {
         if let Method::Thresholded { .. } = self.spec.method {
             return None;
         }
+        if self.moving {
+            return self.now(t).map_or(Some(Complex64::new(f64::NAN, f64::NAN)), |f| f.d2w(z, t));
+        }
         let f = &self.spec.free;
         let mut d = f.d2w(z);
         for (k, o) in self.spec.obstacles.iter().enumerate() {
             let r = z - o.center;
             d += image_d2w(f, z, o.center, self.a2[k]) - I * self.circulation(k, t) / (r * r);
+            if self.translating {
+                d -= 2.0 * o.velocity * self.a2[k] / (r * r * r);
+            }
         }
         if let Some(c) = &self.exact {
             d += c.d2w(&self.spec.obstacles, z, self.escape_factor(t));
@@ -345,10 +458,16 @@ impl Field {
     /// `psi` across a sink's). For `thresholded`, the same weights as the
     /// velocity applied to each term (MODEL.md section 3).
     pub fn w(&self, z: Complex64, t: f64) -> Complex64 {
+        if self.moving {
+            return self.now(t).map_or(Complex64::new(f64::NAN, f64::NAN), |f| f.w(z, t));
+        }
         let f = &self.spec.free;
         let mut w = f.w(z);
         for (k, o) in self.spec.obstacles.iter().enumerate() {
-            let term = image_w(f, z, o.center, self.a2[k]) + I * self.circulation(k, t) * ((z - o.center) / o.radius).ln();
+            let mut term = image_w(f, z, o.center, self.a2[k]) + I * self.circulation(k, t) * ((z - o.center) / o.radius).ln();
+            if self.translating {
+                term -= o.velocity * self.a2[k] / (z - o.center);
+            }
             let s = match self.spec.method {
                 Method::Thresholded { influence } => threshold_weight(crate::geometry::abs(z - o.center), influence * o.radius),
                 _ => 1.0,
@@ -374,6 +493,21 @@ impl FlowField for Field {
     fn velocity(&self, z: Complex64, t: f64) -> Complex64 {
         Field::velocity(self, z, t)
     }
+
+    fn frozen_at(&self, t: f64) -> Result<Option<Arc<dyn FlowField>>, FlowError> {
+        if !self.moving {
+            return Ok(None);
+        }
+        Ok(Some(Arc::new(Field::frozen_at(self, t)?)))
+    }
+}
+
+/// The derivative of the translating-cylinder term `-V a^2 / (z - b)`:
+/// `V a^2 / (z - b)^2`.
+#[inline]
+pub(crate) fn translating_dw(o: &Obstacle, a2: f64, z: Complex64) -> Complex64 {
+    let r = z - o.center;
+    o.velocity * a2 / (r * r)
 }
 
 /// The speed scale `S` of MODEL.md section 9 for a field and the agents'
@@ -402,6 +536,25 @@ fn free_stream_speed_scale(free: &FreeStream, obstacles: &[Obstacle]) -> Option<
 }
 
 fn validate(spec: &FieldSpec) -> Result<(), FlowError> {
+    for (k, o) in spec.obstacles.iter().enumerate() {
+        if let Some(m) = &o.motion {
+            m.check().map_err(|message| FlowError::InvalidParameter {
+                what: format!("obstacle {k} motion"),
+                message,
+            })?;
+        }
+        if !(o.velocity.re.is_finite() && o.velocity.im.is_finite()) {
+            return Err(FlowError::InvalidParameter {
+                what: format!("obstacle {k}"),
+                message: "velocity must be finite".into(),
+            });
+        }
+    }
+    validate_parameters(spec)
+}
+
+/// Every parameter in its range (the geometry apart).
+fn validate_parameters(spec: &FieldSpec) -> Result<(), FlowError> {
     let finite = |z: Complex64| z.re.is_finite() && z.im.is_finite();
     if let Some(u) = spec.free.uniform
         && !(u.speed.is_finite() && u.speed >= 0.0 && u.angle.is_finite())
@@ -438,28 +591,9 @@ fn validate(spec: &FieldSpec) -> Result<(), FlowError> {
                 message: format!("body must be in (0, radius = {}], got {}", o.radius, o.body),
             });
         }
-        for (i, s) in spec.free.sinks.iter().enumerate() {
-            let d = (s.at - o.center).norm();
-            if d <= o.radius {
-                return Err(FlowError::SinkInsideObstacle {
-                    sink: i,
-                    obstacle: k,
-                    distance: d,
-                    radius: o.radius,
-                });
-            }
-        }
+        sink_outside(spec, k, o)?;
     }
-    let disks: Vec<(Complex64, f64)> = spec.obstacles.iter().map(|o| (o.center, o.radius)).collect();
-    if let Some((j, k)) = crate::geometry::first_overlap(&disks) {
-        let (o, p) = (&spec.obstacles[k], &spec.obstacles[j]);
-        return Err(FlowError::Overlap {
-            first: j,
-            second: k,
-            distance: crate::geometry::abs(o.center - p.center),
-            radii: o.radius + p.radius,
-        });
-    }
+    no_overlap(spec)?;
     if let Method::Thresholded { influence } = spec.method
         && !(influence > 0.0 && influence.is_finite())
     {
@@ -474,6 +608,44 @@ fn validate(spec: &FieldSpec) -> Result<(), FlowError> {
         return Err(FlowError::InvalidParameter {
             what: "escape".into(),
             message: "gain and omega must be finite".into(),
+        });
+    }
+    Ok(())
+}
+
+/// The geometry at one instant: no sink inside or on a circle, no two
+/// circles overlapping or touching.
+fn check_geometry(spec: &FieldSpec) -> Result<(), FlowError> {
+    for (k, o) in spec.obstacles.iter().enumerate() {
+        sink_outside(spec, k, o)?;
+    }
+    no_overlap(spec)
+}
+
+fn sink_outside(spec: &FieldSpec, k: usize, o: &Obstacle) -> Result<(), FlowError> {
+    for (i, s) in spec.free.sinks.iter().enumerate() {
+        let d = (s.at - o.center).norm();
+        if d <= o.radius {
+            return Err(FlowError::SinkInsideObstacle {
+                sink: i,
+                obstacle: k,
+                distance: d,
+                radius: o.radius,
+            });
+        }
+    }
+    Ok(())
+}
+
+fn no_overlap(spec: &FieldSpec) -> Result<(), FlowError> {
+    let disks: Vec<(Complex64, f64)> = spec.obstacles.iter().map(|o| (o.center, o.radius)).collect();
+    if let Some((j, k)) = crate::geometry::first_overlap(&disks) {
+        let (o, p) = (&spec.obstacles[k], &spec.obstacles[j]);
+        return Err(FlowError::Overlap {
+            first: j,
+            second: k,
+            distance: crate::geometry::abs(o.center - p.center),
+            radii: o.radius + p.radius,
         });
     }
     Ok(())

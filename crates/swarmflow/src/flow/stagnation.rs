@@ -57,16 +57,29 @@ pub fn single_cylinder(u: f64, alpha: f64, b: Complex64, a: f64, c: f64) -> Vec<
 
 /// Every stagnation point of `field` at time `t` in the flow domain and in
 /// `region`, sorted by `x` then `y`.
+///
+/// Where obstacles move (MODEL.md section 10), the field frozen at `t`
+/// is searched, and on each moving body's circle the points where the
+/// flow moves with the body (`conj(w') = V_k`, where an agent rides along)
+/// are added, `on_boundary` set. None where the field cannot be built at
+/// `t` (obstacles that overlap then).
 pub fn find(field: &Field, t: f64, region: Region) -> Vec<StagnationPoint> {
+    if field.is_moving() {
+        return match field.frozen_at(t) {
+            Ok(f) => find(&f, t, region),
+            Err(_) => Vec::new(),
+        };
+    }
     let obstacles = field.obstacles();
     let free = field.free_stream();
     // Closed form where it applies.
     if obstacles.len() == 1
         && free.sinks.is_empty()
         && !matches!(field.method(), Method::Thresholded { .. })
+        && obstacles[0].velocity == Complex64::new(0.0, 0.0)
         && let Some(u) = free.uniform
     {
-        let o = obstacles[0];
+        let o = &obstacles[0];
         let mut pts = single_cylinder(u.speed, u.angle, o.center, o.radius, field.circulation(0, t));
         pts.retain(|p| region.contains(p.z));
         sort(&mut pts);
@@ -160,8 +173,73 @@ pub fn find_numerical(field: &Field, t: f64, region: Region) -> Vec<StagnationPo
         }
         found.push(StagnationPoint { z, on_boundary });
     }
+    for (k, o) in obstacles.iter().enumerate() {
+        if o.velocity == Complex64::new(0.0, 0.0) {
+            continue;
+        }
+        for z in riding_points(field, k, t) {
+            if !region.contains(z)
+                || obstacles
+                    .iter()
+                    .any(|p| p.contains(z) && (z - p.center).norm() < p.radius * (1.0 - BOUNDARY_TOLERANCE))
+            {
+                continue;
+            }
+            let feature = local_length(field, z, length);
+            if found.iter().any(|p| p.on_boundary == Some(k) && (p.z - z).norm() <= 1e-6 * feature) {
+                continue;
+            }
+            found.push(StagnationPoint { z, on_boundary: Some(k) });
+        }
+    }
     sort(&mut found);
     found
+}
+
+/// The points of moving body `k`'s circle where the flow moves with the
+/// body: the zeros in `theta` of the tangential relative velocity
+/// `Re((w' - conj(V)) i e^{i theta})` (the normal one is zero on the
+/// circle by the boundary condition), bracketed on 1440 samples and
+/// refined by bisection to round-off.
+fn riding_points(field: &Field, k: usize, t: f64) -> Vec<Complex64> {
+    let o = &field.obstacles()[k];
+    let v = o.velocity.conj();
+    let point = |theta: f64| o.center + Complex64::from_polar(o.radius, theta);
+    let h = |theta: f64| ((field.dw(point(theta), t) - v) * Complex64::from_polar(1.0, theta) * Complex64::new(0.0, 1.0)).re;
+    let m = 1440;
+    let vals: Vec<f64> = (0..=m).map(|j| h(TAU * j as f64 / m as f64)).collect();
+    let mut out = Vec::new();
+    for j in 0..m {
+        let (mut lo, mut hi) = (TAU * j as f64 / m as f64, TAU * (j + 1) as f64 / m as f64);
+        let (mut flo, fhi) = (vals[j], vals[j + 1]);
+        if flo == 0.0 {
+            out.push(point(lo));
+            continue;
+        }
+        if !(flo * fhi < 0.0) {
+            continue;
+        }
+        for _ in 0..80 {
+            let mid = 0.5 * (lo + hi);
+            if mid <= lo || mid >= hi {
+                break;
+            }
+            let fm = h(mid);
+            if fm == 0.0 {
+                lo = mid;
+                hi = mid;
+                break;
+            }
+            if (fm < 0.0) == (flo < 0.0) {
+                lo = mid;
+                flo = fm;
+            } else {
+                hi = mid;
+            }
+        }
+        out.push(point(0.5 * (lo + hi)));
+    }
+    out
 }
 
 /// Whether `w'` vanishes at `z`: below `1e-9` of the flow's speed scale,

@@ -13,6 +13,29 @@ pub enum Integrator {
     Rk4,
 }
 
+/// What happens when an agent's move ends inside a body (MODEL.md
+/// section 10).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Contact {
+    /// Bodies are solid: after the step's move (Euler, or the whole RK4
+    /// step) an agent inside a body is put back on its surface along the
+    /// radius, and counts as collided.
+    #[default]
+    Stop,
+    /// The agent goes inside (counted as collided): the flow alone decides.
+    Pass,
+}
+
+impl Contact {
+    /// The scenario-file name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Contact::Stop => "stop",
+            Contact::Pass => "pass",
+        }
+    }
+}
+
 /// A goal line: an agent has arrived once `Re(x e^{-i alpha}) >= x_goal`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Goal {
@@ -49,6 +72,8 @@ pub struct SimConfig {
     pub stuck_window: u64,
     /// Agents' radius for agent-agent collisions (0: none counted).
     pub agent_radius: f64,
+    /// Whether bodies are solid.
+    pub contact: Contact,
 }
 
 /// `ceil(duration / dt - 1e-9)`: the number of whole steps of MODEL.md section 9.

@@ -25,7 +25,7 @@
 
 use super::grid::{NeighborGrid, Rows};
 use super::world::World;
-use crate::flow::FlowField;
+use crate::flow::{FlowField, Obstacle};
 use crate::geometry::DiskIndex;
 use crate::swarm::{Connectivity, Interaction, View, neighbors, random_partner};
 use num_complex::Complex64;
@@ -253,6 +253,10 @@ impl Scratch {
 /// One velocity pass over a state.
 pub(super) struct Pass<'p, F: FlowField + ?Sized> {
     pub world: &'p World<F>,
+    /// The obstacles where they are at `t` (the world's own when none moves).
+    pub obstacles: &'p [Obstacle],
+    /// The flow frozen at `t`, where the world's flow gave one.
+    pub frozen_flow: Option<&'p dyn FlowField>,
     pub t: f64,
     /// Positions in agent order (for a fixed partner).
     pub x: &'p [f64],
@@ -275,12 +279,15 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
         let (i, x, y) = self.grid.slot(slot);
         let z = Complex64::new(x, y);
         let near = self.index.near(z);
-        let obstacles = &self.world.obstacles;
+        let obstacles = self.obstacles;
         let frozen = self.any_frozen && self.frozen[i as usize];
         let v_flow = if frozen {
             Complex64::new(0.0, 0.0)
         } else {
-            self.world.flow.velocity(z, self.t)
+            match self.frozen_flow {
+                None => self.world.flow.velocity(z, self.t),
+                Some(f) => f.velocity(z, self.t),
+            }
         };
         let laws = self.world.swarm.as_ref().filter(|_| !frozen && self.swarm_on);
         let random = laws.is_some_and(|l| l.connectivity == Connectivity::Random);

@@ -21,19 +21,20 @@
 //! reductions are exact (minima, counts) or in a fixed order, so results
 //! are bit-identical for any number of threads.
 
-use super::config::{Integrator, SimConfig};
+use super::config::{Contact, Integrator, SimConfig};
 use super::grid::NeighborGrid;
 use super::metrics::{Metrics, Recorder};
 use super::pass::{ChunkEvents, NO_PARTNER, Pass, Scratch};
 use super::rng::CounterRng;
 use super::world::World;
 use crate::error::SimError;
-use crate::flow::{Field, FlowField};
+use crate::flow::{Field, FlowField, Obstacle};
 use crate::geometry::DiskIndex;
 use crate::swarm::{Connectivity, switching};
 use num_complex::Complex64;
 use rayon::prelude::*;
 use std::ops::ControlFlow;
+use std::sync::Arc;
 
 /// Agents per parallel task; fixed, so that chunked sums do not depend on
 /// the number of threads.
@@ -148,7 +149,9 @@ pub struct StepEvents {
     pub step: u64,
     /// `t_n`.
     pub time: f64,
-    /// Agents inside a body at this state, in increasing order.
+    /// Agents inside a body at this state, in increasing order; with
+    /// solid bodies ([`Contact::Stop`]), those that the move into this
+    /// state put back on a body's surface.
     pub inside: Vec<usize>,
     /// Those of `inside` that touched a body for the first time.
     pub first_collisions: Vec<usize>,
@@ -200,6 +203,45 @@ pub struct Simulation<F: FlowField + ?Sized = Field> {
     ended: Option<Outcome>,
     /// Set when a step failed: the state is not usable any more.
     failed: Option<SimError>,
+    /// Whether any obstacle moves: then each time evaluated has its own
+    /// placed obstacles, index and frozen flow.
+    moving: bool,
+    /// The index radius of each obstacle (about its centre at any time).
+    reach: Vec<f64>,
+    /// The last few times' placed obstacles (a state and RK4's stages).
+    placed: Vec<Placed>,
+    /// The agents that the last move put back on a body's surface.
+    contacts: Vec<u32>,
+}
+
+/// The obstacles where they are at one time, their index, and the flow
+/// frozen at that time.
+struct Placed {
+    t: u64,
+    obstacles: Vec<Obstacle>,
+    index: DiskIndex,
+    flow: Option<Arc<dyn FlowField>>,
+}
+
+/// How many times' placed obstacles are kept: a state, RK4's two stage
+/// times and the next state.
+const PLACED_KEPT: usize = 4;
+
+/// The obstacles, their index and the frozen flow at a time: the placed
+/// ones, or the world's own where none moves.
+fn scene<'a, F: FlowField + ?Sized>(
+    world: &'a World<F>,
+    index: &'a DiskIndex,
+    placed: &'a [Placed],
+    slot: Option<usize>,
+) -> (&'a [Obstacle], &'a DiskIndex, Option<&'a dyn FlowField>) {
+    match slot {
+        None => (&world.obstacles, index, None),
+        Some(i) => {
+            let p = &placed[i];
+            (&p.obstacles, &p.index, p.flow.as_deref())
+        }
+    }
 }
 
 struct Rk4Buffers {
@@ -261,6 +303,8 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                 (o.center, reach)
             })
             .collect();
+        let moving = world.obstacles.iter().any(|o| o.moves());
+        let reach = radii.iter().map(|r| r.1).collect();
         let obstacle_index = DiskIndex::new(&radii);
         let clearance_exact_below = world
             .obstacles
@@ -306,7 +350,35 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             cell,
             ended: None,
             failed: None,
+            moving,
+            reach,
+            placed: Vec::new(),
+            contacts: Vec::new(),
         })
+    }
+
+    /// The obstacles placed at time `t` (`None` where none moves: the
+    /// world's own), built once per time and kept for a few.
+    fn place(&mut self, t: f64) -> Result<Option<usize>, SimError> {
+        if !self.moving {
+            return Ok(None);
+        }
+        if let Some(i) = self.placed.iter().position(|p| p.t == t.to_bits()) {
+            return Ok(Some(i));
+        }
+        let obstacles: Vec<Obstacle> = self.world.obstacles.iter().map(|o| o.at(t)).collect();
+        let disks: Vec<(Complex64, f64)> = obstacles.iter().zip(&self.reach).map(|(o, &r)| (o.center, r)).collect();
+        let flow = self.world.flow.frozen_at(t).map_err(|source| SimError::Flow { time: t, source })?;
+        if self.placed.len() >= PLACED_KEPT {
+            self.placed.remove(0);
+        }
+        self.placed.push(Placed {
+            t: t.to_bits(),
+            obstacles,
+            index: DiskIndex::new(&disks),
+            flow,
+        });
+        Ok(Some(self.placed.len() - 1))
     }
 
     /// The world.
@@ -392,6 +464,8 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         check_finite_input("position", x, y)?;
         self.x.copy_from_slice(x);
         self.y.copy_from_slice(y);
+        // The last move's contacts were of the old positions.
+        self.contacts.clear();
         Ok(())
     }
 
@@ -462,7 +536,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         self.check_open()?;
         let events = self.evaluate(true).inspect_err(|e| self.failed = Some(e.clone()))?;
         self.settle();
-        self.advance();
+        self.advance().inspect_err(|e| self.failed = Some(e.clone()))?;
         Ok(events)
     }
 
@@ -489,7 +563,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             if last {
                 break StopReason::Completed;
             }
-            self.advance();
+            self.advance().inspect_err(|e| self.failed = Some(e.clone()))?;
         };
         Ok(self.end(stop))
     }
@@ -613,8 +687,10 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         }
         // Agents freeze only here: one look for the whole step.
         let any_frozen = self.frozen.contains(&true);
+        let slot = self.place(t)?;
+        let (obstacles, index, frozen_flow) = scene(&self.world, &self.obstacle_index, &self.placed, slot);
         let swarm_on = match self.world.swarm.and_then(|s| s.switching) {
-            Some(d) => !switching::any_near(&self.x, &self.y, &self.world.obstacles, d),
+            Some(d) => !switching::any_near(&self.x, &self.y, obstacles, d),
             None => true,
         };
         // 2. Grid and the velocity pass with events.
@@ -622,13 +698,15 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         let events = {
             let pass = Pass {
                 world: &self.world,
+                obstacles,
+                frozen_flow,
                 t,
                 x: &self.x,
                 y: &self.y,
                 frozen: &self.frozen,
                 any_frozen,
                 grid: &self.grid,
-                index: &self.obstacle_index,
+                index,
                 swarm_on,
                 agent_radius: cfg.agent_radius,
             };
@@ -685,10 +763,26 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             rec.pair_set.extend(ev.pairs.iter().copied());
         }
         drop(events);
+        // Agents the move put back on a surface (solid bodies): they
+        // touched a body on the way to this state.
+        for &i in &self.contacts {
+            let i = i as usize;
+            if !inside.contains(&i) {
+                inside.push(i);
+            }
+            if rec.collided_first[i].is_none() {
+                rec.collided_first[i] = Some((step, self.x[i], self.y[i]));
+                first_collisions.push(i);
+            }
+        }
         inside.sort_unstable();
         first_collisions.sort_unstable();
-        if !self.world.obstacles.is_empty() && !(state_clear <= self.clearance_exact_below) {
-            state_clear = self.full_clearance();
+        if !obstacles.is_empty() && !(state_clear <= self.clearance_exact_below) {
+            state_clear = full_clearance(&self.x, &self.y, obstacles);
+        }
+        if !self.contacts.is_empty() {
+            // On the surface: clearance 0 (the nudge past round-off aside).
+            state_clear = state_clear.min(0.0);
         }
         if n > 1 && !(state_pair <= self.grid.search_radius()) {
             state_pair = self.full_min_pair();
@@ -719,23 +813,50 @@ impl<F: FlowField + ?Sized> Simulation<F> {
     }
 
     /// After the state is observed: stuck tracking and the swarm radius.
+    /// Near a moving body (within its repellent's reach, 1.5 radii without
+    /// one) an agent's speed is taken relative to the body's.
     fn settle(&mut self) {
         let step = self.step;
         // Squares where they cannot underflow or overflow; `hypot` past that.
         let s = self.config.stuck_speed;
         let squares = (1e-150..=1e150).contains(&s);
+        let t = step as f64 * self.config.dt;
+        // The moving bodies at this state: centre, reach, velocity.
+        let riders: Vec<(Complex64, f64, Complex64)> = if self.moving {
+            self.world
+                .obstacles
+                .iter()
+                .zip(&self.world.repellents)
+                .filter(|(o, _)| o.moves())
+                .map(|(o, r)| (o.center_at(t), r.map_or(1.5, |r| r.reach) * o.radius, o.velocity_at(t)))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let (xs, ys) = (&self.x, &self.y);
         self.recorder
             .slow_since
             .par_chunks_mut(CHUNK)
             .zip(self.vx.par_chunks(CHUNK))
             .zip(self.vy.par_chunks(CHUNK))
-            .for_each(|((slow, vx), vy)| {
+            .enumerate()
+            .for_each(|(c, ((slow, vx), vy))| {
                 for k in 0..slow.len() {
-                    let slow_now = if squares {
-                        vx[k] * vx[k] + vy[k] * vy[k] < s * s
-                    } else {
-                        vx[k].hypot(vy[k]) < s
-                    };
+                    let (mut ux, mut uy) = (vx[k], vy[k]);
+                    if !riders.is_empty() {
+                        let z = Complex64::new(xs[c * CHUNK + k], ys[c * CHUNK + k]);
+                        // The nearest moving body in reach.
+                        let near = riders
+                            .iter()
+                            .map(|&(b, reach, v)| ((z - b).norm(), reach, v))
+                            .filter(|&(d, reach, _)| d <= reach)
+                            .min_by(|a, b| a.0.total_cmp(&b.0));
+                        if let Some((_, _, v)) = near {
+                            ux -= v.re;
+                            uy -= v.im;
+                        }
+                    }
+                    let slow_now = if squares { ux * ux + uy * uy < s * s } else { ux.hypot(uy) < s };
                     if slow_now {
                         slow[k].get_or_insert(step);
                     } else {
@@ -748,8 +869,10 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         self.recorder.final_radius = radius;
     }
 
-    /// The move: `x += dt v`, and the path lengths.
-    fn advance(&mut self) {
+    /// The move: `x += dt v`, and the path lengths; then, with solid
+    /// bodies, the agents inside a body where it is at `t_{n+1}` are put
+    /// back on its surface.
+    fn advance(&mut self) -> Result<(), SimError> {
         let dt = self.config.dt;
         self.x
             .par_chunks_mut(CHUNK)
@@ -773,6 +896,38 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                 }
             });
         self.step += 1;
+        self.contacts.clear();
+        if self.config.contact == Contact::Stop && !self.world.obstacles.is_empty() {
+            let slot = self.place(self.step as f64 * dt)?;
+            let (obstacles, index, _) = scene(&self.world, &self.obstacle_index, &self.placed, slot);
+            let hits: Vec<Vec<u32>> = self
+                .x
+                .par_chunks_mut(CHUNK)
+                .zip(self.y.par_chunks_mut(CHUNK))
+                .enumerate()
+                .map(|(c, (x, y))| {
+                    let mut hit = Vec::new();
+                    for k in 0..x.len() {
+                        let z = Complex64::new(x[k], y[k]);
+                        for &j in index.near(z) {
+                            let o = &obstacles[j as usize];
+                            // The pass's own test for "inside".
+                            let (px, py) = (o.center.re - x[k], o.center.im - y[k]);
+                            if px * px + py * py < o.body * o.body {
+                                let p = onto_surface(z, o.center, o.body);
+                                x[k] = p.re;
+                                y[k] = p.im;
+                                hit.push((c * CHUNK + k) as u32);
+                                break;
+                            }
+                        }
+                    }
+                    hit
+                })
+                .collect();
+            self.contacts = hits.concat();
+        }
+        Ok(())
     }
 
     fn rk4_stages(&mut self, t: f64, swarm_on: bool, any_frozen: bool, cell: f64, step: u64) -> Result<(), SimError> {
@@ -798,15 +953,26 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                     }
                 });
             self.grid.build(&rk.sx, &rk.sy, cell);
+            let ts = t + c * dt;
+            let slot = match self.place(ts) {
+                Ok(slot) => slot,
+                Err(e) => {
+                    self.rk = Some(rk);
+                    return Err(e);
+                }
+            };
+            let (obstacles, index, frozen_flow) = scene(&self.world, &self.obstacle_index, &self.placed, slot);
             let pass = Pass {
                 world: &self.world,
-                t: t + c * dt,
+                obstacles,
+                frozen_flow,
+                t: ts,
                 x: &rk.sx,
                 y: &rk.sy,
                 frozen: &self.frozen,
                 any_frozen,
                 grid: &self.grid,
-                index: &self.obstacle_index,
+                index,
                 swarm_on,
                 agent_radius: 0.0,
             };
@@ -872,7 +1038,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
     fn non_finite(&self, i: usize, step: u64, t: f64, stage: usize) -> SimError {
         let z = Complex64::new(self.x[i], self.y[i]);
         let at_singularity = self.world.sinks.iter().any(|s| (z - s.at).norm() < 1e-6 * (1.0 + s.at.norm()))
-            || self.world.obstacles.iter().any(|o| (z - o.center).norm() < 1e-6 * o.radius);
+            || self.world.obstacles.iter().any(|o| (z - o.center_at(t)).norm() < 1e-6 * o.radius);
         let cause = if !(z.re.is_finite() && z.im.is_finite() && at_singularity) {
             "the state blew up: dt is probably too large for the stiffest term (repellent strength / width, attraction, or the flow near a sink); try a smaller sim.dt"
         } else if step == 0 {
@@ -889,16 +1055,6 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             stage,
             cause: cause.into(),
         }
-    }
-
-    fn full_clearance(&self) -> f64 {
-        (0..self.x.len())
-            .into_par_iter()
-            .map(|i| {
-                let z = Complex64::new(self.x[i], self.y[i]);
-                self.world.obstacles.iter().map(|o| o.clearance(z)).fold(f64::INFINITY, f64::min)
-            })
-            .reduce(|| f64::INFINITY, f64::min)
     }
 
     fn full_min_pair(&self) -> f64 {
@@ -949,6 +1105,37 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         self.grid.build(&self.x, &self.y, range);
         self.grid.components(range)
     }
+}
+
+/// The smallest clearance of any agent to any of `obstacles`.
+fn full_clearance(x: &[f64], y: &[f64], obstacles: &[Obstacle]) -> f64 {
+    (0..x.len())
+        .into_par_iter()
+        .map(|i| {
+            let z = Complex64::new(x[i], y[i]);
+            obstacles.iter().map(|o| o.clearance(z)).fold(f64::INFINITY, f64::min)
+        })
+        .reduce(|| f64::INFINITY, f64::min)
+}
+
+/// Puts `z` back on the surface of a body of radius `body` centred at
+/// `b` that it is inside, along the radius (`+x` from the centre itself),
+/// nudged past round-off so that it is not inside by the same test.
+fn onto_surface(z: Complex64, b: Complex64, body: f64) -> Complex64 {
+    let d = z - b;
+    let r = d.norm();
+    let dir = if r > 0.0 { d / r } else { Complex64::new(1.0, 0.0) };
+    let mut p = b + dir * body;
+    let mut grow = 1.0;
+    for _ in 0..16 {
+        let (px, py) = (b.re - p.re, b.im - p.im);
+        if !(px * px + py * py < body * body) {
+            break;
+        }
+        grow += 2.0 * f64::EPSILON;
+        p = b + dir * (body * grow);
+    }
+    p
 }
 
 /// The lowest index at which any of `columns` (of equal length) is NaN or
