@@ -580,15 +580,18 @@ fn paper_reproduces_every_figure() {
     let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let figs = s["figures"].as_array().unwrap();
     let names: Vec<&str> = figs.iter().map(|f| f["figure"].as_str().unwrap()).collect();
-    assert_eq!(names, ["1", "2", "3", "4", "7", "8", "9", "10", "11"]);
+    assert_eq!(names, ["1", "2", "3", "4", "7", "8", "9", "10", "11", "moving"]);
     for f in figs {
-        assert!(f["scenario"].as_str().unwrap().starts_with("paper/fig"));
+        assert!(f["scenario"].as_str().unwrap().starts_with("paper/"));
         assert!(f["claim"].is_string() && f["holds"].is_boolean() && f["metrics"].is_object());
         for file in f["files"].as_array().unwrap() {
             assert!(out.join(file.as_str().unwrap()).is_file(), "{file}");
         }
     }
-    assert!(std::fs::read_to_string(out.join("summary.md")).unwrap().contains("| 7 |"));
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(md.contains("| 7 |") && md.contains("| moving |"));
+    // The moving bodies' run and its comparison were drawn.
+    assert!(out.join("moving.svg").is_file() && out.join("movingplain.svg").is_file());
     // Each run's directory is a whole run directory, which `plot` reads.
     let csv = std::fs::read_to_string(out.join("runs/fig10/trajectory.csv")).unwrap();
     assert!(csv.starts_with("t,agent,x,y,vx,vy\n") && csv.lines().count() > 15);

@@ -377,6 +377,43 @@ pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
             files: f,
         });
     }
+
+    // Ours: moving obstacles (the paper's problem statement allows them).
+    let PaperRun {
+        metrics: rm,
+        json: mut mm,
+        files: mut fm,
+        ..
+    } = runner.run("paper/moving", "moving", &[])?;
+    let plain = [
+        "flow.method=\"superposed\"".to_string(),
+        "obstacles[0].repel.strength=0".into(),
+        "obstacles[1].repel.strength=0".into(),
+    ];
+    let PaperRun {
+        metrics: rp, files: fp, ..
+    } = runner.run("paper/moving", "movingplain", &plain)?;
+    mm["comparison_superposed_without_repellents"] = json!({
+        "agent_obstacle": rp.agents_collided.len(),
+        "min_clearance": rp.min_clearance.map_or(Value::Null, finite_or_null),
+    });
+    fm.extend(fp);
+    rows.push(Figure {
+        figure: "moving",
+        scenario: "paper/moving",
+        scenarios: vec!["paper/moving"],
+        claim: format!(
+            "Ours, beyond the paper: crossing the paths of two moving obstacles in the exact flow of moving cylinders with repellents, no robot touches a body and all reach the goal ({} of {}); the superposed flow without repellents on the same starts: {} robot{} touch{}",
+            rm.arrived,
+            rm.agents,
+            rp.agents_collided.len(),
+            if rp.agents_collided.len() == 1 { "" } else { "s" },
+            if rp.agents_collided.len() == 1 { "es" } else { "" },
+        ),
+        holds: rm.agents_collided.is_empty() && rm.arrived == rm.agents,
+        metrics: mm,
+        files: fm,
+    });
     Ok(rows)
 }
 

@@ -8,7 +8,7 @@ use swarmflow_paper::{Headless, reproduce, summary_json, summary_markdown};
 fn the_claims_of_the_paper() {
     let rows = reproduce(&mut Headless).unwrap();
     let figures: Vec<&str> = rows.iter().map(|r| r.figure).collect();
-    assert_eq!(figures, ["1", "2", "3", "4", "7", "8", "9", "10", "11"]);
+    assert_eq!(figures, ["1", "2", "3", "4", "7", "8", "9", "10", "11", "moving"]);
     for r in &rows {
         // Fig. 2's thresholded flow lets one of the 25 robots touch an
         // obstacle (the exact method's does not): the honest row.
@@ -25,10 +25,19 @@ fn the_claims_of_the_paper() {
     // Fig. 2 compares with the exact method on the same releases.
     let exact = &rows[1].metrics["comparison_exact_method"];
     assert_eq!(exact["collisions"]["agent_obstacle"], 0);
+    // Moving obstacles: the comparison without the exact flow and the
+    // repellents does touch them (with solid bodies: put back on the
+    // surface, clearance 0).
+    let moving = &rows[9].metrics;
+    assert_eq!(moving["collisions"]["agent_obstacle"], 0);
+    assert!(moving["min_clearance"].as_f64().unwrap() > 0.0);
+    let plain = &moving["comparison_superposed_without_repellents"];
+    assert!(plain["agent_obstacle"].as_u64().unwrap() > 0, "{plain}");
+    assert_eq!(plain["min_clearance"], 0.0);
     // The tables say the same.
     let json = summary_json(&rows);
-    assert_eq!(json["figures"].as_array().unwrap().len(), 9);
+    assert_eq!(json["figures"].as_array().unwrap().len(), 10);
     let md = summary_markdown(&rows);
-    assert_eq!(md.matches("| yes |").count(), 8);
+    assert_eq!(md.matches("| yes |").count(), 9);
     assert_eq!(md.matches("| **no** |").count(), 1);
 }

@@ -44,6 +44,9 @@ pub struct Scene<'a> {
     pub width: f64,
     /// Streamlines traced beforehand (animations reuse them); `None`: trace.
     pub streamlines: Option<Vec<crate::Streamline>>,
+    /// The times `(from, to)` over which moving bodies' paths are drawn
+    /// (a run's span); bodies themselves are drawn where they are at `time`.
+    pub span: (f64, f64),
 }
 
 impl<'a> Scene<'a> {
@@ -60,6 +63,7 @@ impl<'a> Scene<'a> {
             density: 34,
             width: 720.0,
             streamlines: None,
+            span: (0.0, 0.0),
         }
     }
 }
@@ -262,12 +266,26 @@ pub fn svg(scene: &Scene) -> String {
         escape(&scene.title)
     );
     let _ = writeln!(s, r#"<g clip-path="url(#plot)">"#);
+    // Moving bodies: the field frozen at the scene's time (the streamlines
+    // of that instant, the bodies where they are).
+    let frozen;
+    let field = if scene.field.is_moving() {
+        match scene.field.frozen_at(scene.time) {
+            Ok(f) => {
+                frozen = f;
+                &frozen
+            }
+            Err(_) => scene.field,
+        }
+    } else {
+        scene.field
+    };
     // Streamlines.
     let traced;
     let lines = match &scene.streamlines {
         Some(l) => l,
         None => {
-            traced = trace_streamlines(scene.field, scene.time, r, scene.density);
+            traced = trace_streamlines(field, scene.time, r, scene.density);
             &traced
         }
     };
@@ -312,8 +330,38 @@ pub fn svg(scene: &Scene) -> String {
             let _ = writeln!(s, r##"<path d="{d}" stroke="#2ca02c" stroke-width="1.5" stroke-dasharray="6 4"/>"##);
         }
     }
+    // Moving bodies: the centre's path over the span (dotted), and the
+    // body's outline at each snapshot's time.
+    for o in scene.field.obstacles().iter().filter(|o| o.moves()) {
+        let (t0, t1) = scene.span;
+        let mut times = vec![t0, t1];
+        if let Some(swarmflow::flow::Motion::Path(p)) = &o.motion {
+            times.extend(p.iter().map(|q| q.t).filter(|&t| t > t0 && t < t1));
+        }
+        times.sort_by(f64::total_cmp);
+        let pts: Vec<Complex64> = times.iter().map(|&t| o.center_at(t)).collect();
+        let d = path_d(&map, &pts);
+        if !d.is_empty() && t1 > t0 {
+            let _ = writeln!(
+                s,
+                r##"<path d="{d}" fill="none" stroke="#808080" stroke-width="1.1" stroke-dasharray="2 3"/>"##
+            );
+        }
+        if let Some(run) = &scene.run {
+            for (t, _) in &run.snapshots {
+                let (cx, cy) = map.p(o.center_at(*t));
+                if map.reaches((cx, cy), o.body * scale) && !map.covers((cx, cy), o.body * scale) {
+                    let _ = writeln!(
+                        s,
+                        r##"<circle cx="{cx:.3}" cy="{cy:.3}" r="{:.3}" fill="none" stroke="#808080" stroke-width="0.8"/>"##,
+                        o.body * scale
+                    );
+                }
+            }
+        }
+    }
     // Obstacles: flow cylinder (dashed) and body (filled).
-    for o in scene.field.obstacles() {
+    for o in field.obstacles() {
         let (cx, cy) = map.p(o.center);
         if !map.reaches((cx, cy), o.radius.max(o.body) * scale) {
             continue;

@@ -72,6 +72,11 @@ pub const SCENARIOS: &[(&str, &str, &str)] = &[
         "Fig. 11: random connectivity, five obstacles",
         include_str!("../scenarios/paper/fig11.toml"),
     ),
+    (
+        "paper/moving",
+        "Ours, beyond the paper: a swarm crossing the paths of two moving obstacles",
+        include_str!("../scenarios/paper/moving.toml"),
+    ),
 ];
 
 /// The text of the built-in scenario `name`.

@@ -67,7 +67,15 @@ pub fn animate(s: &Scenario, field: &Field, r: &super::run::RunResult, path: &Pa
     let mut scene = Scene::new(field, region, s.name.clone());
     scene.goal = s.goal();
     scene.width = 560.0;
-    scene.streamlines = Some(swarmflow_plot::trace_streamlines(field, 0.0, region, scene.density));
+    scene.span = (
+        0.0,
+        s.sim.map_or(0.0, |sim| swarmflow::sim::step_count(sim.duration, sim.dt) * sim.dt),
+    );
+    // Fixed obstacles: one set of streamlines for every frame; moving
+    // ones: each frame's own, at its time.
+    if !field.is_moving() {
+        scene.streamlines = Some(swarmflow_plot::trace_streamlines(field, 0.0, region, scene.density));
+    }
     let count = FRAMES.min(frames.len());
     let picks: Vec<usize> = (0..count)
         .map(|k| {
@@ -90,6 +98,9 @@ pub fn animate(s: &Scenario, field: &Field, r: &super::run::RunResult, path: &Pa
         };
         scene.run = Some(layer);
         scene.title = format!("{}   t = {:.2}", s.name, frames[f].0);
+        if field.is_moving() {
+            scene.time = frames[f].0;
+        }
         let svg = swarmflow_plot::svg(&scene);
         rendered.push(swarmflow_plot::rgb(&svg, 1.0).map_err(|e| Failure::Run(e.to_string()))?);
     }

@@ -41,6 +41,10 @@ pub fn flow_svg(s: &Scenario, field: &swarmflow::flow::Field, time: f64, run: Op
     let region = s.region();
     let mut scene = Scene::new(field, region, s.name.clone());
     scene.time = time;
+    scene.span = (
+        0.0,
+        s.sim.map_or(0.0, |sim| swarmflow::sim::step_count(sim.duration, sim.dt) * sim.dt),
+    );
     scene.goal = s.goal();
     scene.stagnation = stagnation::find(field, time, region).iter().map(|p| p.z).collect();
     scene.run = run;
@@ -58,5 +62,10 @@ pub fn plot(input: &str, set: &[String], out: &Path, time: f64) -> Result {
     }
     let s = swarmflow_scenario::load(input, set)?;
     let field = s.field()?;
+    if field.is_moving() {
+        field
+            .frozen_at(time)
+            .map_err(|e| Failure::Input(format!("--time {time}: the moving obstacles cannot be placed there: {e}")))?;
+    }
     write_figure(&flow_svg(&s, &field, time, None), out)
 }

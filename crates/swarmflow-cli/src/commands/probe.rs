@@ -4,7 +4,7 @@ use crate::ScenarioArgs;
 use crate::failure::{Failure, Result, say};
 use serde_json::{Value, json};
 use swarmflow::Complex64;
-use swarmflow::flow::stagnation;
+use swarmflow::flow::{Field, stagnation};
 use swarmflow_scenario::MAX_MAGNITUDE;
 
 /// Parses `X,Y`: two numbers within the scenario files' magnitude limit
@@ -37,11 +37,23 @@ fn check_time(time: f64) -> Result {
     }
 }
 
+/// The field at `time`: frozen there where obstacles move (refused where
+/// they overlap at that time), as it is otherwise.
+fn field_at(s: &swarmflow_scenario::Scenario, time: f64) -> std::result::Result<Field, Failure> {
+    let field = s.field()?;
+    if !field.is_moving() {
+        return Ok(field);
+    }
+    field
+        .frozen_at(time)
+        .map_err(|e| Failure::Input(format!("--time {time}: the moving obstacles cannot be placed there: {e}")))
+}
+
 pub fn probe(args: &ScenarioArgs, at: &[String], time: f64, as_json: bool) -> Result {
     check_time(time)?;
     let points = at.iter().map(|s| parse_point(s)).collect::<std::result::Result<Vec<_>, _>>()?;
     let s = swarmflow_scenario::load(&args.scenario, &args.set)?;
-    let field = s.field()?;
+    let field = field_at(&s, time)?;
     let rows: Vec<Value> = points
         .iter()
         .map(|&z| {
@@ -86,7 +98,7 @@ pub fn probe(args: &ScenarioArgs, at: &[String], time: f64, as_json: bool) -> Re
 pub fn stagnation(args: &ScenarioArgs, time: f64, as_json: bool) -> Result {
     check_time(time)?;
     let s = swarmflow_scenario::load(&args.scenario, &args.set)?;
-    let field = s.field()?;
+    let field = field_at(&s, time)?;
     let pts = stagnation::find(&field, time, s.region());
     if as_json {
         let rows: Vec<Value> = pts
