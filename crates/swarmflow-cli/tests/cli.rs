@@ -920,3 +920,48 @@ fn a_full_disk_leaves_no_temporary_file() {
         );
     }
 }
+
+/// Moving obstacles from the command line: `probe --time` gives the flow
+/// of that instant (on a moving body's surface the normal velocity is the
+/// body's), `stagnation --time` finds points on the body where it is then,
+/// `plot --time` draws it there, and a time at which the bodies would
+/// overlap is refused with exit code 2.
+#[test]
+fn moving_obstacles_at_a_time() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = write(
+        tmp.path(),
+        "m.toml",
+        "name = \"m\"\n[flow]\nuniform = { speed = 1.0 }\n[[obstacles]]\ncenter = [0.0, 0.0]\nradius = 1.0\nmotion = { velocity = [0.0, 0.5] }\n[[obstacles]]\ncenter = [0.0, 10.0]\nradius = 1.0\n[sim]\ndt = 0.01\nduration = 4.0\n",
+    );
+    let p = p.to_str().unwrap();
+    // At t = 2 the body is centred at (0, 1); (1, 1) is on its surface, n = +x.
+    let o = run(&["probe", p, "--at", "1,1", "--time", "2", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let u = v["points"][0]["u"].as_f64().unwrap();
+    assert!(u.abs() < 1e-9, "normal velocity {u} on a body moving along y");
+    let o = run(&["stagnation", p, "--time", "2", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let on: Vec<(f64, f64)> = v["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|q| q["on_boundary"] == true)
+        .map(|q| (q["x"].as_f64().unwrap(), q["y"].as_f64().unwrap()))
+        .collect();
+    assert!(on.iter().any(|&(x, y)| (x.hypot(y - 1.0) - 1.0).abs() < 1e-8), "{on:?}");
+    let svg = tmp.path().join("m.svg");
+    let o = run(&["plot", p, "--time", "2", "--out", svg.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    // At t = 18 the moving body would sit on the fixed one.
+    for cmd in [
+        vec!["probe", p, "--at", "5,5", "--time", "18"],
+        vec!["stagnation", p, "--time", "18"],
+    ] {
+        let o = run(&cmd);
+        assert_eq!(o.status.code(), Some(2), "{cmd:?}: {}", stderr(&o));
+        assert!(stderr(&o).starts_with("error: --time 18"), "{}", stderr(&o));
+    }
+}
