@@ -218,7 +218,9 @@ impl PyScenario {
         Ok(array_n2(s.iter().map(|z| (z.re, z.im))).into_pyarray(py))
     }
 
-    /// The obstacles, `(K, 4)`: centre x, centre y, flow radius `a`, body radius.
+    /// The obstacles, `(K, 4)`: centre x, centre y (at `t = 0` for a
+    /// moving one; `Simulation.obstacles()` gives them where they are),
+    /// flow radius `a`, body radius.
     fn obstacles<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         let o = self.scenario.obstacle_list();
         let flat: Vec<f64> = o.iter().flat_map(|o| [o.center.re, o.center.im, o.radius, o.body]).collect();
@@ -636,6 +638,22 @@ impl PySimulation {
         self.sim.is_finished()
     }
 
+    /// The obstacles where they are at the current state, `(K, 6)`:
+    /// centre x, centre y, flow radius `a`, body radius, and the body's
+    /// velocity vx, vy (zero for fixed obstacles).
+    fn obstacles<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let t = self.sim.time();
+        let o = &self.sim.world().obstacles;
+        let flat: Vec<f64> = o
+            .iter()
+            .flat_map(|o| {
+                let (b, v) = (o.center_at(t), o.velocity_at(t));
+                [b.re, b.im, o.radius, o.body, v.re, v.im]
+            })
+            .collect();
+        Array2::from_shape_vec((o.len(), 6), flat).expect("six columns").into_pyarray(py)
+    }
+
     /// Which agents are frozen (captured by a sink), `(N,)` bool.
     #[getter]
     fn frozen<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
@@ -687,6 +705,17 @@ impl PySimulation {
         let world = self.sim.world();
         let t = self.sim.time();
         let pos: Vec<Complex64> = (0..n).map(|i| Complex64::new(x[i], y[i])).collect();
+        // The obstacles where they are now, and the flow of this instant.
+        let placed: Vec<swarmflow::flow::Obstacle> = world.obstacles.iter().map(|o| o.at(t)).collect();
+        let frozen_flow = if placed.iter().zip(&world.obstacles).any(|(_, o)| o.moves()) {
+            swarmflow::flow::FlowField::frozen_at(&*world.flow, t).map_err(|e| SimulationError::new_err(format!("{}: {e}", self.source)))?
+        } else {
+            None
+        };
+        let flow_at = |z: Complex64| match &frozen_flow {
+            Some(f) => f.velocity(z, t),
+            None => world.flow.velocity(z, t),
+        };
         let pool = &self.pool;
         let per_agent = py.detach(|| {
             use rayon::prelude::*;
@@ -697,14 +726,14 @@ impl PySimulation {
                         let flow = if self.sim.frozen()[i] {
                             Complex64::new(0.0, 0.0)
                         } else {
-                            world.flow.velocity(pos[i], t)
+                            flow_at(pos[i])
                         };
                         let others: Vec<Complex64> = pos.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, &z)| z).collect();
                         let sensing = Sensing {
                             position: pos[i],
                             flow,
                             others: &others,
-                            obstacles: &world.obstacles,
+                            obstacles: &placed,
                             repellents: &world.repellents,
                         };
                         let mut seen: Vec<Complex64> = match &world.swarm {
@@ -712,7 +741,7 @@ impl PySimulation {
                             None => Vec::new(),
                         };
                         seen.sort_by(|a, b| a.norm_sqr().total_cmp(&b.norm_sqr()));
-                        let mut obs: Vec<(Complex64, f64)> = world.obstacles.iter().map(|o| (o.center - pos[i], o.radius)).collect();
+                        let mut obs: Vec<(Complex64, f64)> = placed.iter().map(|o| (o.center - pos[i], o.radius)).collect();
                         obs.sort_by(|a, b| (a.0.norm() - a.1).total_cmp(&(b.0.norm() - b.1)));
                         (flow, seen, obs)
                     })

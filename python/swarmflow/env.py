@@ -156,10 +156,14 @@ class SwarmflowParallelEnv(ParallelEnv):
         return np.concatenate(parts, axis=1).astype(np.float32)
 
     def _inside(self, pos: np.ndarray) -> np.ndarray:
+        """In a body or on its surface (where solid bodies put a robot that
+        ran into one), the bodies where they are now."""
         if len(self._obstacles) == 0:
             return np.zeros(len(pos), dtype=bool)
-        d = pos[:, None, :] - self._obstacles[None, :, :2]
-        return (np.hypot(d[..., 0], d[..., 1]) < self._obstacles[None, :, 3]).any(axis=1)
+        obstacles = self.simulation.obstacles()
+        d = pos[:, None, :] - obstacles[None, :, :2]
+        touch = obstacles[None, :, 3] * (1.0 + 1e-9)
+        return (np.hypot(d[..., 0], d[..., 1]) <= touch).any(axis=1)
 
     def _arrived(self, pos: np.ndarray) -> np.ndarray:
         """Arrival at the positions (MODEL.md section 7): inside a capture

@@ -277,3 +277,30 @@ def test_a_failed_simulation_stays_failed():
     assert sim.finished
     with pytest.raises(swarmflow.SimulationError, match="agent 0"):
         sim.step()
+
+
+def test_moving_obstacles_move_between_steps():
+    """A moving body is where its motion says at each state, and what
+    robots sense of it moves with it; the flow on its surface matches its
+    velocity in the normal direction."""
+    s = swarmflow.Scenario.load("paper/moving", set=["sim.duration=1.0"])
+    sim = swarmflow.Simulation(s)
+    o0 = sim.obstacles()
+    assert o0.shape == (2, 6)
+    np.testing.assert_allclose(o0[0, :2], [0.0, -7.0])
+    np.testing.assert_allclose(o0[0, 4:], [0.0, 1.6])
+    sim.step(250)
+    t = sim.time
+    o1 = sim.obstacles()
+    np.testing.assert_allclose(o1[0, :2], [0.0, -7.0 + 1.6 * t], atol=1e-12)
+    np.testing.assert_allclose(o1[1, :2], [4.5, 8.0 - 2.0 * t], atol=1e-12)
+    sense = sim.sensing(k=2, m=2)
+    pos = sim.positions
+    nearest = sense["obstacles"][:, 0, :2] + pos
+    # The nearest obstacle's centre is one of the two where they are now.
+    assert np.min(np.hypot(*(nearest[:, None, :] - o1[None, :, :2]).transpose(2, 0, 1)), axis=1).max() < 1e-9
+    field = s.field()
+    n = np.array([np.cos(0.3), np.sin(0.3)])
+    on = o1[0, :2] + o1[0, 2] * n
+    v = field.velocity(on[None, :], time=t)[0]
+    assert abs(v @ n - o1[0, 4:] @ n) < 1e-9
