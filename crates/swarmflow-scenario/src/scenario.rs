@@ -647,7 +647,27 @@ fn check_motions(
     let end = sim.map_or(0.0, |s| swarmflow::sim::step_count(s.duration, s.dt) * s.dt);
     let list: Vec<Obstacle> = obstacles.iter().map(|o| o.obstacle.clone()).collect();
     let at = |k: usize| origins.obstacles.get(k).cloned().unwrap_or(Origin::Line(1));
-    match swarmflow::flow::motion::check_motions(&list, &flow.sinks, 0.0, end) {
+    let exact = match flow.method {
+        Method::Exact => swarmflow::flow::motion::check_exact_motions(&list, &flow.sinks, 0.0, end),
+        _ => Ok(()),
+    };
+    let apart = swarmflow::flow::motion::check_motions(&list, &flow.sinks, 0.0, end);
+    if apart.is_ok()
+        && let Err((time, FlowError::ExactTooClose { first, second, gap, .. })) = exact
+    {
+        let k = if list[second].moves() { second } else { first };
+        let j = if k == second { first } else { second };
+        return Err(w.err(
+            &at(k),
+            &format!("obstacles[{k}].motion"),
+            format!(
+                "comes within {} of obstacles[{j}] at t = {}: too close for the exact flow's series to resolve (more than 1024 Laurent terms); keep the bodies further apart, or use flow.method = \"thresholded\"",
+                short(gap),
+                short(time)
+            ),
+        ));
+    }
+    match apart {
         Ok(()) => Ok(()),
         Err(FlowError::OverlapInMotion {
             first,

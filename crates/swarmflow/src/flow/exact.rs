@@ -457,6 +457,28 @@ fn limit_ratio(a: f64, b: f64, d: f64) -> f64 {
     2.0 * d * a / (d * d + a * a - b * b + disc.sqrt())
 }
 
+/// Whether the exact method can resolve this geometry at all, from the
+/// geometry alone (no solve): the check [`solve`] starts with. Moving
+/// obstacles use it at each pair's closest approach, before a run.
+pub fn feasible(obstacles: &[Obstacle], sinks: &[Sink]) -> Result<(), FlowError> {
+    if obstacles.len() < 2 {
+        return Ok(());
+    }
+    let (rho, (first, second)) = decay(obstacles, sinks);
+    let needed = rho.iter().map(|&r| terms_for(r, -TARGET.ln())).max().unwrap_or(0);
+    if needed > MAX_TERMS {
+        let (a, b) = (&obstacles[first], &obstacles[second]);
+        return Err(FlowError::ExactTooClose {
+            needed: if needed == usize::MAX { f64::INFINITY } else { needed as f64 },
+            terms: MAX_TERMS,
+            first,
+            second,
+            gap: (a.center - b.center).norm() - a.radius - b.radius,
+        });
+    }
+    Ok(())
+}
+
 pub(super) fn solve(field: &Field) -> Result<Corrections, FlowError> {
     let obstacles = field.obstacles();
     let speed = field.speed_scale().filter(|s| *s > 0.0).unwrap_or_else(|| {

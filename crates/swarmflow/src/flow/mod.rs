@@ -17,7 +17,7 @@ pub mod obstacle;
 pub mod stagnation;
 
 pub use elements::{FreeStream, Sink, Uniform, Vortex};
-pub use exact::{ExactReport, TOLERANCE as EXACT_TOLERANCE};
+pub use exact::{ExactReport, TOLERANCE as EXACT_TOLERANCE, feasible as exact_feasible};
 pub use motion::{Motion, PathPoint};
 pub use obstacle::Obstacle;
 

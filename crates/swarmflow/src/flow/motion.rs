@@ -195,6 +195,31 @@ fn closest(bodies: &[&Obstacle], point: Option<Complex64>, t0: f64, t1: f64) -> 
     best
 }
 
+/// For the exact method: whether its series can resolve the bodies at
+/// every pair's closest approach over `[t0, t1]` (one of the pair moving),
+/// the whole scene placed at that time, from the geometry alone
+/// ([`crate::flow::exact_feasible`]). The error names the pair and the time.
+pub fn check_exact_motions(obstacles: &[Obstacle], sinks: &[Sink], t0: f64, t1: f64) -> Result<(), (f64, FlowError)> {
+    if !obstacles.iter().any(|o| o.moves()) {
+        return Ok(());
+    }
+    let mut times = Vec::new();
+    for k in 0..obstacles.len() {
+        for j in 0..k {
+            if obstacles[j].moves() || obstacles[k].moves() {
+                times.push(closest_approach(&obstacles[j], &obstacles[k], t0, t1).0);
+            }
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    times.dedup();
+    for t in times {
+        let placed: Vec<Obstacle> = obstacles.iter().map(|o| o.at(t)).collect();
+        crate::flow::exact_feasible(&placed, sinks).map_err(|e| (t, e))?;
+    }
+    Ok(())
+}
+
 /// Checks that over `[t0, t1]` no two circles (radius `a`) overlap or
 /// touch and no sink is inside or on a circle, for every pair in which an
 /// obstacle moves (fixed pairs are the business of [`crate::flow::Field::build`]).
@@ -230,7 +255,7 @@ pub fn check_motions(obstacles: &[Obstacle], sinks: &[Sink], t0: f64, t1: f64) -
             }
         }
     }
-    for (k, o) in obstacles.iter().enumerate().filter(|(_, o)| o.motion.is_some()) {
+    for (k, o) in obstacles.iter().enumerate().filter(|(_, o)| o.moves()) {
         for (i, s) in sinks.iter().enumerate() {
             let (time, distance) = closest_to_point(o, s.at, t0, t1);
             if distance <= o.radius {

@@ -368,7 +368,19 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         }
         let obstacles: Vec<Obstacle> = self.world.obstacles.iter().map(|o| o.at(t)).collect();
         let disks: Vec<(Complex64, f64)> = obstacles.iter().zip(&self.reach).map(|(o, &r)| (o.center, r)).collect();
-        let flow = self.world.flow.frozen_at(t).map_err(|source| SimError::Flow { time: t, source })?;
+        // Bodies at rest (a path's ends) leave the geometry as it was: the
+        // frozen flow of the last time serves again (the escape vortex
+        // turns with the time each evaluation is given).
+        let same = self.placed.last().filter(|p| {
+            p.obstacles
+                .iter()
+                .zip(&obstacles)
+                .all(|(a, b)| a.center == b.center && a.velocity == b.velocity)
+        });
+        let flow = match same {
+            Some(p) => p.flow.clone(),
+            None => self.world.flow.frozen_at(t).map_err(|source| SimError::Flow { time: t, source })?,
+        };
         if self.placed.len() >= PLACED_KEPT {
             self.placed.remove(0);
         }
