@@ -354,10 +354,14 @@ impl PyField {
         Ok((xy, on.into_pyarray(py)))
     }
 
-    /// Whether each point is in the flow domain (outside every flow cylinder).
-    fn in_domain<'py>(&self, py: Python<'py>, points: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<bool>>> {
+    /// Whether each point is in the flow domain at `time` (outside every
+    /// flow cylinder, moving ones where they are then).
+    #[pyo3(signature = (points, time=0.0))]
+    fn in_domain<'py>(&self, py: Python<'py>, points: &Bound<'py, PyAny>, time: f64) -> PyResult<Bound<'py, PyArray1<bool>>> {
         let z = points_of(points)?;
-        let a: Array1<bool> = z.iter().map(|&z| self.field.in_domain(z)).collect();
+        check_time(time)?;
+        let t = time;
+        let a: Array1<bool> = z.iter().map(|&z| self.field.in_domain_at(z, t)).collect();
         Ok(a.into_pyarray(py))
     }
 

@@ -304,3 +304,6 @@ def test_moving_obstacles_move_between_steps():
     on = o1[0, :2] + o1[0, 2] * n
     v = field.velocity(on[None, :], time=t)[0]
     assert abs(v @ n - o1[0, 4:] @ n) < 1e-9
+    p = (o1[0, :2] + [0.0, 1.0])[None, :]
+    assert not field.in_domain(p, time=t)[0]
+    assert field.in_domain(p)[0]

@@ -482,9 +482,20 @@ impl Field {
         w
     }
 
-    /// Whether `z` is in the flow domain: on or outside every flow cylinder.
+    /// Whether `z` is in the flow domain: on or outside every flow cylinder
+    /// (moving ones where they are at `t = 0`; see [`Field::in_domain_at`]).
     pub fn in_domain(&self, z: Complex64) -> bool {
         !self.spec.obstacles.iter().any(|o| o.contains(z))
+    }
+
+    /// Whether `z` is in the flow domain at time `t`, every body where it
+    /// is then.
+    pub fn in_domain_at(&self, z: Complex64, t: f64) -> bool {
+        !self
+            .spec
+            .obstacles
+            .iter()
+            .any(|o| (z - o.center_at(t)).norm_sqr() < o.radius * o.radius)
     }
 }
 
