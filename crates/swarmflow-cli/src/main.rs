@@ -4,6 +4,7 @@
 
 mod commands;
 mod failure;
+mod interrupt;
 
 use clap::{Args, Parser, Subcommand};
 use failure::tell;
@@ -96,6 +97,7 @@ fn main() -> ExitCode {
             return ExitCode::from(code);
         }
     };
+    interrupt::install();
     let result = match cli.command {
         Command::List => commands::check::list(),
         Command::Check(s) => commands::check::check(&s),

@@ -965,3 +965,83 @@ fn moving_obstacles_at_a_time() {
         assert!(stderr(&o).starts_with("error: --time 18"), "{}", stderr(&o));
     }
 }
+
+/// Ctrl-C outside a run's stepping (here in `paper`, between and inside
+/// its runs and drawings) ends the command at once with exit code 130, and
+/// leaves no temporary `.NAME.partial` file behind.
+#[test]
+fn ctrl_c_anywhere_ends_the_command_at_once() {
+    for delay in [300u64, 900, 1700] {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("p");
+        let mut child = bin()
+            .args(["paper", "--out", out.to_str().unwrap(), "--no-png"])
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(delay));
+        let sent = std::time::Instant::now();
+        assert!(
+            Command::new("kill")
+                .args(["-INT", &child.id().to_string()])
+                .status()
+                .unwrap()
+                .success()
+        );
+        let status = child.wait().unwrap();
+        assert!(sent.elapsed().as_secs_f64() < 1.0, "took {:?}", sent.elapsed());
+        if status.code() == Some(0) {
+            continue; // finished before the signal (a fast machine)
+        }
+        assert_eq!(status.code(), Some(130), "delay {delay}");
+        let mut left = Vec::new();
+        let mut stack = vec![out.clone()];
+        while let Some(d) = stack.pop() {
+            for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+                let p = e.path();
+                if p.is_dir() {
+                    stack.push(p);
+                } else if p.to_string_lossy().ends_with(".partial") {
+                    left.push(p);
+                }
+            }
+        }
+        assert!(left.is_empty(), "delay {delay}: {left:?}");
+        assert!(!out.join("summary.json").exists());
+    }
+}
+
+/// Two runs into one folder at once: the second is refused (exit code 2)
+/// while the first holds the folder, and writes nothing there; once the
+/// first has ended, the folder is free again.
+#[test]
+fn a_folder_in_use_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("o");
+    std::fs::create_dir(&out).unwrap();
+    // Hold the folder as a run does.
+    let lock = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(out.join(".swarmflow.lock"))
+        .unwrap();
+    lock.lock().unwrap();
+    for cmd in [
+        vec!["run", "paper/fig09", "--out", out.to_str().unwrap(), "-q"],
+        vec!["paper", "--out", out.to_str().unwrap(), "--no-png"],
+    ] {
+        let o = run(&cmd);
+        assert_eq!(o.status.code(), Some(2), "{cmd:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains("another swarmflow run is writing there"), "{}", stderr(&o));
+        let names: Vec<String> = std::fs::read_dir(&out)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names, [".swarmflow.lock"], "{cmd:?}");
+    }
+    drop(lock);
+    let o = run(&["run", "paper/fig09", "--out", out.to_str().unwrap(), "-q"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(out.join("metrics.json").is_file());
+}

@@ -28,10 +28,29 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     })
 }
 
-/// The temporary name used for `path` while it is written.
+/// The temporary name used for `path` while it is written. Every name
+/// given out is remembered, so that a process interrupted at any point can
+/// remove what it was writing ([`remove_temporaries`]).
 pub fn temp_path(path: &Path) -> PathBuf {
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    path.with_file_name(format!(".{name}.partial"))
+    let tmp = path.with_file_name(format!(".{name}.partial"));
+    let mut given = TEMPORARIES.lock().unwrap_or_else(|e| e.into_inner());
+    if !given.contains(&tmp) {
+        given.push(tmp.clone());
+    }
+    tmp
+}
+
+static TEMPORARIES: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+/// Removes every temporary file this process may be writing (those whose
+/// names [`temp_path`] gave out and that still exist): for an interrupt
+/// handler that ends the process.
+pub fn remove_temporaries() {
+    let given = TEMPORARIES.lock().unwrap_or_else(|e| e.into_inner());
+    for p in given.iter() {
+        std::fs::remove_file(p).ok();
+    }
 }
 
 use std::ops::ControlFlow;

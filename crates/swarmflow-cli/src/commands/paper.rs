@@ -69,6 +69,9 @@ impl Runner for Ctx<'_> {
 
 pub fn paper(args: &PaperArgs) -> Result {
     super::run::make_dir(&args.out)?;
+    // One writer at a time (held to the end; the system drops it however
+    // the process ends).
+    let _lock = super::run::lock_dir(&args.out)?;
     let mut ctx = Ctx {
         out: &args.out,
         png: !args.no_png,

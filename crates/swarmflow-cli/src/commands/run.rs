@@ -205,6 +205,47 @@ pub fn make_dir(dir: &Path) -> Result {
     std::fs::create_dir_all(dir).map_err(|e| Failure::Input(format!("--out {}: cannot create it: {e}", dir.display())))
 }
 
+/// The name of the lock file that a run holds in its output folder.
+pub const LOCK_FILE: &str = ".swarmflow.lock";
+
+/// Takes the output folder for this process: an exclusive advisory lock on
+/// `DIR/.swarmflow.lock`, which the system drops when the process ends
+/// however it ends (so a killed run leaves no stale lock). A second run
+/// into the same folder at once is refused (exit code 2) instead of mixing
+/// its files with the first's. The file itself stays (deleting it would
+/// let a third run lock a new file while a second holds the old one).
+pub fn lock_dir(dir: &Path) -> std::result::Result<std::fs::File, Failure> {
+    let path = dir.join(LOCK_FILE);
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(|e| io(&path, e))?;
+    match file.try_lock() {
+        Ok(()) => Ok(file),
+        Err(std::fs::TryLockError::WouldBlock) => Err(Failure::Input(format!(
+            "--out {}: another swarmflow run is writing there (it holds {}); wait for it to end, or choose another --out",
+            dir.display(),
+            path.display()
+        ))),
+        Err(std::fs::TryLockError::Error(e)) => Err(io(&path, e)),
+    }
+}
+
+/// Removes the folders a failed run made (with its lock file), if nothing
+/// else is in them.
+pub fn remove_made(made: &[PathBuf], lock: Option<std::fs::File>) {
+    // `made` is deepest first: its first is the output folder itself.
+    if let (Some(dir), Some(lock)) = (made.first(), lock) {
+        drop(lock);
+        std::fs::remove_file(dir.join(LOCK_FILE)).ok();
+    }
+    for d in made {
+        std::fs::remove_dir(d).ok();
+    }
+}
+
 /// The folders that creating `dir` will make, deepest first.
 fn missing_folders(dir: &Path) -> Vec<PathBuf> {
     dir.ancestors()
@@ -230,6 +271,13 @@ pub fn run(args: &RunArgs) -> Result {
     // The folder first, so that a bad `--out` is found before any work.
     let made = missing_folders(&args.out);
     make_dir(&args.out)?;
+    let lock = match lock_dir(&args.out) {
+        Ok(l) => l,
+        Err(e) => {
+            remove_made(&made, None);
+            return Err(e);
+        }
+    };
     let result = (|| {
         if let Some(a) = &args.animate {
             super::animate::check_folder(a)?;
@@ -250,21 +298,12 @@ pub fn run(args: &RunArgs) -> Result {
     if result.is_err() {
         // Nothing of a failed run stays behind: the folders it made, if
         // they are empty (`remove_dir` removes no other).
-        for d in &made {
-            std::fs::remove_dir(d).ok();
-        }
+        remove_made(&made, Some(lock));
     }
     result
 }
 
 fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>) -> Result {
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        // A second Ctrl-C while the outputs are written is ignored; if the
-        // handler cannot be installed, Ctrl-C simply kills the run.
-        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
-    }
     // The run inside a pool of its own (every core unless --threads): from
     // the main thread, outside any pool, each parallel loop of a step would
     // be sent across threads, which costs small swarms more than their work.
@@ -283,7 +322,12 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>) -> Result {
         TrajectorySink::Csv(TrajectoryCsv::create(&traj_path).map_err(|e| io(&traj_path, e))?)
     };
     let progress = !args.quiet && std::io::stderr().is_terminal();
-    let result = pool.install(|| simulate_into(s, field, csv, &traj_path, Some(&stop), progress));
+    // Ctrl-C while stepping stops the run at the step's end (see
+    // `interrupt`); before and after, it ends the process at once.
+    let result = {
+        let _watch = crate::interrupt::watch();
+        pool.install(|| simulate_into(s, field, csv, &traj_path, Some(&crate::interrupt::STOP), progress))
+    };
     let result = result.inspect_err(|_| remove_earlier_outputs(args))?;
     // The other format's trajectory of an earlier run would pass for this
     // run's.

@@ -1,0 +1,44 @@
+//! Ctrl-C in every command and every phase.
+//!
+//! While a run steps ([`watch`]), the first Ctrl-C asks it to stop at the
+//! end of the step under way: the state reached is observed, and the
+//! outputs are written, marked incomplete (`complete: false`). Anywhere
+//! else (loading, the exact solve, drawing, writing, `paper`, `bench`, or
+//! a second Ctrl-C) the process ends at once with exit code 130, after
+//! removing the temporary `.NAME.partial` files it was writing: what was
+//! already written whole stays, and a run folder without `metrics.json`
+//! (written last) is not a whole run.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Set by the first Ctrl-C while a run is watched.
+pub static STOP: AtomicBool = AtomicBool::new(false);
+static WATCHING: AtomicBool = AtomicBool::new(false);
+
+/// Installs the handler (once, at start). If it cannot be installed,
+/// Ctrl-C keeps its default: the process ends.
+pub fn install() {
+    let _ = ctrlc::set_handler(|| {
+        if WATCHING.load(Ordering::SeqCst) && !STOP.swap(true, Ordering::SeqCst) {
+            return;
+        }
+        swarmflow_io::remove_temporaries();
+        eprintln!("error: interrupted");
+        std::process::exit(130);
+    });
+}
+
+/// While the guard lives, Ctrl-C stops the run gracefully ([`STOP`]).
+pub struct Watch(());
+
+/// Starts watching (the stepping loop).
+pub fn watch() -> Watch {
+    WATCHING.store(true, Ordering::SeqCst);
+    Watch(())
+}
+
+impl Drop for Watch {
+    fn drop(&mut self) {
+        WATCHING.store(false, Ordering::SeqCst);
+    }
+}
