@@ -735,12 +735,31 @@ fn plot_refuses_a_damaged_trajectory() {
             "t,agent,x,y,vx,vy\n0,0,1,1,1,1\n0,1,2,1,1,1\n1,0,1,1,1,1\n2,0,1,1,1,1\n2,1,2,1,1,1\n",
             "trajectory.csv:4: the frame that ends here has 1 agents, the first 2",
         ),
+        (
+            // Whole, but another scenario's: fig03b has three robots.
+            "t,agent,x,y,vx,vy\n0,0,1,1,1,1\n0,1,2,1,1,1\n1,0,1,1,1,1\n1,1,2,1,1,1\n",
+            "trajectory.csv: 2 agents per frame, but",
+        ),
     ] {
         std::fs::write(out.join("trajectory.csv"), csv).unwrap();
         let svg = out.join("x.svg");
         let o = run(&["plot", out.to_str().unwrap(), "--out", svg.to_str().unwrap()]);
         assert_eq!(o.status.code(), Some(2), "{csv}: {}", stderr(&o));
         assert!(stderr(&o).contains(want), "{csv}: {}", stderr(&o));
+        assert!(!svg.exists());
+    }
+    // A damaged Arrow header says so (it said "Io error: Invalid argument").
+    std::fs::remove_file(out.join("trajectory.csv")).unwrap();
+    for bytes in [&b"ARROW1\0\0garbage"[..], &b"not arrow at all"[..], &b""[..]] {
+        std::fs::write(out.join("trajectory.arrow"), bytes).unwrap();
+        let svg = out.join("x.svg");
+        let o = run(&["plot", out.to_str().unwrap(), "--out", svg.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(
+            stderr(&o).contains("trajectory.arrow: not a readable Arrow IPC file"),
+            "{}",
+            stderr(&o)
+        );
         assert!(!svg.exists());
     }
 }

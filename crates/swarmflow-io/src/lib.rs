@@ -477,22 +477,23 @@ impl FrameReader {
         Ok(())
     }
 
-    /// The frames, once every row is read.
-    fn finish(self) -> Result<Frames, String> {
+    /// The frames and the number of agents in each, once every row is read.
+    fn finish(self) -> Result<(Frames, usize), String> {
         if self.frames.is_empty() {
             return Err("no frame".into());
         }
         if self.frames.len() > 1 && self.count != self.agents {
             return Err(format!("the last frame has {} agents, the first {}", self.count, self.agents));
         }
-        Ok(self.frames)
+        Ok((self.frames, self.count))
     }
 }
 
 /// Reads `trajectory.csv` back, keeping the positions of the first
 /// `max_agents` agents of every frame; every row must have the six
-/// columns, finite, and the frames must be whole.
-pub fn read_trajectory_csv(path: &Path, max_agents: usize) -> Result<Frames, ReadError> {
+/// columns, finite, and the frames must be whole. Also the number of
+/// agents in every frame (all of them, kept or not).
+pub fn read_trajectory_csv(path: &Path, max_agents: usize) -> Result<(Frames, usize), ReadError> {
     const HEADER: &str = "t,agent,x,y,vx,vy";
     let text = std::fs::read_to_string(path).map_err(|e| ReadError::new(None, format!("cannot read: {e}")))?;
     if text.lines().next() != Some(HEADER) {
@@ -529,7 +530,7 @@ pub fn read_trajectory_csv(path: &Path, max_agents: usize) -> Result<Frames, Rea
 
 /// Reads `trajectory.arrow` back, with the checks of
 /// [`read_trajectory_csv`].
-pub fn read_trajectory_arrow(path: &Path, max_agents: usize) -> Result<Frames, ReadError> {
+pub fn read_trajectory_arrow(path: &Path, max_agents: usize) -> Result<(Frames, usize), ReadError> {
     // arrow-ipc trusts some of a file's footer and can panic on a damaged
     // one (an `unwrap` in its reader): such a file is refused as damaged.
     // (The process's panic hook is left alone: a library must not swap it.
@@ -539,15 +540,19 @@ pub fn read_trajectory_arrow(path: &Path, max_agents: usize) -> Result<Frames, R
     read.unwrap_or_else(|_| Err(ReadError::new(None, "a damaged Arrow file: its footer or batches cannot be read")))
 }
 
-fn read_arrow_frames(path: &Path, max_agents: usize) -> Result<Frames, ReadError> {
+fn read_arrow_frames(path: &Path, max_agents: usize) -> Result<(Frames, usize), ReadError> {
     use arrow_array::{Array, Float64Array, UInt32Array};
-    let other = |e: &dyn std::fmt::Display| ReadError::new(None, e.to_string());
-    let file = std::fs::File::open(path).map_err(|e| other(&e))?;
-    let reader = arrow_ipc::reader::FileReader::try_new(std::io::BufReader::new(file), None).map_err(|e| other(&e))?;
+    let file = std::fs::File::open(path).map_err(|e| ReadError::new(None, format!("cannot read: {e}")))?;
+    let reader = arrow_ipc::reader::FileReader::try_new(std::io::BufReader::new(file), None).map_err(|e| {
+        ReadError::new(
+            None,
+            format!("not a readable Arrow IPC file (its header, schema or footer is missing or damaged): {e}"),
+        )
+    })?;
     let bad = || ReadError::new(None, "not a swarmflow trajectory (columns t, agent, x, y, vx, vy)");
     let mut frames = FrameReader::new(max_agents);
     for batch in reader {
-        let batch = batch.map_err(|e| other(&e))?;
+        let batch = batch.map_err(|e| ReadError::new(None, format!("a damaged record batch: {e}")))?;
         let col = |name: &str| batch.column_by_name(name).ok_or_else(bad);
         let t = col("t")?.as_any().downcast_ref::<Float64Array>().ok_or_else(bad)?.clone();
         let a = col("agent")?.as_any().downcast_ref::<UInt32Array>().ok_or_else(bad)?.clone();

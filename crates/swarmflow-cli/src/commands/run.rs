@@ -428,16 +428,32 @@ pub fn plot_run_dir(dir: &Path, set: &[String], out: &Path, time: f64) -> Result
     }
     let s = swarmflow_scenario::load(&scen.to_string_lossy(), set)?;
     let field = s.field()?;
+    let read_path = if traj.is_file() { &traj } else { &arrow };
     let read = if traj.is_file() {
         (&traj, swarmflow_io::read_trajectory_csv(&traj, PLOT_AGENTS))
     } else {
         (&arrow, quiet_panics(|| swarmflow_io::read_trajectory_arrow(&arrow, PLOT_AGENTS)))
     };
-    let frames = match read {
-        (_, Ok(frames)) => frames,
+    let (frames, agents) = match read {
+        (_, Ok(read)) => read,
         (p, Err(e)) if e.line.is_some() => return Err(Failure::Input(format!("{}:{e}", p.display()))),
         (p, Err(e)) => return Err(Failure::Input(format!("{}: {e}", p.display()))),
     };
+    let expected = match s.agents.as_ref().map(|a| &a.starts) {
+        Some(swarmflow_scenario::Starts::Positions(p)) => Some(p.len()),
+        Some(swarmflow_scenario::Starts::Random { count, .. }) => Some(*count),
+        None => None,
+    };
+    if let Some(n) = expected
+        && n != agents
+    {
+        return Err(Failure::Input(format!(
+            "{}: {agents} agent{} per frame, but {} places {n}: the trajectory is not this scenario's run",
+            read_path.display(),
+            if agents == 1 { "" } else { "s" },
+            scen.display()
+        )));
+    }
     let stride = (frames.len() / PLOT_POINTS).max(1);
     let last = frames.len().saturating_sub(1);
     let frames: Vec<(f64, Vec<Complex64>)> = frames
