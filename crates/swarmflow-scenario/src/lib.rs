@@ -18,6 +18,7 @@ pub use tree::Origin;
 use rayon::prelude::*;
 use std::sync::Arc;
 use swarmflow::Complex64;
+use swarmflow::ExactCulprit;
 use swarmflow::FlowError;
 use swarmflow::flow::{Field, FieldSpec, FreeStream, Obstacle, Uniform};
 use swarmflow::geometry::Region;
@@ -215,6 +216,21 @@ impl Scenario {
             let (origin, key) = match &e {
                 FlowError::Overlap { second, .. } => (self.origins.obstacles.get(*second), format!("obstacles[{second}]")),
                 FlowError::SinkInsideObstacle { obstacle, .. } => (self.origins.obstacles.get(*obstacle), format!("obstacles[{obstacle}]")),
+                // The input that is the real cause, not the method.
+                FlowError::ExactRoundOff { culprit, .. } => match culprit {
+                    ExactCulprit::Circulation(k) => (self.origins.obstacles.get(*k), format!("obstacles[{k}].circulation")),
+                    ExactCulprit::Motion(k) => (self.origins.obstacles.get(*k), format!("obstacles[{k}].motion")),
+                    ExactCulprit::Sink(i) => (self.origins.method.as_ref(), format!("flow.sinks[{i}].strength")),
+                    ExactCulprit::SpeedScale => (
+                        self.origins.method.as_ref(),
+                        if self.flow.uniform.is_some() {
+                            "flow.uniform.speed"
+                        } else {
+                            "flow.sinks"
+                        }
+                        .to_string(),
+                    ),
+                },
                 _ => (self.origins.method.as_ref(), "flow.method".to_string()),
             };
             self.error(origin, &key, e.to_string())

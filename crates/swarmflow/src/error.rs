@@ -97,6 +97,23 @@ pub enum FlowError {
         /// Their gap.
         gap: f64,
     },
+    /// The exact method cannot reach its tolerance because of one term's
+    /// size against the speed scale (f64 round-off alone is above the
+    /// target), not because of the geometry.
+    #[error(
+        "the exact flow cannot reach its boundary target (1e-11 of the speed scale {speed_scale:e}): {cause}, so f64 round-off alone is above the target; {advice}"
+    )]
+    ExactRoundOff {
+        /// What is too large or too small.
+        cause: String,
+        /// What to do.
+        advice: String,
+        /// Which input: the obstacle whose circulation or motion, or the
+        /// sink, or neither (the free stream's speed).
+        culprit: ExactCulprit,
+        /// The speed scale the target is relative to.
+        speed_scale: f64,
+    },
     /// The exact method could not reach its tolerance.
     #[error(
         "the exact flow cannot reach its boundary target, 1e-11 of the speed scale (a margin below the contract's 1e-10 for what the samples miss), within {terms} Laurent terms per obstacle (best residual {residual:.2e}): obstacles {first} and {second} are only {gap} apart; move them apart or use method = \"thresholded\""
@@ -113,6 +130,19 @@ pub enum FlowError {
         /// Their gap.
         gap: f64,
     },
+}
+
+/// The input that keeps the exact flow from its target ([`FlowError::ExactRoundOff`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ExactCulprit {
+    /// Obstacle `k`'s circulation (with its escape amplitude).
+    Circulation(usize),
+    /// Obstacle `k`'s speed.
+    Motion(usize),
+    /// Sink `i`'s strength.
+    Sink(usize),
+    /// The free stream's speed scale itself.
+    SpeedScale,
 }
 
 /// Why a simulation stopped with an error.

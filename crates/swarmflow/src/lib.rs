@@ -81,5 +81,5 @@ pub mod geometry;
 pub mod sim;
 pub mod swarm;
 
-pub use error::{FlowError, SimError};
+pub use error::{ExactCulprit, FlowError, SimError};
 pub use num_complex::Complex64;

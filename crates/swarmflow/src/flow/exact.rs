@@ -23,7 +23,7 @@
 
 use super::circle_theorem::image_dw;
 use super::{Field, FreeStream, Obstacle, Sink};
-use crate::error::FlowError;
+use crate::error::{ExactCulprit, FlowError};
 use num_complex::Complex64;
 use rayon::prelude::*;
 use std::f64::consts::TAU;
@@ -457,6 +457,70 @@ fn limit_ratio(a: f64, b: f64, d: f64) -> f64 {
     2.0 * d * a / (d * d + a * a - b * b + disc.sqrt())
 }
 
+/// After a failed solve: the term whose size against the speed scale puts
+/// the target below f64's round-off (its speed near the bodies over the
+/// speed scale above 1e4, so that 1e-16 of it is near 1e-11 of the scale),
+/// or a speed scale so small that the squares of speeds underflow. `None`:
+/// the geometry is the cause.
+fn round_off_cause(field: &Field, obstacles: &[Obstacle], speed: f64) -> Option<FlowError> {
+    const RATIO: f64 = 1e4;
+    let culprit = |cause: String, advice: &str, culprit| FlowError::ExactRoundOff {
+        cause,
+        advice: advice.into(),
+        culprit,
+        speed_scale: speed,
+    };
+    if !(speed > 1e-150 && speed < 1e150) {
+        return Some(culprit(
+            format!("the speed scale {speed:e} is so far from 1 that products of speeds leave f64's range"),
+            "scale the scenario's speeds (uniform flow, sink strengths) towards 1",
+            ExactCulprit::SpeedScale,
+        ));
+    }
+    let mut worst = (0.0, None);
+    for (k, o) in obstacles.iter().enumerate() {
+        let esc = field.escape_amplitude.get(k).copied().unwrap_or(0.0);
+        let c = (o.circulation.abs() + esc.abs()) / o.radius / speed;
+        if c > worst.0 {
+            worst = (c, Some(ExactCulprit::Circulation(k)));
+        }
+        let v = o.velocity.norm() / speed;
+        if v > worst.0 {
+            worst = (v, Some(ExactCulprit::Motion(k)));
+        }
+        for (i, s) in field.free_stream().sinks.iter().enumerate() {
+            let d = ((s.at - o.center).norm() - o.radius).max(f64::MIN_POSITIVE);
+            let v = s.strength.abs() / d / speed;
+            if v > worst.0 {
+                worst = (v, Some(ExactCulprit::Sink(i)));
+            }
+        }
+    }
+    let (ratio, Some(who)) = worst else { return None };
+    if !(ratio > RATIO) {
+        return None;
+    }
+    let (cause, advice) = match who {
+        ExactCulprit::Circulation(k) => (
+            format!("obstacle {k}'s circulation gives speeds {ratio:.1e} times the speed scale at its circle"),
+            "lower the circulation (or the escape gain)",
+        ),
+        ExactCulprit::Motion(k) => (
+            format!("obstacle {k} moves {ratio:.1e} times faster than the speed scale"),
+            "slow it down",
+        ),
+        ExactCulprit::Sink(i) => (
+            format!("sink {i} pulls {ratio:.1e} times faster than the speed scale at the nearest circle"),
+            "lower its strength or move it away from the obstacles",
+        ),
+        ExactCulprit::SpeedScale => (
+            format!("a speed {ratio:.1e} times the speed scale"),
+            "scale the speeds towards each other",
+        ),
+    };
+    Some(culprit(cause, &format!("{advice}, or use method = \"thresholded\""), who))
+}
+
 /// Whether the exact method can resolve this geometry at all, from the
 /// geometry alone (no solve): the check [`solve`] starts with. Moving
 /// obstacles use it at each pair's closest approach, before a run.
@@ -516,7 +580,8 @@ pub(super) fn solve(field: &Field) -> Result<Corrections, FlowError> {
             circ: obstacles.iter().map(|o| o.circulation).collect(),
             scale: speed,
         };
-        let (offsets, c0, sweeps) = gauss_seidel(&base, &terms, TRUNCATION)?;
+        let (offsets, c0, sweeps) =
+            gauss_seidel(&base, &terms, TRUNCATION).map_err(|e| round_off_cause(field, obstacles, speed).unwrap_or(e))?;
         let cesc = if field.escape_amplitude.is_empty() {
             Vec::new()
         } else {
@@ -556,6 +621,9 @@ pub(super) fn solve(field: &Field) -> Result<Corrections, FlowError> {
             return Ok(corr);
         }
         if max_terms >= MAX_TERMS {
+            if let Some(e) = round_off_cause(field, obstacles, speed) {
+                return Err(e);
+            }
             return Err(FlowError::ExactNotConverged {
                 residual: res,
                 terms: max_terms,
