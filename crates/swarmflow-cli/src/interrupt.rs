@@ -2,7 +2,8 @@
 //!
 //! While a run steps ([`watch`]), the first Ctrl-C asks it to stop at the
 //! end of the step under way: the state reached is observed, and the
-//! outputs are written, marked incomplete (`complete: false`). Anywhere
+//! outputs are written, marked incomplete (`complete: false`); a step that
+//! has not ended a second later (a huge swarm) is abandoned as below. Anywhere
 //! else (loading, the exact solve, drawing, writing, `paper`, `bench`, or
 //! a second Ctrl-C) the process ends at once with exit code 130, after
 //! removing the temporary `.NAME.partial` files it was writing: what was
@@ -20,12 +21,26 @@ static WATCHING: AtomicBool = AtomicBool::new(false);
 pub fn install() {
     let _ = ctrlc::set_handler(|| {
         if WATCHING.load(Ordering::SeqCst) && !STOP.swap(true, Ordering::SeqCst) {
+            // One step of a huge swarm can outlast the wait a user will
+            // give: if the run is still stepping a second from now, it
+            // ends at once (what it streamed is removed; no metrics.json
+            // claims a whole run).
+            std::thread::spawn(|| {
+                std::thread::sleep(std::time::Duration::from_millis(1000));
+                if WATCHING.load(Ordering::SeqCst) {
+                    abort();
+                }
+            });
             return;
         }
-        swarmflow_io::remove_temporaries();
-        eprintln!("error: interrupted");
-        std::process::exit(130);
+        abort();
     });
+}
+
+fn abort() -> ! {
+    swarmflow_io::remove_temporaries();
+    eprintln!("error: interrupted");
+    std::process::exit(130);
 }
 
 /// While the guard lives, Ctrl-C stops the run gracefully ([`STOP`]).
