@@ -59,7 +59,7 @@ impl Runner for Ctx<'_> {
         super::run::make_dir(&dir)?;
         let traj = dir.join("trajectory.csv");
         let csv = TrajectorySink::Csv(TrajectoryCsv::create(&traj).map_err(|e| io(&traj, e))?);
-        let r = simulate_into(&s, &field, csv, &traj, None, false)?;
+        let r = simulate_into(&s, &field, csv, &traj, None, super::run::Progress::Hidden)?;
         write_outputs(&s, &field, &r, &dir, None)?;
         let svg = super::plot::flow_svg(&s, &field, 0.0, Some(r.layer.clone()));
         let files = self.figure(stem, &svg)?;

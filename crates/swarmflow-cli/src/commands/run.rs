@@ -29,7 +29,7 @@ pub struct RunArgs {
     /// Worker threads (default: every core). Results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
-    /// No progress bar (warnings and the closing summary are still printed).
+    /// No progress (a bar on a terminal, a line every 5 s otherwise); warnings and the closing summary are still printed.
     #[arg(long, short)]
     pub quiet: bool,
     /// Also write an animation of the run (`.gif`, or `.mp4` through ffmpeg).
@@ -51,13 +51,33 @@ pub struct RunResult {
     pub stuck_speed: f64,
 }
 
+/// How a run shows its progress on standard error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Progress {
+    /// None (`--quiet`, or inside `paper`).
+    Hidden,
+    /// A progress bar (standard error is a terminal).
+    Bar,
+    /// A line every few seconds (standard error is a log file or a pipe).
+    Lines,
+}
+
+/// Seconds between two progress lines in a log.
+const LINE_EVERY: f64 = 5.0;
+
 /// Runs the simulation of `s` over `field`, streaming frames to `csv` if
 /// given; `stop` ends it early.
-fn simulate(s: &Scenario, field: &Arc<Field>, sink: &mut TrajectorySink, stop: Option<&AtomicBool>, progress: bool) -> Result<RunResult> {
+fn simulate(
+    s: &Scenario,
+    field: &Arc<Field>,
+    sink: &mut TrajectorySink,
+    stop: Option<&AtomicBool>,
+    progress: Progress,
+) -> Result<RunResult> {
     let prepared = s.prepare(Some(Arc::clone(field)))?;
     let (config, starts) = (prepared.config, &prepared.starts);
     let mut sim = Simulation::new(prepared.world(), config, starts).map_err(|e| Failure::Input(format!("{}: {e}", s.source)))?;
-    let bar = progress.then(|| {
+    let bar = (progress == Progress::Bar).then(|| {
         let b = ProgressBar::new(config.steps);
         b.set_style(
             ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} steps ({eta} left)")
@@ -66,13 +86,32 @@ fn simulate(s: &Scenario, field: &Arc<Field>, sink: &mut TrajectorySink, stop: O
         b
     });
     let started = Instant::now();
-    // The progress bar; the plot's frames and the trajectory file are
-    // kept and written by observers of their own.
+    let mut last_line = started;
+    // The progress bar or the log's lines; the plot's frames and the
+    // trajectory file are kept and written by observers of their own.
     let progress = |f: &Frame| {
         if let Some(b) = &bar
             && f.step.is_multiple_of(64)
         {
             b.set_position(f.step);
+        }
+        if progress == Progress::Lines && f.step.is_multiple_of(16) && f.step > 0 {
+            let now = Instant::now();
+            if now.duration_since(last_line).as_secs_f64() >= LINE_EVERY {
+                last_line = now;
+                let spent = now.duration_since(started).as_secs_f64();
+                let rate = f.step as f64 / spent;
+                let left = config.steps.saturating_sub(f.step) as f64 / rate;
+                tell!(
+                    "{}: step {} of {} ({:.1}%), {} steps/s, about {:.0} s left",
+                    s.name,
+                    f.step,
+                    config.steps,
+                    100.0 * f.step as f64 / config.steps.max(1) as f64,
+                    if rate < 10.0 { format!("{rate:.2}") } else { format!("{rate:.0}") },
+                    left
+                );
+            }
         }
         ControlFlow::Continue(())
     };
@@ -142,7 +181,7 @@ pub fn simulate_into(
     mut sink: TrajectorySink,
     path: &Path,
     stop: Option<&AtomicBool>,
-    progress: bool,
+    progress: Progress,
 ) -> Result<RunResult> {
     match simulate(s, field, &mut sink, stop, progress) {
         Ok(r) => {
@@ -321,7 +360,13 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>) -> Result {
     } else {
         TrajectorySink::Csv(TrajectoryCsv::create(&traj_path).map_err(|e| io(&traj_path, e))?)
     };
-    let progress = !args.quiet && std::io::stderr().is_terminal();
+    let progress = if args.quiet {
+        Progress::Hidden
+    } else if std::io::stderr().is_terminal() {
+        Progress::Bar
+    } else {
+        Progress::Lines
+    };
     // Ctrl-C while stepping stops the run at the step's end (see
     // `interrupt`); before and after, it ends the process at once.
     let result = {
