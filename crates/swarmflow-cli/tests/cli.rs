@@ -1064,3 +1064,28 @@ fn a_folder_in_use_is_refused() {
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(out.join("metrics.json").is_file());
 }
+
+/// A run whose standard error is a log, not a terminal, says how far it
+/// is (every `SWARMFLOW_PROGRESS_SECONDS`, 5 by default); `--quiet` does not.
+#[test]
+fn a_run_in_a_log_prints_its_progress() {
+    for quiet in [false, true] {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("o");
+        let mut args = vec!["run", "paper/fig09", "--out", out.to_str().unwrap()];
+        if quiet {
+            args.push("--quiet");
+        }
+        let o = bin().args(&args).env("SWARMFLOW_PROGRESS_SECONDS", "0").output().unwrap();
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        let err = stderr(&o);
+        let lines = err.lines().filter(|l| l.starts_with("fig09: step ")).count();
+        if quiet {
+            assert_eq!(lines, 0, "{err}");
+        } else {
+            assert!(lines > 10, "{err}");
+            assert!(err.contains("of 6000 (") && err.contains("steps/s, about"), "{err}");
+        }
+        assert!(err.contains("fig09: 5 agents, 6000 steps"), "{err}");
+    }
+}

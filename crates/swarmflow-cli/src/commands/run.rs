@@ -62,8 +62,15 @@ pub enum Progress {
     Lines,
 }
 
-/// Seconds between two progress lines in a log.
-const LINE_EVERY: f64 = 5.0;
+/// Seconds between two progress lines in a log: `SWARMFLOW_PROGRESS_SECONDS`
+/// (a number >= 0), else 5.
+fn line_every() -> f64 {
+    std::env::var("SWARMFLOW_PROGRESS_SECONDS")
+        .ok()
+        .and_then(|v| v.trim().parse::<f64>().ok())
+        .filter(|v| *v >= 0.0 && v.is_finite())
+        .unwrap_or(5.0)
+}
 
 /// Runs the simulation of `s` over `field`, streaming frames to `csv` if
 /// given; `stop` ends it early.
@@ -87,6 +94,7 @@ fn simulate(
     });
     let started = Instant::now();
     let mut last_line = started;
+    let every = line_every();
     // The progress bar or the log's lines; the plot's frames and the
     // trajectory file are kept and written by observers of their own.
     let progress = |f: &Frame| {
@@ -97,7 +105,7 @@ fn simulate(
         }
         if progress == Progress::Lines && f.step.is_multiple_of(16) && f.step > 0 {
             let now = Instant::now();
-            if now.duration_since(last_line).as_secs_f64() >= LINE_EVERY {
+            if now.duration_since(last_line).as_secs_f64() >= every {
                 last_line = now;
                 let spent = now.duration_since(started).as_secs_f64();
                 let rate = f.step as f64 / spent;
