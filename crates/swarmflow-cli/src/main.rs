@@ -36,6 +36,10 @@ enum Command {
     List,
     /// Validate a scenario and print a one-line summary.
     Check(ScenarioArgs),
+    /// Print a scenario resolved (every default written out) as TOML: a
+    /// template to start from, which `check` and `run` accept and which
+    /// gives the same run.
+    Show(ScenarioArgs),
     /// Print the flow (velocity, potential, stream function) at points.
     Probe {
         #[command(flatten)]
@@ -101,6 +105,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::List => commands::check::list(),
         Command::Check(s) => commands::check::check(&s),
+        Command::Show(s) => commands::check::show(&s),
         Command::Probe { scenario, at, time, json } => commands::probe::probe(&scenario, &at, time, json),
         Command::Stagnation { scenario, time, json } => commands::probe::stagnation(&scenario, time, json),
         Command::Plot { input, set, out, time } => commands::plot::plot(&input, &set, &out, time),

@@ -1089,3 +1089,38 @@ fn a_run_in_a_log_prints_its_progress() {
         assert!(err.contains("fig09: 5 agents, 6000 steps"), "{err}");
     }
 }
+
+/// `show` prints a template: the resolved scenario, which `check` accepts
+/// and whose run is the built-in's, bit for bit.
+#[test]
+fn show_prints_a_scenario_that_gives_the_same_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = run(&["show", "paper/fig09", "--set", "sim.duration=1.0"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = String::from_utf8(o.stdout).unwrap();
+    assert!(
+        text.starts_with("# swarmflow show paper/fig09 --set 'sim.duration=1.0'\n"),
+        "{text}"
+    );
+    let file = write(tmp.path(), "t.toml", &text);
+    let a = tmp.path().join("a");
+    let b = tmp.path().join("b");
+    let o = run(&["run", file.to_str().unwrap(), "--out", a.to_str().unwrap(), "-q"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let o = run(&[
+        "run",
+        "paper/fig09",
+        "--set",
+        "sim.duration=1.0",
+        "--out",
+        b.to_str().unwrap(),
+        "-q",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read(a.join("trajectory.csv")).unwrap(),
+        std::fs::read(b.join("trajectory.csv")).unwrap()
+    );
+    let o = run(&["show", "no/such/file.toml"]);
+    assert_eq!(o.status.code(), Some(2));
+}

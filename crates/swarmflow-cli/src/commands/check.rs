@@ -65,3 +65,28 @@ pub fn check(args: &ScenarioArgs) -> Result {
     say!("ok: {}: {}", s.name, parts.join(", "));
     Ok(())
 }
+
+/// `swarmflow show`: the resolved scenario on standard output.
+pub fn show(args: &ScenarioArgs) -> Result {
+    let s = swarmflow_scenario::load(&args.scenario, &args.set)?;
+    let field = s.field()?;
+    // The stuck speed as a run uses it (its default depends on the flow).
+    let stuck = match &s.sim {
+        Some(sim) => Some(match sim.stuck_speed {
+            Some(v) => v,
+            None => {
+                let starts = if s.agents.is_some() { s.starts_in(&field)? } else { Vec::new() };
+                1e-3 * swarmflow::flow::speed_scale_at(&field, &starts)
+            }
+        }),
+        None => None,
+    };
+    let mut how = format!("swarmflow show {}", args.scenario);
+    for o in &args.set {
+        how.push_str(&format!(" --set '{o}'"));
+    }
+    say!("# {how}");
+    say!("# Every default written out: `swarmflow run` of this file gives the same run.");
+    say!("{}", s.to_resolved_toml(stuck).trim_end());
+    Ok(())
+}
