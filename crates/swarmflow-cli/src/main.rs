@@ -47,7 +47,7 @@ enum Command {
         /// A point `X,Y` (repeatable).
         #[arg(long = "at", value_name = "X,Y", required = true, allow_hyphen_values = true)]
         at: Vec<String>,
-        /// The time (matters with the escape vortex).
+        /// The time (matters with the escape vortex and moving obstacles).
         #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
         time: f64,
         /// Print JSON.
@@ -58,7 +58,7 @@ enum Command {
     Stagnation {
         #[command(flatten)]
         scenario: ScenarioArgs,
-        /// The time (matters with the escape vortex).
+        /// The time (matters with the escape vortex and moving obstacles).
         #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
         time: f64,
         /// Print JSON.

@@ -681,7 +681,8 @@ fn bad_targets_and_counts_are_refused_up_front() {
 fn plot_draws_a_trajectory_flung_far_away() {
     let (_t, out, o) = run_dir("paper/fig03b", &[]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let csv = "t,agent,x,y,vx,vy\n0,0,-3,0.5,1,0\n0,1,-3,-0.5,1,0\n1,0,0,0.5,1,0\n1,1,8e6,-3e6,1,0\n2,0,2,0.5,1,0\n2,1,-1e9,2e8,1,0\n";
+    // fig03b has three robots: the third stays put.
+    let csv = "t,agent,x,y,vx,vy\n0,0,-3,0.5,1,0\n0,1,-3,-0.5,1,0\n0,2,-4,0,0,0\n1,0,0,0.5,1,0\n1,1,8e6,-3e6,1,0\n1,2,-4,0,0,0\n2,0,2,0.5,1,0\n2,1,-1e9,2e8,1,0\n2,2,-4,0,0,0\n";
     std::fs::write(out.join("trajectory.csv"), csv).unwrap();
     for name in ["far.png", "far.svg"] {
         let target = out.join(name);
@@ -974,15 +975,29 @@ fn moving_obstacles_at_a_time() {
     let svg = tmp.path().join("m.svg");
     let o = run(&["plot", p, "--time", "2", "--out", svg.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    // At t = 18 the moving body would sit on the fixed one.
-    for cmd in [
-        vec!["probe", p, "--at", "5,5", "--time", "18"],
-        vec!["stagnation", p, "--time", "18"],
-    ] {
-        let o = run(&cmd);
-        assert_eq!(o.status.code(), Some(2), "{cmd:?}: {}", stderr(&o));
-        assert!(stderr(&o).starts_with("error: --time 18"), "{}", stderr(&o));
+    // At t = 18 the moving body would sit on the fixed one; at 1e200 it
+    // would be beyond 1e99: one rule for every command.
+    for time in ["18", "1e200"] {
+        for cmd in [
+            vec!["probe", p, "--at", "5,5", "--time", time],
+            vec!["stagnation", p, "--time", time],
+            vec!["plot", p, "--time", time, "--out", svg.to_str().unwrap()],
+        ] {
+            let o = run(&cmd);
+            assert_eq!(o.status.code(), Some(2), "{cmd:?}: {}", stderr(&o));
+            assert!(stderr(&o).starts_with(&format!("error: --time {time}")), "{}", stderr(&o));
+        }
     }
+    // A body fast enough to pass an agent between two states is warned about.
+    let fast = write(
+        tmp.path(),
+        "f.toml",
+        "name = \"f\"\n[flow]\nuniform = { speed = 1.0 }\nmethod = \"superposed\"\n[[obstacles]]\ncenter = [0.0, -31.5]\nradius = 0.5\nmotion = { velocity = [0.0, 300.0] }\n[agents]\npositions = [[0.3, 0.0]]\n[sim]\ndt = 0.01\nduration = 0.2\n",
+    );
+    let out = tmp.path().join("fo");
+    let o = run(&["run", fast.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stderr(&o).contains("fastest moving body"), "{}", stderr(&o));
 }
 
 /// Ctrl-C outside a run's stepping (here in `paper`, between and inside

@@ -163,6 +163,7 @@ impl Scenario {
     /// Numbers so large that the flow overflows `f64` are refused.
     pub fn field(&self) -> Result<Field, ScenarioError> {
         let field = self.build_field()?;
+        self.check_moving_field(&field)?;
         let r = self.region();
         // A region narrower than f64 resolves where it lies cannot be drawn
         // or searched (streamline steps would not move).
@@ -211,28 +212,72 @@ impl Scenario {
         Ok(field)
     }
 
+    /// A moving exact field is solved at the times a run is most likely to
+    /// fail at (its start and end, each pair's closest approach, and 64
+    /// times between), so that `check` refuses what a run would fail on
+    /// halfway. Other methods have nothing to solve.
+    fn check_moving_field(&self, field: &Field) -> Result<(), ScenarioError> {
+        if !field.is_moving() || !matches!(field.method(), swarmflow::flow::Method::Exact) || field.obstacles().len() < 2 {
+            return Ok(());
+        }
+        let end = self.sim.map_or(0.0, |s| swarmflow::sim::step_count(s.duration, s.dt) * s.dt);
+        let obstacles = field.obstacles();
+        let mut times: Vec<f64> = (0..=64).map(|i| end * i as f64 / 64.0).collect();
+        for k in 0..obstacles.len() {
+            for j in 0..k {
+                if obstacles[j].moves() || obstacles[k].moves() {
+                    times.push(swarmflow::flow::motion::closest_approach(&obstacles[j], &obstacles[k], 0.0, end).0);
+                }
+            }
+        }
+        times.sort_by(f64::total_cmp);
+        times.dedup();
+        for t in times {
+            if let Err(e) = field.frozen_at(t) {
+                let (origin, key) = self.flow_error_key(&e);
+                return Err(self.error(origin, &key, format!("at t = {t} of the run: {e}")));
+            }
+        }
+        Ok(())
+    }
+
+    /// Where a flow error points: the input that causes it.
+    fn flow_error_key(&self, e: &FlowError) -> (Option<&Origin>, String) {
+        match e {
+            FlowError::Overlap { second, .. } => (self.origins.obstacles.get(*second), format!("obstacles[{second}]")),
+            FlowError::SinkInsideObstacle { obstacle, .. } => (self.origins.obstacles.get(*obstacle), format!("obstacles[{obstacle}]")),
+            FlowError::ExactRoundOff { culprit, .. } => match culprit {
+                ExactCulprit::Circulation(k) => (self.origins.obstacles.get(*k), format!("obstacles[{k}].circulation")),
+                ExactCulprit::Motion(k) => (self.origins.obstacles.get(*k), format!("obstacles[{k}].motion")),
+                ExactCulprit::Position(k) => (
+                    self.origins.obstacles.get(*k),
+                    format!(
+                        "obstacles[{k}].{}",
+                        if self.obstacles.get(*k).is_some_and(|o| o.obstacle.moves()) {
+                            "motion"
+                        } else {
+                            "center"
+                        }
+                    ),
+                ),
+                ExactCulprit::Sink(i) => (self.origins.method.as_ref(), format!("flow.sinks[{i}].strength")),
+                ExactCulprit::SpeedScale => (
+                    self.origins.method.as_ref(),
+                    if self.flow.uniform.is_some() {
+                        "flow.uniform.speed"
+                    } else {
+                        "flow.sinks"
+                    }
+                    .to_string(),
+                ),
+            },
+            _ => (self.origins.method.as_ref(), "flow.method".to_string()),
+        }
+    }
+
     fn build_field(&self) -> Result<Field, ScenarioError> {
         Field::build(self.field_spec()).map_err(|e| {
-            let (origin, key) = match &e {
-                FlowError::Overlap { second, .. } => (self.origins.obstacles.get(*second), format!("obstacles[{second}]")),
-                FlowError::SinkInsideObstacle { obstacle, .. } => (self.origins.obstacles.get(*obstacle), format!("obstacles[{obstacle}]")),
-                // The input that is the real cause, not the method.
-                FlowError::ExactRoundOff { culprit, .. } => match culprit {
-                    ExactCulprit::Circulation(k) => (self.origins.obstacles.get(*k), format!("obstacles[{k}].circulation")),
-                    ExactCulprit::Motion(k) => (self.origins.obstacles.get(*k), format!("obstacles[{k}].motion")),
-                    ExactCulprit::Sink(i) => (self.origins.method.as_ref(), format!("flow.sinks[{i}].strength")),
-                    ExactCulprit::SpeedScale => (
-                        self.origins.method.as_ref(),
-                        if self.flow.uniform.is_some() {
-                            "flow.uniform.speed"
-                        } else {
-                            "flow.sinks"
-                        }
-                        .to_string(),
-                    ),
-                },
-                _ => (self.origins.method.as_ref(), "flow.method".to_string()),
-            };
+            let (origin, key) = self.flow_error_key(&e);
             self.error(origin, &key, e.to_string())
         })
     }
@@ -285,6 +330,32 @@ impl Scenario {
     /// could not take its first step.
     pub fn starts_in(&self, field: &Field) -> Result<Vec<Complex64>, ScenarioError> {
         let starts = self.starts()?;
+        // A start inside a body (where it is at t = 0): solid bodies could
+        // only push it out at once, and a collision at the start measures
+        // nothing of the method.
+        if let Some(Starts::Positions(p)) = self.agents.as_ref().map(|a| &a.starts) {
+            for (i, &z) in p.iter().enumerate() {
+                if let Some((k, o)) = self
+                    .obstacles
+                    .iter()
+                    .enumerate()
+                    .find(|(_, o)| (z - o.obstacle.center).norm() < o.obstacle.body)
+                {
+                    let origin = self.origins.starts.get(i).or(self.origins.agents.as_ref());
+                    return Err(self.error(
+                        origin,
+                        &format!("agents.positions[{i}]"),
+                        format!(
+                            "agent {i} starts at ({}, {}), inside obstacles[{k}]'s body ({} from its centre, body radius {}); start it outside",
+                            z.re,
+                            z.im,
+                            (z - o.obstacle.center).norm(),
+                            o.obstacle.body
+                        ),
+                    ));
+                }
+            }
+        }
         // A start inside a capture radius is captured at t = 0 and frozen:
         // its velocity is never used.
         let singular = |z: Complex64| {

@@ -20,6 +20,8 @@ pub const MAX_STEPS: f64 = 1e9;
 /// and multiplies lengths, speeds and strengths, and the results must fit
 /// in `f64` (about 1.8e308).
 pub const MAX_MAGNITUDE: f64 = 1e100;
+/// How far from the origin a moving body may go during a run.
+pub const MAX_REACH: f64 = 1e99;
 /// The smallest obstacle radius, relative to the distance of its centre
 /// from the origin: below it, `f64` positions near the cylinder cannot
 /// tell its points apart.
@@ -138,6 +140,8 @@ pub struct Origins {
     pub method: Option<Origin>,
     /// Each obstacle's table.
     pub obstacles: Vec<Origin>,
+    /// Each obstacle's `motion` key, where it has one.
+    pub motions: Vec<Option<Origin>>,
     /// The `[agents]` table.
     pub agents: Option<Origin>,
     /// Each agent's start in `positions`, or the `random` key once.
@@ -614,6 +618,7 @@ fn read_obstacles(w: &Walker, n: &Node, flow: &FlowSpec, origins: &mut Origins) 
             }
         }
         origins.obstacles.push(t.origin.clone());
+        origins.motions.push(t.get("motion").map(|m| m.origin.clone()));
         out.push(ObstacleSpec { obstacle, repel });
     }
     let disks: Vec<(Complex64, f64)> = out.iter().map(|o| (o.obstacle.center, o.obstacle.radius)).collect();
@@ -646,7 +651,37 @@ fn check_motions(
     }
     let end = sim.map_or(0.0, |s| swarmflow::sim::step_count(s.duration, s.dt) * s.dt);
     let list: Vec<Obstacle> = obstacles.iter().map(|o| o.obstacle.clone()).collect();
-    let at = |k: usize| origins.obstacles.get(k).cloned().unwrap_or(Origin::Line(1));
+    let at = |k: usize| {
+        origins
+            .motions
+            .get(k)
+            .cloned()
+            .flatten()
+            .or_else(|| origins.obstacles.get(k).cloned())
+            .unwrap_or(Origin::Line(1))
+    };
+    // Bodies stay where the model's numbers fit (the default plot region
+    // around them too, so that the resolved file reads back).
+    for (k, o) in list.iter().enumerate() {
+        let Some(m) = &o.motion else { continue };
+        let mut times = vec![0.0, end];
+        if let Motion::Path(p) = m {
+            times.extend(p.iter().map(|q| q.t).filter(|&t| t > 0.0 && t < end));
+        }
+        if let Some(&t) = times.iter().find(|&&t| !(o.center_at(t).norm() <= MAX_REACH)) {
+            let b = o.center_at(t);
+            return Err(w.err(
+                &at(k),
+                &format!("obstacles[{k}].motion"),
+                format!(
+                    "takes the body to ({}, {}) by t = {}, beyond {MAX_REACH:e} of the origin (the scenario's numbers are held to 1e100, and the plot region around the bodies must fit too)",
+                    short(b.re),
+                    short(b.im),
+                    short(t)
+                ),
+            ));
+        }
+    }
     let exact = match flow.method {
         Method::Exact => swarmflow::flow::motion::check_exact_motions(&list, &flow.sinks, 0.0, end),
         _ => Ok(()),
@@ -683,7 +718,7 @@ fn check_motions(
                 &at(k),
                 &format!("obstacles[{k}].motion"),
                 format!(
-                    "meets obstacles[{j}] at t = {}: centres {} apart, radii sum {}; moving obstacles must never overlap or touch during the run (t from 0 to {})",
+                    "overlaps obstacles[{j}] during the run: at t = {} (the closest approach) their centres are {} apart, the radii sum {}; moving obstacles must never overlap or touch while the run lasts (t from 0 to {})",
                     short(time),
                     short(distance),
                     short(radii),
@@ -701,7 +736,7 @@ fn check_motions(
             &at(obstacle),
             &format!("obstacles[{obstacle}].motion"),
             format!(
-                "reaches flow.sinks[{sink}] at t = {}: {} from the centre, radius {}; every sink must stay outside every obstacle during the run",
+                "covers flow.sinks[{sink}] during the run: at t = {} (the closest approach) the sink is {} from the centre, radius {}; every sink must stay outside every obstacle while the run lasts",
                 short(time),
                 short(distance),
                 short(radius)

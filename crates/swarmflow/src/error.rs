@@ -139,6 +139,9 @@ pub enum ExactCulprit {
     Circulation(usize),
     /// Obstacle `k`'s speed.
     Motion(usize),
+    /// Obstacle `k` so far from the origin, for its size, that f64
+    /// positions there are coarser than the target.
+    Position(usize),
     /// Sink `i`'s strength.
     Sink(usize),
     /// The free stream's speed scale itself.

@@ -62,10 +62,6 @@ pub fn plot(input: &str, set: &[String], out: &Path, time: f64) -> Result {
     }
     let s = swarmflow_scenario::load(input, set)?;
     let field = s.field()?;
-    if field.is_moving() {
-        field
-            .frozen_at(time)
-            .map_err(|e| Failure::Input(format!("--time {time}: the moving obstacles cannot be placed there: {e}")))?;
-    }
+    super::probe::frozen_at(&field, time)?;
     write_figure(&flow_svg(&s, &field, time, None), out)
 }

@@ -226,11 +226,18 @@ impl<F: FnMut(&Frame) -> ControlFlow<()>> Observer for Interruptible<'_, F> {
 fn jump_warning(s: &Scenario, field: &Field, starts: &[Complex64]) {
     let Some(sim) = s.sim else { return };
     let thinnest = s.obstacles.iter().map(|o| o.obstacle.body).fold(f64::INFINITY, f64::min);
-    let reach = 2.0 * swarmflow::flow::speed_scale_at(field, starts) * sim.dt;
+    // A moving body closes on an agent at its own speed too.
+    let fastest_body = s
+        .obstacles
+        .iter()
+        .filter_map(|o| o.obstacle.motion.as_ref().map(|m| m.max_speed()))
+        .fold(0.0, f64::max);
+    let reach = (2.0 * swarmflow::flow::speed_scale_at(field, starts) + fastest_body) * sim.dt;
     if reach > thinnest {
         tell!(
-            "warning: {}: a step at twice the speed scale moves {reach:.3e}, more than the smallest body radius ({thinnest:.3e}): collisions are counted at the states only, so an agent may cross a body between two; a smaller sim.dt avoids it",
-            s.source
+            "warning: {}: in one step an agent at twice the speed scale{} closes {reach:.3e} on a body, more than the smallest body radius ({thinnest:.3e}): collisions are counted at the states only, so a body may pass an agent between two unseen; a smaller sim.dt avoids it",
+            s.source,
+            if fastest_body > 0.0 { " and the fastest moving body" } else { "" }
         );
     }
 }
@@ -481,6 +488,7 @@ pub fn plot_run_dir(dir: &Path, set: &[String], out: &Path, time: f64) -> Result
     }
     let s = swarmflow_scenario::load(&scen.to_string_lossy(), set)?;
     let field = s.field()?;
+    super::probe::frozen_at(&field, time)?;
     let read_path = if traj.is_file() { &traj } else { &arrow };
     let read = if traj.is_file() {
         (&traj, swarmflow_io::read_trajectory_csv(&traj, PLOT_AGENTS))

@@ -477,6 +477,25 @@ fn round_off_cause(field: &Field, obstacles: &[Obstacle], speed: f64) -> Option<
             ExactCulprit::SpeedScale,
         ));
     }
+    // Positions: f64 resolves `eps |b|` there; the boundary condition is
+    // held to about that fraction of the radius.
+    if let Some((k, o)) = obstacles
+        .iter()
+        .enumerate()
+        .max_by(|a, b| (a.1.center.norm() / a.1.radius).total_cmp(&(b.1.center.norm() / b.1.radius)))
+    {
+        let resolution = f64::EPSILON * o.center.norm() / o.radius;
+        if resolution > 1e-12 {
+            return Some(culprit(
+                format!(
+                    "obstacle {k} is {:.3e} radii from the origin, where f64 positions are {resolution:.1e} of its radius apart",
+                    o.center.norm() / o.radius
+                ),
+                "keep the scene within about 1e4 radii of the origin (shift its coordinates), or use method = \"thresholded\"",
+                ExactCulprit::Position(k),
+            ));
+        }
+    }
     let mut worst = (0.0, None);
     for (k, o) in obstacles.iter().enumerate() {
         let esc = field.escape_amplitude.get(k).copied().unwrap_or(0.0);
@@ -513,7 +532,7 @@ fn round_off_cause(field: &Field, obstacles: &[Obstacle], speed: f64) -> Option<
             format!("sink {i} pulls {ratio:.1e} times faster than the speed scale at the nearest circle"),
             "lower its strength or move it away from the obstacles",
         ),
-        ExactCulprit::SpeedScale => (
+        ExactCulprit::SpeedScale | ExactCulprit::Position(_) => (
             format!("a speed {ratio:.1e} times the speed scale"),
             "scale the speeds towards each other",
         ),
@@ -551,9 +570,13 @@ pub(super) fn solve(field: &Field) -> Result<Corrections, FlowError> {
             .map(|o| o.circulation.abs() / o.radius)
             .fold(0.0, f64::max)
             .max(field.escape_amplitude.iter().map(|k| k.abs()).fold(0.0, f64::max))
-            .max(obstacles.iter().map(|o| o.velocity.norm()).fold(0.0, f64::max))
             .max(f64::MIN_POSITIVE)
     });
+    // A body faster than the free stream: its boundary condition is held
+    // to its own speed (round-off in its term, `1e-16 |V| a^2 / r^2` at
+    // coordinates far from the origin, would otherwise sit above a target
+    // relative to a slower free stream).
+    let speed = speed.max(obstacles.iter().map(|o| o.velocity.norm()).fold(0.0, f64::max));
     let (rho, (first, second)) = decay(obstacles, &field.free_stream().sinks);
     let gap = (obstacles.len() > 1).then(|| {
         let (a, b) = (&obstacles[first], &obstacles[second]);

@@ -129,6 +129,17 @@ impl Motion {
         }
     }
 
+    /// The largest speed of the motion at any time.
+    pub fn max_speed(&self) -> f64 {
+        match self {
+            Motion::Velocity(v) => v.norm(),
+            Motion::Path(p) => p
+                .windows(2)
+                .map(|w| (w[1].at - w[0].at).norm() / (w[1].t - w[0].t))
+                .fold(0.0, f64::max),
+        }
+    }
+
     /// The times strictly inside `(t0, t1)` where the velocity changes.
     fn breaks(&self, t0: f64, t1: f64, out: &mut Vec<f64>) {
         if let Motion::Path(p) = self {
