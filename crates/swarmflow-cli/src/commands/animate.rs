@@ -71,9 +71,10 @@ pub fn animate(s: &Scenario, field: &Field, r: &super::run::RunResult, path: &Pa
         0.0,
         s.sim.map_or(0.0, |sim| swarmflow::sim::step_count(sim.duration, sim.dt) * sim.dt),
     );
-    // Fixed obstacles: one set of streamlines for every frame; moving
-    // ones: each frame's own, at its time.
-    if !field.is_moving() {
+    // A steady flow: one set of streamlines for every frame; one that
+    // changes (moving obstacles, the escape vortex): each frame's own.
+    let unsteady = field.is_moving() || field.spec().escape.is_some();
+    if !unsteady {
         scene.streamlines = Some(swarmflow_plot::trace_streamlines(field, 0.0, region, scene.density));
     }
     let count = FRAMES.min(frames.len());
@@ -98,7 +99,7 @@ pub fn animate(s: &Scenario, field: &Field, r: &super::run::RunResult, path: &Pa
         };
         scene.run = Some(layer);
         scene.title = format!("{}   t = {:.2}", s.name, frames[f].0);
-        if field.is_moving() {
+        if unsteady {
             scene.time = frames[f].0;
         }
         let svg = swarmflow_plot::svg(&scene);

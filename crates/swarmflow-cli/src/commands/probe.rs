@@ -109,8 +109,19 @@ pub fn probe(args: &ScenarioArgs, at: &[String], time: f64, as_json: bool) -> Re
     if as_json {
         say!("{}", json!({"time": time, "points": rows}));
     } else {
+        say!("flow at t = {}:", short(time));
         say!("{:>12} {:>12} {:>14} {:>14} {:>14} {:>14}", "x", "y", "u", "v", "psi", "phi");
-        let show = |v: &Value| v.as_f64().map_or("null".to_string(), |f| format!("{f:.8}"));
+        // Eight decimals, and no "-0.00000000" for what rounds to zero.
+        let show = |v: &Value| {
+            v.as_f64().map_or("null".to_string(), |f| {
+                let t = format!("{f:.8}");
+                if t.trim_start_matches('-').chars().all(|c| c == '0' || c == '.') {
+                    t.trim_start_matches('-').to_string()
+                } else {
+                    t
+                }
+            })
+        };
         for r in &rows {
             say!(
                 "{:>12} {:>12} {:>14} {:>14} {:>14} {:>14}",

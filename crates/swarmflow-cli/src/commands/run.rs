@@ -423,8 +423,22 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>) -> Result {
     }
     {
         let m = &result.metrics;
+        let mut files = vec![
+            if args.format == "arrow" {
+                "trajectory.arrow"
+            } else {
+                "trajectory.csv"
+            }
+            .to_string(),
+            "metrics.json".into(),
+            "scenario.toml".into(),
+            "plot.svg".into(),
+        ];
+        if let Some(a) = &args.animate {
+            files.push(a.display().to_string());
+        }
         tell!(
-            "{}: {} agents, {} steps in {:.2} s: {} collided with obstacles, {} arrived, {} stuck; wrote {}",
+            "{}: {} agents, {} steps in {:.2} s: {} collided with obstacles, {} arrived, {} stuck; wrote {} in {}",
             s.name,
             m.agents,
             m.steps,
@@ -432,6 +446,7 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>) -> Result {
             m.agents_collided.len(),
             m.arrived,
             m.stuck_agents.len(),
+            files.join(", "),
             args.out.display()
         );
     }

@@ -541,7 +541,7 @@ fn round_off_cause(field: &Field, obstacles: &[Obstacle], speed: f64) -> Option<
 }
 
 /// Whether the exact method can resolve this geometry at all, from the
-/// geometry alone (no solve): the check [`solve`] starts with. Moving
+/// geometry alone (no solve): the check the solve starts with. Moving
 /// obstacles use it at each pair's closest approach, before a run.
 pub fn feasible(obstacles: &[Obstacle], sinks: &[Sink]) -> Result<(), FlowError> {
     if obstacles.len() < 2 {
