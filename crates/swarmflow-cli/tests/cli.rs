@@ -575,8 +575,16 @@ fn failures_remove_only_what_the_run_would_have_replaced() {
 fn paper_reproduces_every_figure() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("paper");
+    // An earlier run's files in a run folder that this paper does not
+    // write (an Arrow trajectory) or writes last (metrics.json) go first.
+    let stale = out.join("runs/fig10");
+    std::fs::create_dir_all(&stale).unwrap();
+    std::fs::write(stale.join("trajectory.arrow"), "old").unwrap();
+    std::fs::write(stale.join("metrics.json"), "{\"scenario\": \"old\"}").unwrap();
     let o = run(&["paper", "--out", out.to_str().unwrap(), "--no-png"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(!stale.join("trajectory.arrow").exists());
+    assert!(std::fs::read_to_string(stale.join("metrics.json")).unwrap().contains("\"fig10\""));
     let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let figs = s["figures"].as_array().unwrap();
     let names: Vec<&str> = figs.iter().map(|f| f["figure"].as_str().unwrap()).collect();
@@ -735,6 +743,16 @@ fn plot_refuses_a_damaged_trajectory() {
         (
             "t,agent,x,y,vx,vy\n0,0,1,1,1,1\n0,1,2,1,1,1\n1,0,1,1,1,1\n2,0,1,1,1,1\n2,1,2,1,1,1\n",
             "trajectory.csv:4: the frame that ends here has 1 agents, the first 2",
+        ),
+        (
+            // Frames out of time order.
+            "t,agent,x,y,vx,vy\n1,0,1,1,1,1\n1,1,2,1,1,1\n1,2,2,1,1,1\n0,0,1,1,1,1\n0,1,2,1,1,1\n0,2,2,1,1,1\n",
+            "trajectory.csv:5: frame time 0 does not come after the previous frame's 1",
+        ),
+        (
+            // One row's time is not its frame's.
+            "t,agent,x,y,vx,vy\n0,0,1,1,1,1\n0,1,2,1,1,1\n7,2,2,1,1,1\n",
+            "trajectory.csv:4: time 7 within a frame at t = 0",
         ),
         (
             // Whole, but another scenario's: fig03b has three robots.
@@ -1078,6 +1096,13 @@ fn a_folder_in_use_is_refused() {
     let o = run(&["run", "paper/fig09", "--out", out.to_str().unwrap(), "-q"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(out.join("metrics.json").is_file());
+    // A lock file that is not a plain file (a folder; a pipe would block
+    // the open) makes a bad --out, refused at once.
+    let odd = tmp.path().join("odd");
+    std::fs::create_dir_all(odd.join(".swarmflow.lock")).unwrap();
+    let o = run(&["run", "paper/fig09", "--out", odd.to_str().unwrap(), "-q"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("is not a plain file"), "{}", stderr(&o));
 }
 
 /// A run whose standard error is a log, not a terminal, says how far it
@@ -1138,4 +1163,10 @@ fn show_prints_a_scenario_that_gives_the_same_run() {
     );
     let o = run(&["show", "no/such/file.toml"]);
     assert_eq!(o.status.code(), Some(2));
+    // Whatever an override holds, the header stays one comment line.
+    let o = run(&["show", "paper/fig09", "--set", "description=\"a\\nb\"", "--set", "sim.seed=3\r"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let file = write(tmp.path(), "n.toml", &String::from_utf8(o.stdout).unwrap());
+    let o = run(&["check", file.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
 }

@@ -458,12 +458,22 @@ impl FrameReader {
                     self.count, self.agents
                 )));
             }
+            if let Some(&(prev, _)) = self.frames.last()
+                && !(t > prev)
+            {
+                return Err(Fault::Row(format!(
+                    "frame time {t} does not come after the previous frame's {prev}"
+                )));
+            }
             self.frames.push((t, Vec::new()));
             self.count = 0;
         }
         let Some(f) = self.frames.last_mut() else {
             return Err(Fault::Row("the first row must be agent 0".into()));
         };
+        if t != f.0 {
+            return Err(Fault::Row(format!("time {t} within a frame at t = {}", f.0)));
+        }
         if agent != self.count {
             return Err(Fault::Row(format!(
                 "agent {agent} where agent {} comes next (agents count from 0 in every frame)",
@@ -558,6 +568,10 @@ fn read_arrow_frames(path: &Path, max_agents: usize) -> Result<(Frames, usize), 
         let a = col("agent")?.as_any().downcast_ref::<UInt32Array>().ok_or_else(bad)?.clone();
         let x = col("x")?.as_any().downcast_ref::<Float64Array>().ok_or_else(bad)?.clone();
         let y = col("y")?.as_any().downcast_ref::<Float64Array>().ok_or_else(bad)?.clone();
+        // The velocities are not drawn, but a trajectory has them.
+        for v in ["vx", "vy"] {
+            col(v)?.as_any().downcast_ref::<Float64Array>().ok_or_else(bad)?;
+        }
         for r in 0..batch.num_rows() {
             let at = |why: String| ReadError::new(None, format!("row {r} of a batch: {why}"));
             if t.is_null(r) || a.is_null(r) || x.is_null(r) || y.is_null(r) {

@@ -81,9 +81,22 @@ pub fn show(args: &ScenarioArgs) -> Result {
         }),
         None => None,
     };
-    let mut how = format!("swarmflow show {}", args.scenario);
+    // The command as a comment: one line whatever the arguments hold
+    // (control characters written as escapes).
+    let plain = |s: &str| -> String {
+        s.chars()
+            .map(|c| {
+                if c.is_control() {
+                    c.escape_default().to_string()
+                } else {
+                    c.to_string()
+                }
+            })
+            .collect()
+    };
+    let mut how = format!("swarmflow show {}", plain(&args.scenario));
     for o in &args.set {
-        how.push_str(&format!(" --set '{o}'"));
+        how.push_str(&format!(" --set '{}'", plain(o)));
     }
     say!("# {how}");
     say!("# Every default written out: `swarmflow run` of this file gives the same run.");

@@ -57,6 +57,17 @@ impl Runner for Ctx<'_> {
         let field = std::sync::Arc::new(s.field()?);
         let dir = self.out.join("runs").join(stem);
         super::run::make_dir(&dir)?;
+        // A run folder like any other: held while written, and what an
+        // earlier run left there that this one does not replace (its
+        // metrics.json first, the mark of a whole run; an Arrow trajectory)
+        // goes before anything is written.
+        let _lock = super::run::lock_dir(&dir)?;
+        for old in ["metrics.json", "trajectory.arrow"] {
+            let p = dir.join(old);
+            if p.is_file() {
+                std::fs::remove_file(&p).map_err(|e| io(&p, e))?;
+            }
+        }
         let traj = dir.join("trajectory.csv");
         let csv = TrajectorySink::Csv(TrajectoryCsv::create(&traj).map_err(|e| io(&traj, e))?);
         let r = simulate_into(&s, &field, csv, &traj, None, super::run::Progress::Hidden)?;

@@ -103,7 +103,7 @@ fn simulate(
         {
             b.set_position(f.step);
         }
-        if progress == Progress::Lines && f.step.is_multiple_of(16) && f.step > 0 {
+        if progress == Progress::Lines && f.step > 0 {
             let now = Instant::now();
             if now.duration_since(last_line).as_secs_f64() >= every {
                 last_line = now;
@@ -270,12 +270,20 @@ pub const LOCK_FILE: &str = ".swarmflow.lock";
 /// let a third run lock a new file while a second holds the old one).
 pub fn lock_dir(dir: &Path) -> std::result::Result<std::fs::File, Failure> {
     let path = dir.join(LOCK_FILE);
+    // Something else by that name (a folder, a pipe that would block the
+    // open, a link) is not ours to lock: a bad --out.
+    let unusable = |why: String| Failure::Input(format!("--out {}: cannot hold {} there: {why}", dir.display(), path.display()));
+    if let Ok(m) = std::fs::symlink_metadata(&path)
+        && !m.file_type().is_file()
+    {
+        return Err(unusable("it exists and is not a plain file".into()));
+    }
     let file = std::fs::OpenOptions::new()
         .create(true)
         .truncate(false)
         .write(true)
         .open(&path)
-        .map_err(|e| io(&path, e))?;
+        .map_err(|e| unusable(e.to_string()))?;
     match file.try_lock() {
         Ok(()) => Ok(file),
         Err(std::fs::TryLockError::WouldBlock) => Err(Failure::Input(format!(
@@ -283,17 +291,25 @@ pub fn lock_dir(dir: &Path) -> std::result::Result<std::fs::File, Failure> {
             dir.display(),
             path.display()
         ))),
-        Err(std::fs::TryLockError::Error(e)) => Err(io(&path, e)),
+        Err(std::fs::TryLockError::Error(e)) => Err(unusable(e.to_string())),
     }
 }
 
 /// Removes the folders a failed run made (with its lock file), if nothing
 /// else is in them.
 pub fn remove_made(made: &[PathBuf], lock: Option<std::fs::File>) {
-    // `made` is deepest first: its first is the output folder itself.
+    // `made` is deepest first: its first is the output folder itself. Its
+    // lock file goes only with the folder, when nothing else is in it (a
+    // lock file that stays is what keeps two later runs from locking
+    // different files).
     if let (Some(dir), Some(lock)) = (made.first(), lock) {
+        let only_lock = std::fs::read_dir(dir)
+            .map(|entries| entries.flatten().all(|e| e.file_name() == LOCK_FILE))
+            .unwrap_or(false);
         drop(lock);
-        std::fs::remove_file(dir.join(LOCK_FILE)).ok();
+        if only_lock {
+            std::fs::remove_file(dir.join(LOCK_FILE)).ok();
+        }
     }
     for d in made {
         std::fs::remove_dir(d).ok();
@@ -346,6 +362,15 @@ pub fn run(args: &RunArgs) -> Result {
         let marker = args.out.join("metrics.json");
         if marker.is_file() && !same_file(&marker, Path::new(&args.scenario.scenario)) {
             std::fs::remove_file(&marker).map_err(|e| io(&marker, e))?;
+        }
+        // So does an earlier animation at the same path: it would pass for
+        // this run's if this one is interrupted before drawing its own.
+        if let Some(a) = args
+            .animate
+            .as_deref()
+            .filter(|a| a.is_file() && !same_file(a, Path::new(&args.scenario.scenario)))
+        {
+            std::fs::remove_file(a).map_err(|e| io(a, e))?;
         }
         run_into(args, &s, &field)
     })();
@@ -410,7 +435,10 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>) -> Result {
             std::fs::remove_file(a).ok();
         }
     })?;
-    if let Some(a) = &args.animate {
+    // An interrupted run is not drawn frame by frame: Ctrl-C ends it now.
+    if let Some(a) = &args.animate
+        && !result.interrupted
+    {
         super::animate::animate(s, field, &result, a)?;
     }
     if result.interrupted {

@@ -463,14 +463,21 @@ fn limit_ratio(a: f64, b: f64, d: f64) -> f64 {
 /// or a speed scale so small that the squares of speeds underflow. `None`:
 /// the geometry is the cause.
 fn round_off_cause(field: &Field, obstacles: &[Obstacle], speed: f64) -> Option<FlowError> {
-    const RATIO: f64 = 1e4;
+    round_off_cause_past(field, obstacles, speed, 1e4, false)
+}
+
+/// [`round_off_cause`] for a term past `ratio_limit` times the speed
+/// scale; `terms_only`: the terms alone (the check before a solve, for what
+/// is sure to fail: 1e-16 of a term 1e8 times the scale is 1e3 times the
+/// target).
+fn round_off_cause_past(field: &Field, obstacles: &[Obstacle], speed: f64, ratio_limit: f64, terms_only: bool) -> Option<FlowError> {
     let culprit = |cause: String, advice: &str, culprit| FlowError::ExactRoundOff {
         cause,
         advice: advice.into(),
         culprit,
         speed_scale: speed,
     };
-    if !(speed > 1e-150 && speed < 1e150) {
+    if !terms_only && !(speed > 1e-150 && speed < 1e150) {
         return Some(culprit(
             format!("the speed scale {speed:e} is so far from 1 that products of speeds leave f64's range"),
             "scale the scenario's speeds (uniform flow, sink strengths) towards 1",
@@ -482,6 +489,7 @@ fn round_off_cause(field: &Field, obstacles: &[Obstacle], speed: f64) -> Option<
     if let Some((k, o)) = obstacles
         .iter()
         .enumerate()
+        .filter(|_| !terms_only)
         .max_by(|a, b| (a.1.center.norm() / a.1.radius).total_cmp(&(b.1.center.norm() / b.1.radius)))
     {
         let resolution = f64::EPSILON * o.center.norm() / o.radius;
@@ -516,7 +524,7 @@ fn round_off_cause(field: &Field, obstacles: &[Obstacle], speed: f64) -> Option<
         }
     }
     let (ratio, Some(who)) = worst else { return None };
-    if !(ratio > RATIO) {
+    if !(ratio > ratio_limit) {
         return None;
     }
     let (cause, advice) = match who {
@@ -577,6 +585,11 @@ pub(super) fn solve(field: &Field) -> Result<Corrections, FlowError> {
     // coordinates far from the origin, would otherwise sit above a target
     // relative to a slower free stream).
     let speed = speed.max(obstacles.iter().map(|o| o.velocity.norm()).fold(0.0, f64::max));
+    // A term so large against the speed scale that no solve can reach the
+    // target: said at once, not after the longest solve there is.
+    if let Some(e) = round_off_cause_past(field, obstacles, speed, 1e8, true) {
+        return Err(e);
+    }
     let (rho, (first, second)) = decay(obstacles, &field.free_stream().sinks);
     let gap = (obstacles.len() > 1).then(|| {
         let (a, b) = (&obstacles[first], &obstacles[second]);
