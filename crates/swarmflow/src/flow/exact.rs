@@ -477,7 +477,8 @@ fn round_off_cause_past(field: &Field, obstacles: &[Obstacle], speed: f64, ratio
         culprit,
         speed_scale: speed,
     };
-    if !terms_only && !(speed > 1e-150 && speed < 1e150) {
+    let comfortable = speed > 1e-150 && speed < 1e150;
+    if !terms_only && !comfortable {
         return Some(culprit(
             format!("the speed scale {speed:e} is so far from 1 that products of speeds leave f64's range"),
             "scale the scenario's speeds (uniform flow, sink strengths) towards 1",
