@@ -12,7 +12,7 @@ pub mod synthetic;
 pub mod tree;
 
 pub use error::ScenarioError;
-pub use scenario::{AgentsSpec, FlowSpec, MAX_AGENTS, MAX_MAGNITUDE, ObstacleSpec, Origins, Scenario, SimSpec, Starts, UniformSpec};
+pub use scenario::{AgentsSpec, FlowSpec, MAX_AGENTS, MAX_MAGNITUDE, ObstacleSpec, Origins, Scenario, SimSpec, Starts, UniformSpec, short};
 pub use tree::Origin;
 
 use rayon::prelude::*;

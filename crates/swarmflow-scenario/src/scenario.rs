@@ -660,6 +660,9 @@ fn check_motions(
             .or_else(|| origins.obstacles.get(k).cloned())
             .unwrap_or(Origin::Line(1))
     };
+    // Of a pair, the one to name: the moving one (the second, unless only
+    // the first moves), then the other.
+    let moving_first = |first: usize, second: usize| if list[second].moves() { (second, first) } else { (first, second) };
     // Bodies stay where the model's numbers fit (the default plot region
     // around them too, so that the resolved file reads back).
     for (k, o) in list.iter().enumerate() {
@@ -690,8 +693,7 @@ fn check_motions(
     if apart.is_ok()
         && let Err((time, FlowError::ExactTooClose { first, second, gap, .. })) = exact
     {
-        let k = if list[second].moves() { second } else { first };
-        let j = if k == second { first } else { second };
+        let (k, j) = moving_first(first, second);
         return Err(w.err(
             &at(k),
             &format!("obstacles[{k}].motion"),
@@ -712,8 +714,7 @@ fn check_motions(
             radii,
         }) => {
             // Name the moving one (the second, unless only the first moves).
-            let k = if list[second].moves() { second } else { first };
-            let j = if k == second { first } else { second };
+            let (k, j) = moving_first(first, second);
             Err(w.err(
                 &at(k),
                 &format!("obstacles[{k}].motion"),
@@ -1041,8 +1042,8 @@ fn read_sim(w: &Walker, n: &Node) -> Result<SimSpec, ScenarioError> {
 }
 
 /// A number as written, or in scientific notation where that would take
-/// many digits.
-fn short(v: f64) -> String {
+/// many digits (as the messages print numbers).
+pub fn short(v: f64) -> String {
     if v != 0.0 && !(1e-4..1e6).contains(&v.abs()) {
         format!("{v:e}")
     } else {

@@ -318,3 +318,21 @@ fn a_swarm_crosses_moving_obstacles_without_touching() {
         assert_eq!(runs[0], runs[1], "seed {seed}");
     }
 }
+
+/// Stuck near a moving body is judged on the speed relative to it: an
+/// agent carried along beside a body (here by a control input equal to
+/// the body's velocity) is stuck; the same motion far from any body is not.
+#[test]
+fn riding_along_a_moving_body_is_stuck() {
+    let v = c(0.8, 0.0);
+    let o = Obstacle::new(c(0.0, 0.0), 1.0).with_motion(Motion::Velocity(v));
+    let mut world = World::of_flow(Arc::new(Still));
+    world.obstacles = vec![o];
+    world.repellents = vec![None];
+    // One agent 1.2 from the centre (within 1.5 radii), one 20 away.
+    let mut sim = Simulation::new(world, config(100, Contact::Stop), &[c(0.0, 1.2), c(0.0, 20.0)]).unwrap();
+    sim.set_extra_velocity(Some((&[v.re, v.re], &[v.im, v.im]))).unwrap();
+    let m = sim.run(&mut NoObserver).unwrap().metrics;
+    assert_eq!(m.stuck_agents, vec![0]);
+    assert!(m.agents_collided.is_empty());
+}

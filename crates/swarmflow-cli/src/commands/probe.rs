@@ -5,7 +5,7 @@ use crate::failure::{Failure, Result, say};
 use serde_json::{Value, json};
 use swarmflow::Complex64;
 use swarmflow::flow::{Field, stagnation};
-use swarmflow_scenario::MAX_MAGNITUDE;
+use swarmflow_scenario::{MAX_MAGNITUDE, short};
 
 /// Parses `X,Y`: two numbers within the scenario files' magnitude limit
 /// (past it the flow's products overflow, and a velocity would read null).
@@ -68,16 +68,6 @@ pub fn frozen_at(field: &Field, time: f64) -> std::result::Result<Field, Failure
     field
         .frozen_at(time)
         .map_err(|e| Failure::Input(format!("--time {time_s}: the moving obstacles cannot be placed there: {e}")))
-}
-
-/// A time as written, or in scientific notation where that would take
-/// many digits.
-fn short(v: f64) -> String {
-    if v != 0.0 && !(1e-4..1e6).contains(&v.abs()) {
-        format!("{v:e}")
-    } else {
-        format!("{v}")
-    }
 }
 
 pub fn probe(args: &ScenarioArgs, at: &[String], time: f64, as_json: bool) -> Result {

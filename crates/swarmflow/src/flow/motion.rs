@@ -16,7 +16,6 @@
 
 use crate::error::FlowError;
 use crate::flow::{Obstacle, Sink};
-use crate::geometry::segment_point_distance2;
 use num_complex::Complex64;
 use std::sync::Arc;
 
@@ -98,7 +97,10 @@ impl Motion {
         match self {
             Motion::Velocity(v) => center + v * t,
             Motion::Path(p) => {
-                let (first, last) = (p[0], p[p.len() - 1]);
+                // An empty path (refused by `check`) leaves the body where it is.
+                let (Some(&first), Some(&last)) = (p.first(), p.last()) else {
+                    return center;
+                };
                 if t <= first.t {
                     return first.at;
                 }
@@ -120,7 +122,10 @@ impl Motion {
         match self {
             Motion::Velocity(v) => *v,
             Motion::Path(p) => {
-                if t < p[0].t || t >= p[p.len() - 1].t {
+                let (Some(first), Some(last)) = (p.first(), p.last()) else {
+                    return Complex64::new(0.0, 0.0);
+                };
+                if t < first.t || t >= last.t {
                     return Complex64::new(0.0, 0.0);
                 }
                 let i = segment(p, t);
@@ -187,8 +192,9 @@ fn closest(bodies: &[&Obstacle], point: Option<Complex64>, t0: f64, t1: f64) -> 
             None => a - bodies[1].center_at(t),
         }
     };
-    let mut best = (t0, f64::INFINITY);
-    for w in times.windows(2).chain(std::iter::once(&[t0, t0][..])) {
+    // Each piece `p + s (q - p)`, `s` in [0, 1]: its point nearest 0.
+    let mut best = (t0, rel(t0).norm());
+    for w in times.windows(2) {
         let (ta, tb) = (w[0], w[1]);
         let (p, q) = (rel(ta), rel(tb));
         let d = q - p;
@@ -198,7 +204,7 @@ fn closest(bodies: &[&Obstacle], point: Option<Complex64>, t0: f64, t1: f64) -> 
         } else {
             0.0
         };
-        let dist = segment_point_distance2(p, q, Complex64::new(0.0, 0.0)).sqrt();
+        let dist = (p + d * s).norm();
         if dist < best.1 {
             best = (ta + s * (tb - ta), dist);
         }
@@ -327,6 +333,21 @@ mod tests {
                 .contains("finite")
         );
         assert!(Motion::Velocity(c(f64::INFINITY, 0.0)).check().is_err());
+        // An empty path, refused, and no panic on the way.
+        let empty = Motion::Path(Vec::new().into());
+        assert!(empty.check().is_err());
+        assert_eq!(empty.position(c(1.0, 2.0), 3.0), c(1.0, 2.0));
+        assert_eq!(empty.velocity(3.0), c(0.0, 0.0));
+        let spec = crate::flow::FieldSpec {
+            free: crate::flow::FreeStream {
+                uniform: Some(crate::flow::Uniform { speed: 1.0, angle: 0.0 }),
+                sinks: vec![],
+            },
+            obstacles: vec![Obstacle::new(c(0.0, 0.0), 1.0).with_motion(empty)],
+            method: crate::flow::Method::Exact,
+            escape: None,
+        };
+        assert!(crate::flow::Field::build(spec).is_err());
         assert!(
             Motion::path(&[(0.0, 0.0, 0.0), (5e-324, 1e300, 0.0)])
                 .check()

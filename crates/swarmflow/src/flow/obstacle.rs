@@ -44,9 +44,8 @@ impl Obstacle {
 
     /// The same obstacle moving with `motion`.
     pub fn with_motion(mut self, motion: Motion) -> Self {
-        if let Motion::Path(p) = &motion {
+        if let Motion::Path(_) = &motion {
             self.center = motion.position(self.center, 0.0);
-            debug_assert!(!p.is_empty());
         }
         self.motion = Some(motion);
         self

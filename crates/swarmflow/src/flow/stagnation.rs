@@ -181,7 +181,7 @@ pub fn find_numerical(field: &Field, t: f64, region: Region) -> Vec<StagnationPo
             if !region.contains(z)
                 || obstacles
                     .iter()
-                    .any(|p| p.contains(z) && (z - p.center).norm() < p.radius * (1.0 - BOUNDARY_TOLERANCE))
+                    .any(|p| (z - p.center).norm() < p.radius * (1.0 - BOUNDARY_TOLERANCE))
             {
                 continue;
             }
