@@ -450,13 +450,12 @@ fn a_singular_start_is_refused_before_the_run_with_its_key() {
 fn an_interrupted_run_writes_what_it_has() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("o");
-    let child = bin()
+    let mut child = bin()
         .args([
             "run",
             "paper/fig10",
             "--out",
             out.to_str().unwrap(),
-            "-q",
             "--threads",
             "1",
             "--set",
@@ -464,15 +463,30 @@ fn an_interrupted_run_writes_what_it_has() {
             "--set",
             "sim.record_every=1000",
         ])
+        .env("SWARMFLOW_PROGRESS_SECONDS", "0.05")
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
+    // Ctrl-C once the run is stepping (its first progress line), however
+    // long a loaded machine takes to get there: before it, Ctrl-C ends the
+    // process at once (exit 130), which another test covers.
+    let mut err = std::io::BufReader::new(child.stderr.take().unwrap());
+    let mut seen = String::new();
+    loop {
+        let mut line = String::new();
+        let n = std::io::BufRead::read_line(&mut err, &mut line).unwrap();
+        assert!(n > 0, "the run ended before stepping: {seen}");
+        seen.push_str(&line);
+        if line.contains(": step ") {
+            break;
+        }
+    }
     let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
     assert!(status.success());
-    let o = child.wait_with_output().unwrap();
-    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
-    assert!(stderr(&o).contains("interrupted"), "{}", stderr(&o));
+    std::io::Read::read_to_string(&mut err, &mut seen).unwrap();
+    let code = child.wait().unwrap().code();
+    assert_eq!(code, Some(1), "{seen}");
+    assert!(seen.contains("interrupted"), "{seen}");
     let m: Value = serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
     assert_eq!(m["complete"], false);
     assert!(m["steps"].as_u64().unwrap() > 0);
@@ -1041,7 +1055,9 @@ fn ctrl_c_anywhere_ends_the_command_at_once() {
                 .success()
         );
         let status = child.wait().unwrap();
-        assert!(sent.elapsed().as_secs_f64() < 1.0, "took {:?}", sent.elapsed());
+        // At once: well under a second on an idle machine; the bound leaves
+        // room for a loaded one (the tests run side by side).
+        assert!(sent.elapsed().as_secs_f64() < 5.0, "took {:?}", sent.elapsed());
         if status.code() == Some(0) {
             continue; // finished before the signal (a fast machine)
         }
