@@ -1,7 +1,7 @@
 //! Events and metrics of a run (MODEL.md section 7, SCENARIO.md `metrics.json`):
 //! [`Metrics`], and the recorder that gathers them state by state.
 
-use std::collections::BTreeSet;
+use rayon::prelude::*;
 
 /// The metrics of a run, as `metrics.json` reports them.
 #[derive(Debug, Clone, PartialEq)]
@@ -53,6 +53,28 @@ impl Metrics {
     }
 }
 
+/// Merges the sorted `new` into the sorted `known` (duplicates once);
+/// returns how many were not there.
+fn merge_sorted(known: &mut Vec<u32>, new: impl Iterator<Item = u32> + Clone) -> usize {
+    let missing = new.clone().filter(|j| known.binary_search(j).is_err()).count();
+    if missing > 0 {
+        let mut merged = Vec::with_capacity(known.len() + missing);
+        let mut old = known.iter().copied().peekable();
+        for j in new {
+            while let Some(&o) = old.peek().filter(|&&o| o < j) {
+                merged.push(o);
+                old.next();
+            }
+            if old.peek() != Some(&j) && merged.last() != Some(&j) {
+                merged.push(j);
+            }
+        }
+        merged.extend(old);
+        *known = merged;
+    }
+    missing
+}
+
 /// Union-find over agents, for connected components.
 pub(crate) struct DisjointSets {
     parent: Vec<u32>,
@@ -92,8 +114,11 @@ impl DisjointSets {
 pub(crate) struct Recorder {
     /// `(step, x, y)` of each agent's first body collision.
     pub collided_first: Vec<Option<(u64, f64, f64)>>,
-    /// Pairs that came closer than twice the agent radius.
-    pub pair_set: BTreeSet<(u32, u32)>,
+    /// Pairs that came closer than twice the agent radius: the partners
+    /// `j > i` of each agent `i`, sorted (empty until the first pair).
+    pub pairs: Vec<Vec<u32>>,
+    /// How many pairs `pairs` holds.
+    pub pair_count: usize,
     pub min_clearance: f64,
     pub min_pair: f64,
     /// Step of each agent's arrival.
@@ -112,7 +137,8 @@ impl Recorder {
     pub fn new(n: usize) -> Self {
         Recorder {
             collided_first: vec![None; n],
-            pair_set: BTreeSet::new(),
+            pairs: Vec::new(),
+            pair_count: 0,
             min_clearance: f64::INFINITY,
             min_pair: f64::INFINITY,
             arrival: vec![None; n],
@@ -122,6 +148,47 @@ impl Recorder {
             final_radius: 0.0,
             last_step: 0,
         }
+    }
+
+    /// Adds the close pairs `(i, j)`, `j > i`, of one state, given in
+    /// pieces (one per task of the velocity pass; each sorted here).
+    /// Agents are split into a fixed number of contiguous shards, each
+    /// updated by one task: as parallel as the pass that found the pairs,
+    /// and the same set for any thread count.
+    pub fn add_pairs(&mut self, pieces: &mut [&mut Vec<(u32, u32)>]) {
+        /// Shards of the agents, each one task.
+        const SHARDS: usize = 64;
+        let n = self.arrival.len();
+        if n == 0 || pieces.iter().all(|p| p.is_empty()) {
+            return;
+        }
+        if self.pairs.is_empty() {
+            self.pairs.resize(n, Vec::new());
+        }
+        pieces.par_iter_mut().for_each(|p| p.sort_unstable());
+        let pieces: Vec<&[(u32, u32)]> = pieces.iter().map(|p| p.as_slice()).filter(|p| !p.is_empty()).collect();
+        let len = n.div_ceil(SHARDS);
+        let added: usize = self
+            .pairs
+            .par_chunks_mut(len)
+            .enumerate()
+            .map(|(s, agents)| {
+                let (lo, hi) = ((s * len) as u32, (s * len + agents.len()) as u32);
+                let mut added = 0;
+                for piece in &pieces {
+                    let from = piece.partition_point(|p| p.0 < lo);
+                    let to = piece.partition_point(|p| p.0 < hi);
+                    // Each agent's pairs are one sorted run of the piece
+                    // (an agent's pairs all come from the task that had it).
+                    for run in piece[from..to].chunk_by(|a, b| a.0 == b.0) {
+                        let known = &mut agents[(run[0].0 - lo) as usize];
+                        added += merge_sorted(known, run.iter().map(|p| p.1));
+                    }
+                }
+                added
+            })
+            .sum();
+        self.pair_count += added;
     }
 
     /// The metrics, with the last recorded state as the run's last.
@@ -144,7 +211,7 @@ impl Recorder {
             time: last_step as f64 * dt,
             complete,
             agents_collided,
-            agent_agent_collisions: self.pair_set.len(),
+            agent_agent_collisions: self.pair_count,
             min_clearance: (has_obstacles && n > 0).then_some(self.min_clearance),
             min_agent_distance: (n > 1).then_some(self.min_pair),
             arrived: arrived_times.len(),
@@ -157,5 +224,48 @@ impl Recorder {
             first_collisions,
             arrival_steps: self.arrival.clone(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::BTreeSet;
+
+    /// The sharded, merged pair sets count what one set of every pair
+    /// counts, state after state, however the pairs come in pieces.
+    #[test]
+    fn pairs_are_counted_once_as_one_set_counts_them() {
+        let n = 1000u32;
+        let mut rec = Recorder::new(n as usize);
+        let mut all = BTreeSet::new();
+        let mut s = 7u64;
+        let mut next = move || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 33) as u32
+        };
+        for _state in 0..20 {
+            // Pieces of disjoint first agents, as the pass's tasks give them.
+            let mut pieces: Vec<Vec<(u32, u32)>> = vec![Vec::new(); 7];
+            for i in 0..n {
+                for _ in 0..(next() % 4) {
+                    let j = i + 1 + next() % 30;
+                    if j < n && !pieces[(i % 7) as usize].contains(&(i, j)) {
+                        pieces[(i % 7) as usize].push((i, j));
+                        all.insert((i, j));
+                    }
+                }
+            }
+            rec.add_pairs(&mut pieces.iter_mut().collect::<Vec<_>>());
+            assert_eq!(rec.pair_count, all.len());
+        }
+        let flat: Vec<(u32, u32)> = rec
+            .pairs
+            .iter()
+            .enumerate()
+            .flat_map(|(i, js)| js.iter().map(move |&j| (i as u32, j)))
+            .collect();
+        assert_eq!(flat, all.into_iter().collect::<Vec<_>>());
+        assert!(rec.pairs.iter().all(|js| js.is_sorted()));
     }
 }

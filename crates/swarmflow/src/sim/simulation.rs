@@ -756,7 +756,9 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             }
             chunks
         };
+        let mut events = events;
         let rec = &mut self.recorder;
+        rec.add_pairs(&mut events.iter_mut().map(|e| &mut e.pairs).collect::<Vec<_>>());
         let mut state_clear = f64::INFINITY;
         let mut state_pair = f64::INFINITY;
         let mut inside = Vec::new();
@@ -772,7 +774,6 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                     first_collisions.push(i);
                 }
             }
-            rec.pair_set.extend(ev.pairs.iter().copied());
         }
         drop(events);
         // Agents the move put back on a surface (solid bodies): they
