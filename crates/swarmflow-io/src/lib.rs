@@ -630,6 +630,7 @@ mod tests {
             stuck_window: 10,
             agent_radius: 0.0,
             contact: swarmflow::sim::Contact::Stop,
+            on_arrival: swarmflow::sim::OnArrival::Stay,
         };
         Simulation::new(World::of_field(std::sync::Arc::new(field)), cfg, &[Complex64::new(0.0, 0.0)]).unwrap()
     }

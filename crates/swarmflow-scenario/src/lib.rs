@@ -436,6 +436,7 @@ impl Scenario {
             stuck_window: swarmflow::sim::step_count(s.stuck_window, s.dt) as u64,
             agent_radius: self.agents.as_ref().map_or(0.0, |a| a.radius),
             contact: s.contact,
+            on_arrival: s.on_arrival,
         })
     }
 

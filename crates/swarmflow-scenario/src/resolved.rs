@@ -185,6 +185,7 @@ pub(crate) fn write(s: &Scenario, stuck_speed: Option<f64>) -> String {
         }
         t.push(("stuck_window", Value::Float(sim.stuck_window)));
         t.push(("contact", Value::String(sim.contact.name().into())));
+        t.push(("on_arrival", Value::String(sim.on_arrival.name().into())));
         doc.insert("sim".into(), table(t));
     }
     let mut text = String::from("# Resolved by swarmflow: every default filled in.\n");

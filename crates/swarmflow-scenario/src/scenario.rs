@@ -7,7 +7,7 @@ use swarmflow::Complex64;
 use swarmflow::error::FlowError;
 use swarmflow::flow::{Escape, Method, Motion, Obstacle, Sink};
 use swarmflow::geometry::Region;
-use swarmflow::sim::{Contact, Integrator};
+use swarmflow::sim::{Contact, Integrator, OnArrival};
 use swarmflow::swarm::{Connectivity, Interaction, Repellent, SwarmLaws, View};
 
 /// The most agents a scenario may ask for: beyond this the state alone
@@ -104,6 +104,8 @@ pub struct SimSpec {
     pub stuck_window: f64,
     /// Whether bodies are solid.
     pub contact: Contact,
+    /// Whether arrived agents stay in the swarm.
+    pub on_arrival: OnArrival,
 }
 
 /// A validated scenario.
@@ -963,6 +965,7 @@ fn read_sim(w: &Walker, n: &Node) -> Result<SimSpec, ScenarioError> {
             "stuck_speed",
             "stuck_window",
             "contact",
+            "on_arrival",
         ],
     )?;
     let dt = t.get("dt").ok_or_else(|| w.err(t.origin, "sim.dt", "missing: the time step"))?;
@@ -1029,8 +1032,16 @@ fn read_sim(w: &Walker, n: &Node) -> Result<SimSpec, ScenarioError> {
             _ => Contact::Pass,
         },
     };
+    let on_arrival = match t.get("on_arrival") {
+        None => OnArrival::Stay,
+        Some(v) => match w.choice(v, "sim.on_arrival", &["stay", "retire"])? {
+            "stay" => OnArrival::Stay,
+            _ => OnArrival::Retire,
+        },
+    };
     Ok(SimSpec {
         contact,
+        on_arrival,
         dt: dt_v,
         duration,
         integrator,

@@ -166,6 +166,7 @@ fn step(c: &mut Criterion) {
             stuck_window: 100,
             agent_radius: 0.0,
             contact: swarmflow::sim::Contact::Stop,
+            on_arrival: swarmflow::sim::OnArrival::Stay,
         };
         g.bench_function(BenchmarkId::new("20k_agents_5_states", name), |b| {
             b.iter_batched(

@@ -52,6 +52,7 @@
 //! let config = SimConfig {
 //!     dt: 0.01, steps: 800, integrator: Integrator::Rk4, seed: 0, record_every: 1,
 //!     stuck_speed: 1e-3, stuck_window: 100, agent_radius: 0.0, contact: swarmflow::sim::Contact::Stop,
+//!     on_arrival: swarmflow::sim::OnArrival::Stay,
 //! };
 //! let out = Simulation::new(world, config, &[Complex64::new(-5.0, 0.5)]).unwrap().run(&mut NoObserver).unwrap();
 //! assert!(out.metrics.agents_collided.is_empty());

@@ -197,6 +197,7 @@ fn config(steps: u64, contact: Contact) -> SimConfig {
         stuck_window: 10,
         agent_radius: 0.0,
         contact,
+        on_arrival: swarmflow::sim::OnArrival::Stay,
     }
 }
 

@@ -75,6 +75,7 @@ fn config(integrator: Integrator, steps: u64) -> SimConfig {
         stuck_window: 20,
         agent_radius: 0.05,
         contact: swarmflow::sim::Contact::Stop,
+        on_arrival: swarmflow::sim::OnArrival::Stay,
     }
 }
 
@@ -158,6 +159,7 @@ fn the_extra_velocity_drives_agents() {
             stuck_window: 4,
             agent_radius: 0.0,
             contact: swarmflow::sim::Contact::Stop,
+            on_arrival: swarmflow::sim::OnArrival::Stay,
         };
         let mut sim = Simulation::new(world, cfg, &[c(0.0, 0.0), c(1.0, 1.0)]).unwrap();
         sim.set_frozen(1, true).unwrap();
@@ -222,6 +224,7 @@ fn path_lengths_of_huge_and_tiny_steps() {
             stuck_window: 1,
             agent_radius: 0.0,
             contact: swarmflow::sim::Contact::Stop,
+            on_arrival: swarmflow::sim::OnArrival::Stay,
         };
         let mut sim = Simulation::new(world, cfg, &[c(0.0, 0.0)]).unwrap();
         sim.set_extra_velocity(Some((&[u], &[u]))).unwrap();

@@ -47,6 +47,7 @@ fn config(dt: f64, steps: u64) -> SimConfig {
         stuck_window: 10,
         agent_radius: 0.0,
         contact: swarmflow::sim::Contact::Stop,
+        on_arrival: swarmflow::sim::OnArrival::Stay,
     }
 }
 
@@ -863,4 +864,74 @@ fn a_stop_request_ends_on_the_state_with_its_own_velocity() {
     let (step, last, z, v) = obs.last.unwrap();
     assert_eq!((step, last, out.metrics.steps, out.metrics.complete), (3, true, 3, false));
     assert_eq!(v, field.velocity(z, 3.0 * 0.05), "the state's own velocity");
+}
+
+/// `on_arrival = "retire"`: an agent past the goal line stops there and
+/// leaves the swarm (the other feels no pull from it, and the state
+/// measures leave it out); with "stay" (the paper's) it goes on pulling.
+#[test]
+fn a_retired_agent_leaves_the_swarm() {
+    let starts = [c(1.0, 0.0), c(-1.0, 0.0)];
+    let go = |on_arrival| {
+        let world = World {
+            flow: Arc::new(Still),
+            obstacles: vec![],
+            repellents: vec![],
+            sinks: vec![],
+            swarm: Some(all_to_all()),
+            goal: Some(Goal {
+                x: 0.0,
+                direction: c(1.0, 0.0),
+            }),
+        };
+        let cfg = SimConfig {
+            on_arrival,
+            ..config(0.01, 50)
+        };
+        Simulation::new(world, cfg, &starts).unwrap().run(&mut NoObserver).unwrap()
+    };
+    let stay = go(swarmflow::sim::OnArrival::Stay);
+    let retire = go(swarmflow::sim::OnArrival::Retire);
+    // Staying, the two attract each other from 2 apart (beyond the
+    // equilibrium distance of about 1.1): both move.
+    assert!(stay.x[1] > -0.99 && stay.x[0] < 0.99, "{:?}", stay.x);
+    assert_eq!(stay.metrics.arrived, 1);
+    // Retired at t = 0: it stays where it arrived, and the other is alone.
+    assert_eq!((retire.x[0], retire.y[0]), (1.0, 0.0));
+    assert_eq!((retire.x[1], retire.y[1]), (-1.0, 0.0));
+    assert_eq!(retire.metrics.arrived, 1);
+    assert_eq!(retire.metrics.final_swarm_radius, 0.0);
+    assert_eq!(retire.metrics.final_components, 1);
+    // No state had two agents in the swarm: no distance between two.
+    assert_eq!(retire.metrics.min_agent_distance, None);
+    assert!(stay.metrics.min_agent_distance.is_some());
+}
+
+/// A crowd at a capturing sink: staying, the captured repel the rest
+/// (Gazi-Passino's repulsion), and some never reach the capture radius;
+/// retiring, every agent arrives.
+#[test]
+fn retiring_lets_a_whole_swarm_reach_a_sink() {
+    let sink = Sink {
+        at: c(0.0, 0.0),
+        strength: 20.0,
+        capture: 0.3,
+    };
+    let starts = scatter(40, 5, 6.0).iter().map(|z| z - c(9.0, 0.0)).collect::<Vec<_>>();
+    let go = |on_arrival| {
+        let field = Arc::new(sink_field(sink));
+        let mut world = World::of_field(field);
+        world.swarm = Some(all_to_all());
+        let cfg = SimConfig {
+            on_arrival,
+            ..config(0.005, 8000)
+        };
+        Simulation::new(world, cfg, &starts).unwrap().run(&mut NoObserver).unwrap()
+    };
+    let stay = go(swarmflow::sim::OnArrival::Stay);
+    let retire = go(swarmflow::sim::OnArrival::Retire);
+    assert!(stay.metrics.arrived < 40, "{:?}", stay.metrics);
+    assert_eq!(retire.metrics.arrived, 40, "{:?}", retire.metrics);
+    assert!(retire.metrics.stuck_agents.is_empty());
+    assert_eq!(retire.metrics.final_components, 0);
 }

@@ -36,6 +36,34 @@ impl Contact {
     }
 }
 
+/// What happens to an agent once it has arrived (MODEL.md sections 7 and
+/// 9; `[sim] on_arrival`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum OnArrival {
+    /// The paper's: an agent captured by a sink is frozen there but stays
+    /// a neighbour of the others and is counted by every metric; one past
+    /// a goal line keeps moving.
+    #[default]
+    Stay,
+    /// An arrived agent (sink or goal line) stops where it arrived and
+    /// leaves the swarm: it is in no other agent's neighbour set (no
+    /// attraction, repulsion, line of sight or random partner), turns no
+    /// switching on, and the state measures (clearance, agent distances
+    /// and collisions, swarm radius, components, stuck) leave it out. Its
+    /// arrival and any earlier collision stay counted.
+    Retire,
+}
+
+impl OnArrival {
+    /// The scenario-file name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            OnArrival::Stay => "stay",
+            OnArrival::Retire => "retire",
+        }
+    }
+}
+
 /// A goal line: an agent has arrived once `Re(x e^{-i alpha}) >= x_goal`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Goal {
@@ -74,6 +102,8 @@ pub struct SimConfig {
     pub agent_radius: f64,
     /// Whether bodies are solid.
     pub contact: Contact,
+    /// Whether arrived agents stay in the swarm.
+    pub on_arrival: OnArrival,
 }
 
 /// `ceil(duration / dt - 1e-9)`: the number of whole steps of MODEL.md section 9.

@@ -368,6 +368,18 @@ impl NeighborGrid {
         self.search
     }
 
+    /// Takes the agents marked in `gone` out of every query: their slots
+    /// keep their cells but read as infinitely far (no distance to them
+    /// is finite, so no search radius keeps them and no closest pair is
+    /// theirs). Their own slots must not be queried from.
+    pub fn hide(&mut self, gone: &[bool]) {
+        for (i, _) in gone.iter().enumerate().filter(|g| *g.1) {
+            let k = self.slot_of[i] as usize;
+            self.xs[k] = f64::INFINITY;
+            self.ys[k] = f64::INFINITY;
+        }
+    }
+
     /// Slot `k` of the cell order: `(agent, x, y)`.
     #[inline]
     pub fn slot(&self, k: usize) -> (u32, f64, f64) {

@@ -212,8 +212,10 @@ impl Recorder {
             complete,
             agents_collided,
             agent_agent_collisions: self.pair_count,
-            min_clearance: (has_obstacles && n > 0).then_some(self.min_clearance),
-            min_agent_distance: (n > 1).then_some(self.min_pair),
+            // (Infinite where no state had two agents in the swarm: all
+            // but one retired at once.)
+            min_clearance: (has_obstacles && n > 0 && self.min_clearance.is_finite()).then_some(self.min_clearance),
+            min_agent_distance: (n > 1 && self.min_pair.is_finite()).then_some(self.min_pair),
             arrived: arrived_times.len(),
             arrival_time_mean: (!arrived_times.is_empty()).then(|| arrived_times.iter().sum::<f64>() / arrived_times.len() as f64),
             stuck_agents,

@@ -10,7 +10,7 @@ pub mod rng;
 pub mod simulation;
 pub mod world;
 
-pub use config::{Contact, Goal, Integrator, SimConfig, step_count};
+pub use config::{Contact, Goal, Integrator, OnArrival, SimConfig, step_count};
 pub use metrics::Metrics;
 pub use rng::CounterRng;
 pub use simulation::{Both, Frame, NoObserver, Observer, Outcome, Simulation, StepEvents, StopReason};

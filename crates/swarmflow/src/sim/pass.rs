@@ -268,6 +268,8 @@ pub(super) struct Pass<'p, F: FlowField + ?Sized> {
     pub index: &'p DiskIndex,
     pub swarm_on: bool,
     pub agent_radius: f64,
+    /// Agents that have left the swarm (hidden in the grid), if any.
+    pub retired: Option<&'p [bool]>,
 }
 
 impl<F: FlowField + ?Sized> Pass<'_, F> {
@@ -277,6 +279,10 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
     #[inline]
     pub fn agent(&self, slot: usize, draw: Option<f64>, partner: &mut u32, s: &mut Scratch, mut ev: Option<&mut ChunkEvents>) -> Complex64 {
         let (i, x, y) = self.grid.slot(slot);
+        if self.retired.is_some_and(|r| r[i as usize]) {
+            // Gone: still, and seen by no one.
+            return Complex64::new(0.0, 0.0);
+        }
         let z = Complex64::new(x, y);
         let near = self.index.near(z);
         let obstacles = self.obstacles;
@@ -345,7 +351,15 @@ impl<F: FlowField + ?Sized> Pass<'_, F> {
         if search {
             let (range2, heading) = match laws {
                 Some(l) => (
-                    l.sensor_range * l.sensor_range,
+                    // With retired agents hidden in the grid (infinitely
+                    // far), finite, so that no range keeps them (a pair
+                    // more than 1e154 apart, a blown-up state, is then
+                    // out of range too).
+                    if self.retired.is_some() {
+                        (l.sensor_range * l.sensor_range).min(f64::MAX)
+                    } else {
+                        l.sensor_range * l.sensor_range
+                    },
                     match l.view {
                         View::Front => neighbors::heading(v_flow),
                         View::All => None,

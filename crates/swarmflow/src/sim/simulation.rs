@@ -21,7 +21,7 @@
 //! reductions are exact (minima, counts) or in a fixed order, so results
 //! are bit-identical for any number of threads.
 
-use super::config::{Contact, Integrator, SimConfig};
+use super::config::{Contact, Integrator, OnArrival, SimConfig};
 use super::grid::NeighborGrid;
 use super::metrics::{Metrics, Recorder};
 use super::pass::{ChunkEvents, NO_PARTNER, Pass, Scratch};
@@ -212,6 +212,11 @@ pub struct Simulation<F: FlowField + ?Sized = Field> {
     placed: Vec<Placed>,
     /// The agents that the last move put back on a body's surface.
     contacts: Vec<u32>,
+    /// Agents that arrived and left the swarm (`on_arrival = "retire"`;
+    /// empty otherwise).
+    retired: Vec<bool>,
+    /// Whether any agent has retired.
+    any_retired: bool,
 }
 
 /// The obstacles where they are at one time, their index, and the flow
@@ -354,6 +359,12 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             reach,
             placed: Vec::new(),
             contacts: Vec::new(),
+            retired: if config.on_arrival == OnArrival::Retire {
+                vec![false; n]
+            } else {
+                Vec::new()
+            },
+            any_retired: false,
         })
     }
 
@@ -672,6 +683,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         self.recorder.last_step = step;
         // 1. Arrivals.
         let arriving = self.world.goal.is_some() || self.world.sinks.iter().any(|s| s.capture > 0.0);
+        let retire = cfg.on_arrival == OnArrival::Retire;
         let mut arrived = Vec::new();
         if arriving {
             // Agent by agent, in parallel.
@@ -692,21 +704,39 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                             arrival[k].get_or_insert(step);
                         } else if world.goal.is_some_and(|g| g.reached(z)) {
                             arrival[k].get_or_insert(step);
+                            // A retired agent stops where it arrived.
+                            frozen[k] |= retire;
                         }
                     }
                 });
             arrived = (0..n).filter(|&i| self.recorder.arrival[i] == Some(step)).collect();
+            if retire {
+                for &i in &arrived {
+                    self.retired[i] = true;
+                    self.any_retired = true;
+                }
+            }
         }
         // Agents freeze only here: one look for the whole step.
         let any_frozen = self.frozen.contains(&true);
         let slot = self.place(t)?;
+        let retired = self.any_retired.then_some(&self.retired[..]);
         let (obstacles, index, frozen_flow) = scene(&self.world, &self.obstacle_index, &self.placed, slot);
         let swarm_on = match self.world.swarm.and_then(|s| s.switching) {
-            Some(d) => !switching::any_near(&self.x, &self.y, obstacles, d),
+            Some(d) => match retired {
+                None => !switching::any_near(&self.x, &self.y, obstacles, d),
+                Some(r) => {
+                    let (x, y) = active(&self.x, &self.y, r);
+                    !switching::any_near(&x, &y, obstacles, d)
+                }
+            },
             None => true,
         };
         // 2. Grid and the velocity pass with events.
         self.grid.build(&self.x, &self.y, self.cell);
+        if let Some(r) = retired {
+            self.grid.hide(r);
+        }
         let events = {
             let pass = Pass {
                 world: &self.world,
@@ -721,6 +751,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                 index,
                 swarm_on,
                 agent_radius: cfg.agent_radius,
+                retired,
             };
             let rng = &self.rng;
             let random = self.world.swarm.is_some_and(|s| s.connectivity == Connectivity::Random);
@@ -791,7 +822,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         inside.sort_unstable();
         first_collisions.sort_unstable();
         if !obstacles.is_empty() && !(state_clear <= self.clearance_exact_below) {
-            state_clear = full_clearance(&self.x, &self.y, obstacles);
+            state_clear = full_clearance(&self.x, &self.y, obstacles, retired);
         }
         if !self.contacts.is_empty() {
             // On the surface: clearance 0 (the nudge past round-off aside).
@@ -974,6 +1005,10 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                     return Err(e);
                 }
             };
+            let retired = self.any_retired.then_some(&self.retired[..]);
+            if let Some(r) = retired {
+                self.grid.hide(r);
+            }
             let (obstacles, index, frozen_flow) = scene(&self.world, &self.obstacle_index, &self.placed, slot);
             let pass = Pass {
                 world: &self.world,
@@ -988,6 +1023,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                 index,
                 swarm_on,
                 agent_radius: 0.0,
+                retired,
             };
             let partners = &self.partner;
             let order = self.grid.order();
@@ -1071,13 +1107,20 @@ impl<F: FlowField + ?Sized> Simulation<F> {
     }
 
     fn full_min_pair(&self) -> f64 {
-        let n = self.x.len();
+        let kept;
+        let (x, y) = if self.any_retired {
+            kept = active(&self.x, &self.y, &self.retired);
+            (&kept.0[..], &kept.1[..])
+        } else {
+            (&self.x[..], &self.y[..])
+        };
+        let n = x.len();
         (0..n)
             .into_par_iter()
             .map(|i| {
                 let mut m = f64::INFINITY;
                 for j in (i + 1)..n {
-                    let d = ((self.x[i] - self.x[j]).powi(2) + (self.y[i] - self.y[j]).powi(2)).sqrt();
+                    let d = ((x[i] - x[j]).powi(2) + (y[i] - y[j]).powi(2)).sqrt();
                     m = m.min(d);
                 }
                 m
@@ -1086,44 +1129,69 @@ impl<F: FlowField + ?Sized> Simulation<F> {
     }
 
     fn swarm_radius(&self) -> f64 {
-        let n = self.x.len();
-        if n == 0 {
-            return 0.0;
+        if self.any_retired {
+            let (x, y) = active(&self.x, &self.y, &self.retired);
+            return swarm_radius(&x, &y);
         }
-        // Fixed chunks summed in order: independent of the thread count.
-        let sums: Vec<(f64, f64)> = self
-            .x
-            .par_chunks(CHUNK)
-            .zip(self.y.par_chunks(CHUNK))
-            .map(|(x, y)| (x.iter().sum::<f64>(), y.iter().sum::<f64>()))
-            .collect();
-        let (sx, sy) = sums.iter().fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
-        let (mx, my) = (sx / n as f64, sy / n as f64);
-        self.x
-            .par_iter()
-            .zip(self.y.par_iter())
-            .map(|(&x, &y)| ((x - mx).powi(2) + (y - my).powi(2)).sqrt())
-            .reduce(|| 0.0, f64::max)
+        swarm_radius(&self.x, &self.y)
     }
 
     fn components(&mut self) -> usize {
-        let n = self.x.len();
-        if n == 0 {
+        let range = self.world.swarm.map_or(f64::INFINITY, |s| s.sensor_range);
+        let kept;
+        let (x, y) = if self.any_retired {
+            kept = active(&self.x, &self.y, &self.retired);
+            (&kept.0[..], &kept.1[..])
+        } else {
+            (&self.x[..], &self.y[..])
+        };
+        if x.is_empty() {
             return 0;
         }
-        let range = self.world.swarm.map_or(f64::INFINITY, |s| s.sensor_range);
         if !range.is_finite() {
             return 1;
         }
-        self.grid.build(&self.x, &self.y, range);
+        self.grid.build(x, y, range);
         self.grid.components(range)
     }
 }
 
+/// The positions of the agents that have not retired.
+fn active(x: &[f64], y: &[f64], retired: &[bool]) -> (Vec<f64>, Vec<f64>) {
+    let keep = |i: &usize| !retired[*i];
+    (
+        (0..x.len()).filter(keep).map(|i| x[i]).collect(),
+        (0..y.len()).filter(keep).map(|i| y[i]).collect(),
+    )
+}
+
+/// The largest distance of an agent from the agents' mean (0 for none).
+fn swarm_radius(x: &[f64], y: &[f64]) -> f64 {
+    {
+        let n = x.len();
+        if n == 0 {
+            return 0.0;
+        }
+        // Fixed chunks summed in order: independent of the thread count.
+        let sums: Vec<(f64, f64)> = x
+            .par_chunks(CHUNK)
+            .zip(y.par_chunks(CHUNK))
+            .map(|(x, y)| (x.iter().sum::<f64>(), y.iter().sum::<f64>()))
+            .collect();
+        let (sx, sy) = sums.iter().fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+        let (mx, my) = (sx / n as f64, sy / n as f64);
+        x.par_iter()
+            .zip(y.par_iter())
+            .map(|(&x, &y)| ((x - mx).powi(2) + (y - my).powi(2)).sqrt())
+            .reduce(|| 0.0, f64::max)
+    }
+}
+
 /// The smallest clearance of any agent to any of `obstacles`.
-fn full_clearance(x: &[f64], y: &[f64], obstacles: &[Obstacle]) -> f64 {
+fn full_clearance(x: &[f64], y: &[f64], obstacles: &[Obstacle], retired: Option<&[bool]>) -> f64 {
     (0..x.len())
         .into_par_iter()
+        .filter(|&i| !retired.is_some_and(|r| r[i]))
         .map(|i| {
             let z = Complex64::new(x[i], y[i]);
             obstacles.iter().map(|o| o.clearance(z)).fold(f64::INFINITY, f64::min)
