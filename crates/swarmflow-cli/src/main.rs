@@ -73,8 +73,12 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
         /// The output file, `.svg` or `.png`.
-        #[arg(long)]
-        out: PathBuf,
+        #[arg(long, required_unless_present = "metrics")]
+        out: Option<PathBuf>,
+        /// For a run directory: also (or only) draw its time series
+        /// (timeseries.csv or .arrow) into this `.svg` or `.png` file.
+        #[arg(long, value_name = "FILE")]
+        metrics: Option<PathBuf>,
         /// The time at which to draw the streamlines.
         #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
         time: f64,
@@ -108,7 +112,13 @@ fn main() -> ExitCode {
         Command::Show(s) => commands::check::show(&s),
         Command::Probe { scenario, at, time, json } => commands::probe::probe(&scenario, &at, time, json),
         Command::Stagnation { scenario, time, json } => commands::probe::stagnation(&scenario, time, json),
-        Command::Plot { input, set, out, time } => commands::plot::plot(&input, &set, &out, time),
+        Command::Plot {
+            input,
+            set,
+            out,
+            metrics,
+            time,
+        } => commands::plot::plot(&input, &set, out.as_deref(), metrics.as_deref(), time),
         Command::Run(args) => commands::run::run(&args),
         Command::Paper(args) => commands::paper::paper(&args),
         Command::Bench(args) => commands::bench::bench(&args),

@@ -328,9 +328,10 @@ fn run_dir(scenario: &str, extra: &[&str]) -> (tempfile::TempDir, PathBuf, Outpu
 fn run_writes_every_output_and_repeats_from_the_resolved_scenario() {
     let (_t, out, o) = run_dir("paper/fig10", &[]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    for f in ["trajectory.csv", "metrics.json", "scenario.toml", "plot.svg"] {
+    for f in ["trajectory.csv", "timeseries.csv", "metrics.json", "scenario.toml", "plot.svg"] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
+    assert!(stderr(&o).is_empty() || !stderr(&o).contains("error"), "{}", stderr(&o));
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     let mut lines = csv.lines();
     assert_eq!(lines.next(), Some("t,agent,x,y,vx,vy"));
@@ -363,11 +364,57 @@ fn run_writes_every_output_and_repeats_from_the_resolved_scenario() {
     assert_eq!(m["agents"], 15);
     assert_eq!(m["steps"], 6000);
     assert!(m["collisions"]["agent_obstacle"].is_u64() && m["collisions"]["agent_agent"].is_u64());
+    // The time series: a row per recorded state (the trajectory's frames),
+    // its last row the metrics' end, its mean radius (over every state,
+    // not only the recorded ones) close to that of the recorded states.
+    let series = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let mut rows = series.lines();
+    assert_eq!(
+        rows.next(),
+        Some("t,swarm_radius,components,min_clearance,min_agent_distance,arrived,stuck,collisions,mean_speed,agent_agent")
+    );
+    let rows: Vec<Vec<f64>> = rows.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    assert_eq!(rows.len(), 601);
+    let last = rows.last().unwrap();
+    assert_eq!(last[0], 3.0);
+    // (serde_json's default float parsing may be one ulp off.)
+    let radius = m["final_swarm_radius"].as_f64().unwrap();
+    assert!((last[1] - radius).abs() <= 1e-15 * radius, "{} vs {radius}", last[1]);
+    assert_eq!(last[2], m["final_components"].as_f64().unwrap());
+    assert_eq!(last[5], m["arrived"].as_f64().unwrap());
+    assert_eq!(last[6], m["stuck"].as_f64().unwrap());
+    assert_eq!(last[7], m["collisions"]["agent_obstacle"].as_f64().unwrap());
+    let least = rows.iter().map(|r| r[3]).fold(f64::INFINITY, f64::min);
+    assert!(
+        least >= m["min_clearance"].as_f64().unwrap(),
+        "a recorded state is closer than the run's closest"
+    );
+    assert!(
+        rows.windows(2).all(|w| w[1][5] >= w[0][5] && w[1][0] > w[0][0]),
+        "arrivals only grow, time only forward"
+    );
+    let recorded = rows.iter().map(|r| r[1]).sum::<f64>() / rows.len() as f64;
+    let mean = m["mean_swarm_radius"].as_f64().unwrap();
+    assert!((recorded - mean).abs() < 0.05 * mean, "{recorded} vs {mean}");
+    // Its chart.
+    let chart = out.join("series.svg");
+    let o = run(&["plot", out.to_str().unwrap(), "--metrics", chart.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let svg = std::fs::read_to_string(&chart).unwrap();
+    assert!(
+        svg.contains("fig10: ") && svg.contains("min_clearance") && svg.contains("mean_speed"),
+        "{svg}"
+    );
+    // A scenario has no time series.
+    let o = run(&["plot", "paper/fig10", "--metrics", chart.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("not a run directory"), "{}", stderr(&o));
     // The resolved scenario alone repeats the run byte for byte.
     let resolved = out.join("scenario.toml");
     let (_t2, out2, o2) = run_dir(resolved.to_str().unwrap(), &[]);
     assert_eq!(o2.status.code(), Some(0), "{}", stderr(&o2));
     assert_eq!(std::fs::read(out2.join("trajectory.csv")).unwrap(), csv.as_bytes());
+    assert_eq!(std::fs::read(out2.join("timeseries.csv")).unwrap(), series.as_bytes());
     // And a run directory can be plotted.
     let png = out.join("again.png");
     assert_eq!(
@@ -817,6 +864,9 @@ fn run_writes_an_animation_and_arrow() {
     assert_eq!(&std::fs::read(&gif).unwrap()[..6], b"GIF89a");
     let arrow = std::fs::read(dir.join("trajectory.arrow")).unwrap();
     assert_eq!(&arrow[..6], b"ARROW1");
+    let series = std::fs::read(dir.join("timeseries.arrow")).unwrap();
+    assert_eq!(&series[..6], b"ARROW1");
+    assert!(!dir.join("timeseries.csv").exists());
     assert!(!dir.join("trajectory.csv").exists());
     let png = tmp.path().join("p.png");
     let o = run(&["plot", dir.to_str().unwrap(), "--out", png.to_str().unwrap()]);

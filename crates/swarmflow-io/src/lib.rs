@@ -3,6 +3,9 @@
 //! trajectory back for plots. Every file is written whole or not at all (a
 //! temporary name, then a rename).
 //!
+//! The time series (`timeseries.csv`, [`Timeseries`]) has one row of
+//! measures per recorded state.
+//!
 //! The trajectory writers are [`Observer`]s of a run: [`Recorder`] hands
 //! the states that a run records (step 0, every `record_every` steps, the
 //! last) to any [`FrameWriter`].
@@ -10,6 +13,9 @@
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
+
+mod timeseries;
+pub use timeseries::{COLUMNS as TIMESERIES_COLUMNS, SeriesRecorder, SeriesTable, Timeseries, read_timeseries_arrow, read_timeseries_csv};
 
 /// Writes `bytes` to `path` through a temporary file in the same directory
 /// and a rename, so a reader never sees a partial file.
@@ -152,6 +158,7 @@ pub fn metrics_json(scenario: &str, m: &Metrics, dt: f64, wall_seconds: f64) -> 
         "agents_stuck": m.stuck_agents,
         "max_swarm_radius": num(m.max_swarm_radius),
         "final_swarm_radius": num(m.final_swarm_radius),
+        "mean_swarm_radius": num(m.mean_swarm_radius),
         "final_components": m.final_components,
         "path_length_mean": num(m.path_length_mean),
         "first_collisions": m.first_collisions.iter().map(|&(a, s, x, y)| serde_json::json!({"agent": a, "t": s as f64 * dt, "x": x, "y": y})).collect::<Vec<_>>(),
@@ -399,7 +406,7 @@ pub struct ReadError {
 }
 
 impl ReadError {
-    fn new(line: Option<usize>, message: impl Into<String>) -> Self {
+    pub(crate) fn new(line: Option<usize>, message: impl Into<String>) -> Self {
         ReadError {
             line,
             message: message.into(),

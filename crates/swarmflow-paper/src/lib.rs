@@ -14,7 +14,7 @@ use serde_json::{Value, json};
 use swarmflow::Complex64;
 use swarmflow::flow::stagnation;
 use swarmflow::sim::{Metrics, Simulation};
-use swarmflow_io::{Frames, KeptFrames, metrics_json};
+use swarmflow_io::metrics_json;
 use swarmflow_scenario::{Scenario, ScenarioError};
 
 /// One row of the table: a figure and its claim.
@@ -41,10 +41,9 @@ pub struct Figure {
 pub struct PaperRun {
     /// Its metrics.
     pub metrics: Metrics,
-    /// Its metrics as `metrics.json` has them, and `mean_swarm_radius`.
+    /// Its metrics as `metrics.json` has them.
     pub json: Value,
-    /// The swarm radius averaged over the kept frames
-    /// ([`mean_swarm_radius`]).
+    /// The swarm radius averaged over every state.
     pub mean_swarm_radius: f64,
     /// The files the runner wrote.
     pub files: Vec<String>,
@@ -104,50 +103,30 @@ impl Runner for Headless {
     fn run(&mut self, name: &str, _stem: &str, overrides: &[String]) -> Result<PaperRun, PaperError> {
         let s = swarmflow_scenario::load(name, overrides)?;
         let started = std::time::Instant::now();
-        let (metrics, frames) = simulate(&s)?;
-        Ok(paper_run(&s, metrics, &frames, started.elapsed().as_secs_f64(), Vec::new()))
+        let metrics = simulate(&s)?;
+        Ok(paper_run(&s, metrics, started.elapsed().as_secs_f64(), Vec::new()))
     }
 }
 
-/// Runs `s` to its end, keeping the frames its plot would keep.
-fn simulate(s: &Scenario) -> Result<(Metrics, Frames), PaperError> {
+/// Runs `s` to its end.
+fn simulate(s: &Scenario) -> Result<Metrics, PaperError> {
     let prepared = s.prepare(None)?;
-    let cfg = prepared.config;
     let mut sim: Simulation = prepared.simulation().map_err(|e| PaperError::Run(format!("{}: {e}", s.source)))?;
-    let mut kept = KeptFrames::new(prepared.starts.len(), cfg.steps, cfg.record_every);
-    let outcome = sim.run(&mut kept).map_err(|e| PaperError::Run(format!("{}: {e}", s.source)))?;
-    Ok((outcome.metrics, kept.frames))
+    let outcome = sim
+        .run(&mut swarmflow::sim::NoObserver)
+        .map_err(|e| PaperError::Run(format!("{}: {e}", s.source)))?;
+    Ok(outcome.metrics)
 }
 
-/// A [`PaperRun`] from a finished run: its metrics as `metrics.json`, with
-/// `mean_swarm_radius` over `frames`.
-pub fn paper_run(s: &Scenario, metrics: Metrics, frames: &Frames, wall_seconds: f64, files: Vec<String>) -> PaperRun {
-    let spread = mean_swarm_radius(frames);
-    let mut json = metrics_json(&s.name, &metrics, s.sim.map_or(1.0, |x| x.dt), wall_seconds);
-    json["mean_swarm_radius"] = json!(spread);
+/// A [`PaperRun`] from a finished run: its metrics as `metrics.json`
+/// has them (`mean_swarm_radius` included).
+pub fn paper_run(s: &Scenario, metrics: Metrics, wall_seconds: f64, files: Vec<String>) -> PaperRun {
+    let json = metrics_json(&s.name, &metrics, s.sim.map_or(1.0, |x| x.dt), wall_seconds);
     PaperRun {
+        mean_swarm_radius: metrics.mean_swarm_radius,
         metrics,
         json,
-        mean_swarm_radius: spread,
         files,
-    }
-}
-
-/// The swarm radius (the largest distance of an agent from the agents'
-/// mean) averaged over the frames.
-pub fn mean_swarm_radius(frames: &Frames) -> f64 {
-    let radii: Vec<f64> = frames
-        .iter()
-        .filter(|f| !f.1.is_empty())
-        .map(|(_, p)| {
-            let c = p.iter().sum::<Complex64>() / p.len() as f64;
-            p.iter().map(|z| (z - c).norm()).fold(0.0, f64::max)
-        })
-        .collect();
-    if radii.is_empty() {
-        0.0
-    } else {
-        radii.iter().sum::<f64>() / radii.len() as f64
     }
 }
 

@@ -3,11 +3,14 @@
 //! with resvg and an embedded DejaVu Sans, so text renders on any machine.
 //!
 //! A [`Scene`] says what to draw; [`svg`] draws it; [`png`] rasterises.
+//! [`panels_svg`] draws numbers against one variable (time series, sweeps).
 #![warn(missing_docs)]
 
+mod chart;
 mod streamlines;
 mod svg;
 
+pub use chart::{Panel, Series, panels_svg};
 pub use streamlines::{Streamline, trace_streamlines};
 pub use svg::{RunLayer, Scene, svg};
 

@@ -167,7 +167,7 @@ impl Map {
     }
 }
 
-fn nice_step(span: f64, target: usize) -> f64 {
+pub(crate) fn nice_step(span: f64, target: usize) -> f64 {
     let raw = span / target as f64;
     let mag = 10f64.powf(raw.log10().floor());
     let norm = raw / mag;
@@ -183,7 +183,7 @@ fn nice_step(span: f64, target: usize) -> f64 {
     nice * mag
 }
 
-fn fmt_tick(v: f64, step: f64) -> String {
+pub(crate) fn fmt_tick(v: f64, step: f64) -> String {
     let decimals = (-step.log10().floor()).max(0.0) as usize;
     // A tick within round-off of zero is zero, not "-0.0".
     let v = if v.abs() < 1e-9 * step { 0.0 } else { v };
@@ -193,7 +193,7 @@ fn fmt_tick(v: f64, step: f64) -> String {
 /// Text for an XML element: markup characters escaped, and characters that
 /// XML 1.0 does not allow at all (control characters other than tab and
 /// line ends, U+FFFE, U+FFFF) replaced by U+FFFD.
-fn escape(s: &str) -> String {
+pub(crate) fn escape(s: &str) -> String {
     let mut out = String::with_capacity(s.len());
     for ch in s.chars() {
         match ch {

@@ -6,7 +6,7 @@ use crate::failure::{Failure, Result, io, tell};
 use std::path::{Path, PathBuf};
 use swarmflow::Complex64;
 use swarmflow::flow::stagnation;
-use swarmflow_io::{TrajectoryCsv, TrajectorySink, write_atomic};
+use swarmflow_io::write_atomic;
 use swarmflow_paper::{Figure, PaperRun, Runner};
 
 /// Arguments of `swarmflow paper`.
@@ -62,19 +62,18 @@ impl Runner for Ctx<'_> {
         // metrics.json first, the mark of a whole run; an Arrow trajectory)
         // goes before anything is written.
         let _lock = super::run::lock_dir(&dir)?;
-        for old in ["metrics.json", "trajectory.arrow"] {
+        for old in ["metrics.json", "trajectory.arrow", "timeseries.arrow"] {
             let p = dir.join(old);
             if p.is_file() {
                 std::fs::remove_file(&p).map_err(|e| io(&p, e))?;
             }
         }
-        let traj = dir.join("trajectory.csv");
-        let csv = TrajectorySink::Csv(TrajectoryCsv::create(&traj).map_err(|e| io(&traj, e))?);
-        let r = simulate_into(&s, &field, csv, &traj, None, super::run::Progress::Hidden)?;
+        let files = super::run::RunFiles::create(&dir, false)?;
+        let r = simulate_into(&s, &field, files, None, super::run::Progress::Hidden)?;
         write_outputs(&s, &field, &r, &dir, None)?;
         let svg = super::plot::flow_svg(&s, &field, 0.0, Some(r.layer.clone()));
         let files = self.figure(stem, &svg)?;
-        Ok(swarmflow_paper::paper_run(&s, r.metrics, &r.frames_kept, r.wall_seconds, files))
+        Ok(swarmflow_paper::paper_run(&s, r.metrics, r.wall_seconds, files))
     }
 }
 

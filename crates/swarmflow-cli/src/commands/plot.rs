@@ -51,17 +51,92 @@ pub fn flow_svg(s: &Scenario, field: &swarmflow::flow::Field, time: f64, run: Op
     swarmflow_plot::svg(&scene)
 }
 
-pub fn plot(input: &str, set: &[String], out: &Path, time: f64) -> Result {
-    format_of(out)?;
+pub fn plot(input: &str, set: &[String], out: Option<&Path>, metrics: Option<&Path>, time: f64) -> Result {
+    for f in out.iter().chain(metrics.iter()) {
+        format_of(f)?;
+    }
     if !time.is_finite() {
         return Err(Failure::Input(format!("--time {time}: must be a finite number")));
     }
     let dir = Path::new(input);
     if dir.is_dir() {
-        return super::run::plot_run_dir(dir, set, out, time);
+        if let Some(m) = metrics {
+            // Read before anything is written: a bad series writes nothing.
+            let svg = timeseries_svg(dir, set)?;
+            if let Some(out) = out {
+                super::run::plot_run_dir(dir, set, out, time)?;
+            }
+            return write_figure(&svg, m);
+        }
+        return match out {
+            Some(out) => super::run::plot_run_dir(dir, set, out, time),
+            None => Err(Failure::Input("--out FILE: missing".into())),
+        };
     }
+    if metrics.is_some() {
+        return Err(Failure::Input(format!(
+            "--metrics: {input} is not a run directory; a time series is a run's (swarmflow run SCENARIO --out DIR, then swarmflow plot DIR --metrics FILE)"
+        )));
+    }
+    let Some(out) = out else {
+        return Err(Failure::Input("--out FILE: missing".into()));
+    };
     let s = swarmflow_scenario::load(input, set)?;
     let field = s.field()?;
     super::probe::frozen_at(&field, time)?;
     write_figure(&flow_svg(&s, &field, time, None), out)
+}
+
+/// The chart of a run directory's time series: one panel per measure
+/// against time.
+fn timeseries_svg(dir: &Path, set: &[String]) -> std::result::Result<String, Failure> {
+    let (csv, arrow) = (dir.join("timeseries.csv"), dir.join("timeseries.arrow"));
+    let read = if csv.is_file() {
+        (&csv, swarmflow_io::read_timeseries_csv(&csv))
+    } else if arrow.is_file() {
+        (&arrow, swarmflow_io::read_timeseries_arrow(&arrow))
+    } else {
+        return Err(Failure::Input(format!(
+            "{}: no timeseries.csv or timeseries.arrow (every run of this version writes one)",
+            dir.display()
+        )));
+    };
+    let (names, rows) = match read {
+        (_, Ok(t)) => t,
+        (p, Err(e)) if e.line.is_some() => return Err(Failure::Input(format!("{}:{e}", p.display()))),
+        (p, Err(e)) => return Err(Failure::Input(format!("{}: {e}", p.display()))),
+    };
+    // The title: the scenario's caption.
+    let scen = dir.join("scenario.toml");
+    let title = if scen.is_file() {
+        caption(&swarmflow_scenario::load(&scen.to_string_lossy(), set)?)
+    } else {
+        dir.display().to_string()
+    };
+    let panels: Vec<swarmflow_plot::Panel> = names
+        .iter()
+        .enumerate()
+        .skip(1)
+        .map(|(k, name)| swarmflow_plot::Panel {
+            title: name.clone(),
+            series: vec![swarmflow_plot::Series {
+                points: rows.iter().map(|r| (r[0].unwrap_or(f64::NAN), r[k])).collect(),
+                ..Default::default()
+            }],
+        })
+        .collect();
+    let subtitle = format!("{}: {} recorded states", dir.display(), rows.len());
+    Ok(swarmflow_plot::panels_svg(&title, &subtitle, "t", &panels, 3))
+}
+
+/// A figure's caption: the scenario's name and the first sentence of its
+/// description.
+pub fn caption(s: &Scenario) -> String {
+    let first = s.description.as_deref().unwrap_or("").lines().next().unwrap_or("").trim();
+    let first = first.split(". ").next().unwrap_or(first).trim_end_matches('.');
+    if first.is_empty() {
+        s.name.clone()
+    } else {
+        format!("{}: {first}", s.name)
+    }
 }

@@ -13,7 +13,8 @@ use swarmflow::Complex64;
 use swarmflow::flow::Field;
 use swarmflow::sim::{Both, Frame, Metrics, Observer, Simulation, StopReason};
 use swarmflow_io::{
-    KeptFrames, PLOT_AGENTS, PLOT_POINTS, Recorder, TrajectoryArrow, TrajectoryCsv, TrajectorySink, metrics_json, write_atomic,
+    KeptFrames, PLOT_AGENTS, PLOT_POINTS, Recorder, SeriesRecorder, Timeseries, TrajectoryArrow, TrajectoryCsv, TrajectorySink,
+    metrics_json, write_atomic,
 };
 use swarmflow_plot::RunLayer;
 use swarmflow_scenario::Scenario;
@@ -78,6 +79,7 @@ fn simulate(
     s: &Scenario,
     field: &Arc<Field>,
     sink: &mut TrajectorySink,
+    series: &mut Timeseries,
     stop: Option<&AtomicBool>,
     progress: Progress,
 ) -> Result<RunResult> {
@@ -125,11 +127,14 @@ fn simulate(
     };
     let kept = KeptFrames::new(starts.len(), config.steps, config.record_every);
     let mut observer = Both(
-        Recorder::new(sink, config.record_every),
+        Both(
+            Recorder::new(sink, config.record_every),
+            SeriesRecorder::new(series, config.record_every),
+        ),
         Both(kept, Interruptible { observe: progress, stop }),
     );
     let outcome = sim.run(&mut observer).map_err(|e| Failure::Run(format!("{}: {e}", s.source)))?;
-    let Both(recorder, Both(kept, _)) = observer;
+    let Both(Both(recorder, series), Both(kept, _)) = observer;
     let frames_kept = kept.frames;
     if let Some(b) = bar {
         b.finish_and_clear();
@@ -137,6 +142,9 @@ fn simulate(
     recorder
         .finish()
         .map_err(|e| Failure::Run(format!("cannot write the trajectory: {e}")))?;
+    series
+        .finish()
+        .map_err(|e| Failure::Run(format!("cannot write the time series: {e}")))?;
     let wall_seconds = started.elapsed().as_secs_f64();
     let layer = layer_from(&frames_kept, &outcome.metrics, config.dt);
     Ok(RunResult {
@@ -181,23 +189,91 @@ pub fn layer_from(frames: &[(f64, Vec<Complex64>)], m: &Metrics, _dt: f64) -> Ru
     }
 }
 
-/// [`simulate`], streaming the trajectory into `sink` (the file `path`):
-/// finished when the run succeeds, its temporary file removed when not.
+/// The files a run streams: its trajectory and its time series, written
+/// under temporary names until the run has succeeded.
+pub struct RunFiles {
+    /// The trajectory.
+    pub trajectory: TrajectorySink,
+    /// Where it goes.
+    pub trajectory_path: PathBuf,
+    /// The time series.
+    pub series: Timeseries,
+    /// Where it goes.
+    pub series_path: PathBuf,
+}
+
+impl RunFiles {
+    /// `trajectory.csv` and `timeseries.csv` in `dir`, or their `.arrow`
+    /// forms.
+    pub fn create(dir: &Path, arrow: bool) -> Result<RunFiles> {
+        let ext = if arrow { "arrow" } else { "csv" };
+        let trajectory_path = dir.join(format!("trajectory.{ext}"));
+        let series_path = dir.join(format!("timeseries.{ext}"));
+        let trajectory = if arrow {
+            TrajectorySink::Arrow(Box::new(
+                TrajectoryArrow::create(&trajectory_path).map_err(|e| io(&trajectory_path, e))?,
+            ))
+        } else {
+            TrajectorySink::Csv(TrajectoryCsv::create(&trajectory_path).map_err(|e| io(&trajectory_path, e))?)
+        };
+        let series = match Timeseries::create(&series_path, arrow) {
+            Ok(s) => s,
+            Err(e) => {
+                trajectory.abandon();
+                return Err(io(&series_path, e));
+            }
+        };
+        Ok(RunFiles {
+            trajectory,
+            trajectory_path,
+            series,
+            series_path,
+        })
+    }
+
+    /// The names of the two files.
+    pub fn names(&self) -> [String; 2] {
+        let name = |p: &Path| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        [name(&self.trajectory_path), name(&self.series_path)]
+    }
+
+    fn finish(self) -> Result {
+        let RunFiles {
+            trajectory,
+            trajectory_path,
+            series,
+            series_path,
+        } = self;
+        if let Err(e) = trajectory.finish() {
+            series.abandon();
+            return Err(io(&trajectory_path, e));
+        }
+        series.finish().map_err(|e| io(&series_path, e))
+    }
+
+    fn abandon(self) {
+        self.trajectory.abandon();
+        self.series.abandon();
+    }
+}
+
+/// [`simulate`], streaming the trajectory and the time series into
+/// `files`: finished when the run succeeds, their temporary files removed
+/// when not.
 pub fn simulate_into(
     s: &Scenario,
     field: &Arc<Field>,
-    mut sink: TrajectorySink,
-    path: &Path,
+    mut files: RunFiles,
     stop: Option<&AtomicBool>,
     progress: Progress,
 ) -> Result<RunResult> {
-    match simulate(s, field, &mut sink, stop, progress) {
+    match simulate(s, field, &mut files.trajectory, &mut files.series, stop, progress) {
         Ok(r) => {
-            sink.finish().map_err(|e| io(path, e))?;
+            files.finish()?;
             Ok(r)
         }
         Err(e) => {
-            sink.abandon();
+            files.abandon();
             Err(e)
         }
     }
@@ -390,16 +466,8 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>) -> Result {
         .num_threads(args.threads.unwrap_or(0))
         .build()
         .map_err(|e| Failure::Run(e.to_string()))?;
-    let traj_path = args.out.join(if args.format == "arrow" {
-        "trajectory.arrow"
-    } else {
-        "trajectory.csv"
-    });
-    let csv = if args.format == "arrow" {
-        TrajectorySink::Arrow(Box::new(TrajectoryArrow::create(&traj_path).map_err(|e| io(&traj_path, e))?))
-    } else {
-        TrajectorySink::Csv(TrajectoryCsv::create(&traj_path).map_err(|e| io(&traj_path, e))?)
-    };
+    let files = RunFiles::create(&args.out, args.format == "arrow")?;
+    let names = files.names();
     let progress = if args.quiet {
         Progress::Hidden
     } else if std::io::stderr().is_terminal() {
@@ -411,18 +479,17 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>) -> Result {
     // `interrupt`); before and after, it ends the process at once.
     let result = {
         let _watch = crate::interrupt::watch();
-        pool.install(|| simulate_into(s, field, csv, &traj_path, Some(&crate::interrupt::STOP), progress))
+        pool.install(|| simulate_into(s, field, files, Some(&crate::interrupt::STOP), progress))
     };
     let result = result.inspect_err(|_| remove_earlier_outputs(args))?;
     // The other format's trajectory of an earlier run would pass for this
     // run's.
-    let other = args.out.join(if args.format == "arrow" {
-        "trajectory.csv"
-    } else {
-        "trajectory.arrow"
-    });
-    if other.is_file() && !same_file(&other, Path::new(&args.scenario.scenario)) {
-        std::fs::remove_file(&other).map_err(|e| io(&other, e))?;
+    let other = if args.format == "arrow" { "csv" } else { "arrow" };
+    for stem in ["trajectory", "timeseries"] {
+        let other = args.out.join(format!("{stem}.{other}"));
+        if other.is_file() && !same_file(&other, Path::new(&args.scenario.scenario)) {
+            std::fs::remove_file(&other).map_err(|e| io(&other, e))?;
+        }
     }
     write_outputs(s, field, &result, &args.out, Some(Path::new(&args.scenario.scenario))).inspect_err(|_| {
         // This run's trajectory is whole and stays; an earlier animation
@@ -452,12 +519,8 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>) -> Result {
     {
         let m = &result.metrics;
         let mut files = vec![
-            if args.format == "arrow" {
-                "trajectory.arrow"
-            } else {
-                "trajectory.csv"
-            }
-            .to_string(),
+            names[0].clone(),
+            names[1].clone(),
             "metrics.json".into(),
             "scenario.toml".into(),
             "plot.svg".into(),
@@ -489,7 +552,15 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>) -> Result {
 /// outputs afterwards keeps what this run has written: its trajectory is
 /// whole.)
 fn remove_earlier_outputs(args: &RunArgs) {
-    let names = ["trajectory.csv", "trajectory.arrow", "scenario.toml", "plot.svg", "metrics.json"];
+    let names = [
+        "trajectory.csv",
+        "trajectory.arrow",
+        "timeseries.csv",
+        "timeseries.arrow",
+        "scenario.toml",
+        "plot.svg",
+        "metrics.json",
+    ];
     let files = names.iter().map(|n| args.out.join(n)).chain(args.animate.clone());
     for p in files {
         if p.is_file() && !same_file(&p, Path::new(&args.scenario.scenario)) {
@@ -587,23 +658,11 @@ pub fn plot_run_dir(dir: &Path, set: &[String], out: &Path, time: f64) -> Result
         .filter_map(|c| Some((c["agent"].as_u64()? as usize, 0, c["x"].as_f64()?, c["y"].as_f64()?)))
         .collect();
     let m = Metrics {
-        agents: 0,
-        steps: 0,
-        time: 0.0,
         complete: true,
         agents_collided: list("agents_collided"),
-        agent_agent_collisions: 0,
-        min_clearance: None,
-        min_agent_distance: None,
-        arrived: 0,
-        arrival_time_mean: None,
         stuck_agents: list("agents_stuck"),
-        max_swarm_radius: 0.0,
-        final_swarm_radius: 0.0,
-        final_components: 0,
-        path_length_mean: 0.0,
         first_collisions: firsts,
-        arrival_steps: Vec::new(),
+        ..Metrics::default()
     };
     let layer = layer_from(&frames, &m, 1.0);
     super::plot::write_figure(&super::plot::flow_svg(&s, &field, time, Some(layer)), out)

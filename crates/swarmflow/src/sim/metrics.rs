@@ -4,7 +4,7 @@
 use rayon::prelude::*;
 
 /// The metrics of a run, as `metrics.json` reports them.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Metrics {
     /// Number of agents.
     pub agents: usize,
@@ -32,6 +32,8 @@ pub struct Metrics {
     pub max_swarm_radius: f64,
     /// Swarm radius at the last state.
     pub final_swarm_radius: f64,
+    /// Swarm radius averaged over every state `t_0 ... t_S`.
+    pub mean_swarm_radius: f64,
     /// Connected components of the sensor-range graph at the last state.
     pub final_components: usize,
     /// Mean path length.
@@ -129,6 +131,9 @@ pub(crate) struct Recorder {
     pub path: Vec<f64>,
     pub max_radius: f64,
     pub final_radius: f64,
+    /// The sum of the swarm radius over the states, and their number.
+    pub radius_sum: f64,
+    pub radius_states: u64,
     /// The last state recorded.
     pub last_step: u64,
 }
@@ -146,6 +151,8 @@ impl Recorder {
             path: vec![0.0; n],
             max_radius: 0.0,
             final_radius: 0.0,
+            radius_sum: 0.0,
+            radius_states: 0,
             last_step: 0,
         }
     }
@@ -221,6 +228,11 @@ impl Recorder {
             stuck_agents,
             max_swarm_radius: self.max_radius,
             final_swarm_radius: self.final_radius,
+            mean_swarm_radius: if self.radius_states == 0 {
+                0.0
+            } else {
+                self.radius_sum / self.radius_states as f64
+            },
             final_components,
             path_length_mean: if n == 0 { 0.0 } else { self.path.iter().sum::<f64>() / n as f64 },
             first_collisions,

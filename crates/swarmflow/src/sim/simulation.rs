@@ -63,6 +63,39 @@ pub struct Frame<'s> {
     pub vx: &'s [f64],
     /// See `vx`.
     pub vy: &'s [f64],
+    /// The state's measures, where an observer asked for them
+    /// ([`Observer::wants_summary`]).
+    pub summary: Option<&'s StateSummary>,
+}
+
+/// The measures of one state (a row of `timeseries.csv`).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[non_exhaustive]
+pub struct StateSummary {
+    /// Step index `n`.
+    pub step: u64,
+    /// `t_n`.
+    pub time: f64,
+    /// Largest distance of an agent from the agents' mean (0 for none).
+    pub swarm_radius: f64,
+    /// Connected components of the sensor-range graph.
+    pub components: usize,
+    /// Smallest clearance at this state (`None` without obstacles or agents).
+    pub min_clearance: Option<f64>,
+    /// Smallest distance between two agents at this state (`None` for
+    /// fewer than two).
+    pub min_agent_distance: Option<f64>,
+    /// Agents that have arrived so far.
+    pub arrived: usize,
+    /// Agents stuck at this state (by the rule of the run's end: slow for
+    /// the whole stuck window up to here, and not arrived).
+    pub stuck: usize,
+    /// Agents that have touched a body so far.
+    pub collisions: usize,
+    /// Pairs of agents that have come closer than twice their radius so far.
+    pub agent_agent: usize,
+    /// Mean speed of the agents (the velocity recorded with the state).
+    pub mean_speed: f64,
 }
 
 /// Watches a run from outside: recorders, progress bars, interrupts.
@@ -75,6 +108,14 @@ pub trait Observer {
     /// velocity at the state, not that of a step; the run then stops as
     /// interrupted). For interrupts that must record the state they stop at.
     fn stop_requested(&mut self) -> bool {
+        false
+    }
+
+    /// Whether the frame of state `step` should carry its
+    /// [`StateSummary`] (which costs a pass over the agents and the
+    /// components of the sensing graph): no by default.
+    fn wants_summary(&mut self, step: u64, last: bool) -> bool {
+        let _ = (step, last);
         false
     }
 }
@@ -113,6 +154,12 @@ impl<A: Observer, B: Observer> Observer for Both<A, B> {
         // Both are asked (an interrupt flag may be read for its side).
         let a = self.0.stop_requested();
         let b = self.1.stop_requested();
+        a || b
+    }
+
+    fn wants_summary(&mut self, step: u64, last: bool) -> bool {
+        let a = self.0.wants_summary(step, last);
+        let b = self.1.wants_summary(step, last);
         a || b
     }
 }
@@ -577,9 +624,10 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         let stop = loop {
             let last = self.step >= total;
             let stop_now = !last && observer.stop_requested();
-            self.evaluate(!last && !stop_now).inspect_err(|e| self.failed = Some(e.clone()))?;
-            let flow = observer.observe(&self.frame(last || stop_now));
+            let events = self.evaluate(!last && !stop_now).inspect_err(|e| self.failed = Some(e.clone()))?;
             self.settle();
+            let summary = observer.wants_summary(self.step, last || stop_now).then(|| self.summary(&events));
+            let flow = observer.observe(&self.frame(last || stop_now, summary.as_ref()));
             if stop_now || (flow.is_break() && !last) {
                 break StopReason::Interrupted;
             }
@@ -641,7 +689,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
     }
 
     /// The current state as observers see it.
-    fn frame(&self, last: bool) -> Frame<'_> {
+    fn frame<'s>(&'s self, last: bool, summary: Option<&'s StateSummary>) -> Frame<'s> {
         Frame {
             step: self.step,
             time: self.time(),
@@ -650,6 +698,50 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             y: &self.y,
             vx: &self.vx,
             vy: &self.vy,
+            summary,
+        }
+    }
+
+    /// The measures of the current state, evaluated and settled, whose
+    /// events are `events`.
+    fn summary(&mut self, events: &StepEvents) -> StateSummary {
+        let step = self.step;
+        let w = self.config.stuck_window;
+        let rec = &self.recorder;
+        let stuck = (0..self.x.len())
+            .filter(|&i| rec.arrival[i].is_none() && step >= w && rec.slow_since[i].is_some_and(|s| s <= step - w))
+            .count();
+        let gone = |i: usize| self.any_retired && self.retired[i];
+        // Fixed chunks summed in order: independent of the thread count.
+        let sums: Vec<(f64, usize)> = self
+            .vx
+            .par_chunks(CHUNK)
+            .zip(self.vy.par_chunks(CHUNK))
+            .enumerate()
+            .map(|(c, (vx, vy))| {
+                let mut sum = 0.0;
+                let mut count = 0;
+                for k in (0..vx.len()).filter(|&k| !gone(c * CHUNK + k)) {
+                    sum += vx[k].hypot(vy[k]);
+                    count += 1;
+                }
+                (sum, count)
+            })
+            .collect();
+        let (speed, counted) = sums.iter().fold((0.0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+        let finite = |v: Option<f64>| v.filter(|v| v.is_finite());
+        StateSummary {
+            step,
+            time: self.time(),
+            swarm_radius: self.recorder.final_radius,
+            components: self.components(),
+            min_clearance: finite(events.min_clearance),
+            min_agent_distance: finite(events.min_agent_distance),
+            arrived: self.recorder.arrival.iter().filter(|a| a.is_some()).count(),
+            stuck,
+            collisions: self.recorder.collided_first.iter().filter(|c| c.is_some()).count(),
+            agent_agent: self.recorder.pair_count,
+            mean_speed: if counted == 0 { 0.0 } else { speed / counted as f64 },
         }
     }
 
@@ -911,6 +1003,8 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         let radius = self.swarm_radius();
         self.recorder.max_radius = self.recorder.max_radius.max(radius);
         self.recorder.final_radius = radius;
+        self.recorder.radius_sum += radius;
+        self.recorder.radius_states += 1;
     }
 
     /// The move: `x += dt v`, and the path lengths; then, with solid
