@@ -421,7 +421,7 @@ pub fn summary_json(rows: &[Figure]) -> Value {
 pub fn summary_markdown(rows: &[Figure]) -> String {
     let mut md = String::from("# The paper's figures, reproduced by swarmflow\n\n");
     md.push_str("Ye, Wang and Tanaka, \"Coordinated motion control of swarms with dynamic connectivity in potential flows\". ");
-    md.push_str("Each row runs a built-in scenario (`swarmflow check paper/figNN` shows it; where the paper gives no value the scenario's description says which are ours).\n\n");
+    md.push_str("Each row runs a built-in scenario (`swarmflow show paper/figNN` prints it; where the paper gives no value the scenario's description says which are ours).\n\n");
     md.push_str("| Figure | Claim | Holds | Collisions | Min clearance | Files |\n|---|---|---|---|---|---|\n");
     for r in rows {
         let (coll, clear) = summary_numbers(&r.metrics);
