@@ -72,11 +72,11 @@ enum Command {
         /// Override one value of the scenario (repeatable).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
-        /// The output file, `.svg` or `.png`.
+        /// The output file, `.svg`, `.png` or `.pdf`.
         #[arg(long, required_unless_present = "metrics")]
         out: Option<PathBuf>,
         /// For a run directory: also (or only) draw its time series
-        /// (timeseries.csv or .arrow) into this `.svg` or `.png` file.
+        /// (timeseries.csv or .arrow) into this `.svg`, `.png` or `.pdf` file.
         #[arg(long, value_name = "FILE")]
         metrics: Option<PathBuf>,
         /// The time at which to draw the streamlines.

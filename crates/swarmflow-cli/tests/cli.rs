@@ -112,7 +112,7 @@ fn missing_file_and_usage_errors_exit_2() {
         vec!["probe", "paper/fig01a"],
         vec!["probe", "paper/fig01a", "--at", "x,y"],
         vec!["probe", "paper/fig01a", "--at", "1e160,0"],
-        vec!["plot", "paper/fig01a", "--out", "a.pdf"],
+        vec!["plot", "paper/fig01a", "--out", "a.jpg"],
         vec!["check", "paper/fig01a", "--set", "nokey"],
         vec!["check", "paper/fig01a", "--set", "flow.uniform.speed=-1"],
         vec!["run", "paper/fig01a", "--out", "/tmp/x"],
@@ -313,6 +313,79 @@ fn plot_writes_svg_and_png() {
     assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"));
     assert!(text.matches("<path").count() > 20, "too few streamlines");
     assert_eq!(&std::fs::read(&png).unwrap()[..8], b"\x89PNG\r\n\x1a\n");
+    // A PDF for a paper, with the caption and the overrides as its subtitle.
+    let pdf = tmp.path().join("f.pdf");
+    let o = run(&[
+        "plot",
+        "paper/fig04b",
+        "--out",
+        pdf.to_str().unwrap(),
+        "--set",
+        "flow.uniform.speed=2",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let bytes = std::fs::read(&pdf).unwrap();
+    assert!(bytes.starts_with(b"%PDF-") && bytes.len() > 5000);
+    let o = run(&[
+        "plot",
+        "paper/fig04b",
+        "--out",
+        svg.to_str().unwrap(),
+        "--set",
+        "flow.uniform.speed=2",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.contains("fig04b-circulation: Paper Fig. 4 (b): a cylinder"), "the caption");
+    assert!(text.contains("--set flow.uniform.speed=2"), "the overrides");
+    // `[plot] title` replaces the caption.
+    let o = run(&[
+        "plot",
+        "paper/fig04b",
+        "--out",
+        svg.to_str().unwrap(),
+        "--set",
+        "plot.title=\"Case (b) & more\"",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(std::fs::read_to_string(&svg).unwrap().contains(">Case (b) &amp; more</text>"));
+}
+
+/// Agents coloured as a group above ten (one legend line, not a cycle of
+/// ten colours), or by time or speed with a colour bar; each snapshot
+/// says its time.
+#[test]
+fn a_run_is_drawn_by_group_time_or_speed() {
+    let (_t, out, o) = run_dir("paper/fig10", &[]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let plot = std::fs::read_to_string(out.join("plot.svg")).unwrap();
+    assert!(
+        plot.contains(">15 agents</text>") && !plot.contains("agent 0<"),
+        "grouped above ten agents"
+    );
+    // (The last, at t = 3, is past the drawing's right edge.)
+    assert!(
+        plot.contains(">t = 0</text>") && plot.contains(">t = 1</text>") && plot.contains(">t = 2</text>"),
+        "snapshot times"
+    );
+    assert!(plot.contains(">goal line</text>") && plot.contains(">obstacle (body)</text>"));
+    for (colour, bar) in [("time", ">t</text>"), ("speed", ">speed</text>"), ("agent", ">agent 9</text>")] {
+        let svg = out.join(format!("{colour}.svg"));
+        let o = run(&[
+            "plot",
+            out.to_str().unwrap(),
+            "--out",
+            svg.to_str().unwrap(),
+            "--set",
+            &format!("plot.color={colour}"),
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        let text = std::fs::read_to_string(&svg).unwrap();
+        assert!(text.contains(bar), "{colour}: {bar}");
+    }
+    let o = run(&["check", "paper/fig10", "--set", "plot.color=rainbow"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("plot.color"), "{}", stderr(&o));
 }
 
 fn run_dir(scenario: &str, extra: &[&str]) -> (tempfile::TempDir, PathBuf, Output) {

@@ -240,3 +240,86 @@ mod tests {
         assert_eq!(line.matches('L').count(), 2, "{line}");
     }
 }
+
+/// The numeric value of attribute `name` in an SVG root tag.
+fn attribute(tag: &str, name: &str) -> Option<f64> {
+    let key = format!(" {name}=\"");
+    let start = tag.find(&key)? + key.len();
+    let end = start + tag[start..].find('"')?;
+    tag[start..end].parse().ok()
+}
+
+/// Several figures (SVG documents as [`crate::svg`] and [`panels_svg`]
+/// write them) in one, in a grid of `columns`, under a title: each keeps
+/// its own drawing, placed as a nested `<svg>`, its ids made its own.
+/// `None` if a document is not one of ours (no root tag with a width and
+/// a height).
+pub fn compose(title: &str, figures: &[String], columns: usize) -> Option<String> {
+    let columns = columns.clamp(1, figures.len().max(1));
+    let mut parts = Vec::new();
+    for (k, doc) in figures.iter().enumerate() {
+        let open = doc.find("<svg ")?;
+        let close = open + doc[open..].find('>')?;
+        let tag = &doc[open..=close];
+        let (w, h) = (attribute(tag, "width")?, attribute(tag, "height")?);
+        let end = doc.rfind("</svg>")?;
+        // Ids (the clip path of the drawing) are the document's own.
+        let body = doc[close + 1..end]
+            .replace("id=\"plot\"", &format!("id=\"plot{k}\""))
+            .replace("url(#plot)", &format!("url(#plot{k})"));
+        parts.push((tag.to_string(), body, w, h));
+    }
+    let rows = parts.len().div_ceil(columns);
+    let col_w: Vec<f64> = (0..columns)
+        .map(|c| parts.iter().skip(c).step_by(columns).map(|p| p.2).fold(0.0, f64::max))
+        .collect();
+    let row_h: Vec<f64> = (0..rows)
+        .map(|r| parts.iter().skip(r * columns).take(columns).map(|p| p.3).fold(0.0, f64::max))
+        .collect();
+    let top = 34.0;
+    let (w, h) = (col_w.iter().sum::<f64>(), top + row_h.iter().sum::<f64>());
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{h:.0}" viewBox="0 0 {w:.3} {h:.3}" font-family="DejaVu Sans, sans-serif">"#
+    );
+    let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    let _ = writeln!(
+        s,
+        r#"<text x="{:.1}" y="24" font-size="17" text-anchor="middle">{}</text>"#,
+        w / 2.0,
+        escape(title)
+    );
+    for (k, (tag, body, _, _)) in parts.iter().enumerate() {
+        let (c, r) = (k % columns, k / columns);
+        let x: f64 = col_w[..c].iter().sum();
+        let y: f64 = top + row_h[..r].iter().sum::<f64>();
+        let tag = tag.replacen("<svg ", &format!("<svg x=\"{x:.1}\" y=\"{y:.1}\" "), 1);
+        let _ = writeln!(s, "{tag}{body}</svg>");
+    }
+    s.push_str("</svg>\n");
+    Some(s)
+}
+
+#[cfg(test)]
+mod compose_tests {
+    use super::*;
+
+    /// Figures side by side: the whole is as wide as the two, renders, and
+    /// each keeps a clip path of its own.
+    #[test]
+    fn two_figures_side_by_side() {
+        let one = |t: &str| {
+            format!(
+                "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"100\" height=\"50\" viewBox=\"0 0 100 50\"><defs><clipPath id=\"plot\"><rect width=\"10\" height=\"10\"/></clipPath></defs><g clip-path=\"url(#plot)\"><text>{t}</text></g></svg>\n"
+            )
+        };
+        let s = compose("both", &[one("a"), one("b")], 2).unwrap();
+        assert!(s.contains("width=\"200\" height=\"84\""), "{s}");
+        assert!(s.contains("id=\"plot0\"") && s.contains("url(#plot1)") && !s.contains("url(#plot)"));
+        assert!(s.contains("<svg x=\"100.0\" y=\"34.0\""));
+        assert!(crate::png(&s, 1.0).is_ok());
+        assert!(crate::pdf(&s).is_ok_and(|p| p.starts_with(b"%PDF")));
+        assert_eq!(compose("x", &["not svg".into()], 1), None);
+    }
+}

@@ -29,9 +29,13 @@ impl Occupancy {
         (i >= 0.0 && j >= 0.0 && (i as usize) < self.nx && (j as usize) < self.ny).then_some((i as usize, j as usize))
     }
     fn taken_by_other(&self, z: Complex64, me: u32) -> bool {
+        self.taken_within(z, me, 1)
+    }
+    /// Whether a cell within `reach` cells of `z`'s is another line's.
+    fn taken_within(&self, z: Complex64, me: u32, reach: i64) -> bool {
         let Some((i, j)) = self.index(z) else { return false };
-        for di in -1i64..=1 {
-            for dj in -1i64..=1 {
+        for di in -reach..=reach {
+            for dj in -reach..=reach {
                 let (a, b) = (i as i64 + di, j as i64 + dj);
                 if a < 0 || b < 0 || a as usize >= self.nx || b as usize >= self.ny {
                     continue;
@@ -113,9 +117,17 @@ pub fn trace_streamlines(field: &Field, t: f64, region: Region, density: usize) 
             ));
         }
     }
+    // Jobard and Lefer's seeding: each new line offers seeds one
+    // separation away on both sides along its length, tried first (in the
+    // order found) so that the lines fill the region side by side; the
+    // fixed seeds above start a new front where none reaches. A seed must
+    // be clear of other lines by about a separation (two cells each way);
+    // a line stops when it comes within about half of one (one cell).
     let mut id = 1u32;
-    for seed in seeds {
-        if !region.contains(seed) || !field.in_domain(seed) || occ.taken_by_other(seed, u32::MAX) {
+    let mut offered: std::collections::VecDeque<Complex64> = std::collections::VecDeque::new();
+    let mut fixed = seeds.into_iter();
+    while let Some(seed) = offered.pop_front().or_else(|| fixed.next()) {
+        if !region.contains(seed) || !field.in_domain(seed) || occ.taken_within(seed, u32::MAX, 2) {
             continue;
         }
         let back = trace(field, t, region, seed, -h, &occ, id);
@@ -123,11 +135,22 @@ pub fn trace_streamlines(field: &Field, t: f64, region: Region, density: usize) 
         let mut points: Vec<Complex64> = back.into_iter().rev().collect();
         points.push(seed);
         points.extend(fwd);
+        // Stubs (shorter than about three separations) are left out.
         if points.len() < 25 {
             continue;
         }
         for &p in &points {
             occ.mark(p, id);
+        }
+        let every = ((sep / h).round() as usize).max(1);
+        for w in points.windows(2).step_by(every) {
+            let d = w[1] - w[0];
+            let len = d.norm();
+            if len > 0.0 {
+                let n = Complex64::new(-d.im, d.re) / len * sep;
+                offered.push_back(w[0] + n);
+                offered.push_back(w[0] - n);
+            }
         }
         lines.push(Streamline { points });
         id += 1;

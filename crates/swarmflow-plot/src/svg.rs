@@ -19,7 +19,75 @@ pub struct RunLayer {
     pub collisions: Vec<(usize, Complex64)>,
     /// `(agent, where)` of agents stuck at the end.
     pub stuck: Vec<(usize, Complex64)>,
+    /// The time of each point of the paths (empty: unknown; needed to
+    /// colour by time or speed).
+    pub times: Vec<f64>,
+    /// How many agents the run had (the paths may be the first few).
+    pub agents: usize,
 }
+
+/// How a run's agents are coloured.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Colouring {
+    /// Each agent its own colour (ten, cycling), named in the legend.
+    #[default]
+    Agent,
+    /// One colour for the whole swarm.
+    Group,
+    /// Each path coloured by time along it, with a colour bar.
+    Time,
+    /// Each path coloured by the agent's speed between two recorded
+    /// points, with a colour bar.
+    Speed,
+}
+
+impl Colouring {
+    /// The scenario-file name (`[plot] color`), or `None`.
+    pub fn from_name(name: &str) -> Option<Colouring> {
+        match name {
+            "agent" => Some(Colouring::Agent),
+            "group" => Some(Colouring::Group),
+            "time" => Some(Colouring::Time),
+            "speed" => Some(Colouring::Speed),
+            _ => None,
+        }
+    }
+
+    /// Per agent up to ten agents, as a group above.
+    pub fn default_for(agents: usize) -> Colouring {
+        if agents <= 10 { Colouring::Agent } else { Colouring::Group }
+    }
+}
+
+/// The colour of the swarm drawn as a group.
+const GROUP: &str = "#1f4e9c";
+
+/// Viridis at `u` in `[0, 1]` (eleven stops, interpolated).
+fn viridis(u: f64) -> String {
+    const STOPS: [(f64, f64, f64); 11] = [
+        (68.0, 1.0, 84.0),
+        (72.0, 35.0, 116.0),
+        (64.0, 67.0, 135.0),
+        (52.0, 94.0, 141.0),
+        (41.0, 120.0, 142.0),
+        (32.0, 144.0, 140.0),
+        (34.0, 167.0, 132.0),
+        (68.0, 190.0, 112.0),
+        (121.0, 209.0, 81.0),
+        (189.0, 223.0, 38.0),
+        (253.0, 231.0, 37.0),
+    ];
+    let u = if u.is_finite() { u.clamp(0.0, 1.0) } else { 0.0 };
+    let x = u * 10.0;
+    let k = (x.floor() as usize).min(9);
+    let f = x - k as f64;
+    let (a, b) = (STOPS[k], STOPS[k + 1]);
+    let c = |p: f64, q: f64| (p + (q - p) * f).round() as u8;
+    format!("#{:02x}{:02x}{:02x}", c(a.0, b.0), c(a.1, b.1), c(a.2, b.2))
+}
+
+/// Colour bins of a path coloured by a quantity.
+const BINS: usize = 24;
 
 /// What to draw.
 #[derive(Debug, Clone)]
@@ -30,8 +98,12 @@ pub struct Scene<'a> {
     pub time: f64,
     /// The visible region.
     pub region: Region,
-    /// A title.
+    /// A title (a caption).
     pub title: String,
+    /// A line under the title (empty: none), e.g. the `--set` overrides.
+    pub subtitle: String,
+    /// How the run's agents are coloured.
+    pub colouring: Colouring,
     /// Stagnation points to mark.
     pub stagnation: Vec<Complex64>,
     /// A goal line to draw.
@@ -57,6 +129,8 @@ impl<'a> Scene<'a> {
             time: 0.0,
             region,
             title: title.into(),
+            subtitle: String::new(),
+            colouring: Colouring::Agent,
             stagnation: Vec::new(),
             goal: None,
             run: None,
@@ -77,6 +151,8 @@ const LEFT: f64 = 64.0;
 const RIGHT_PLAIN: f64 = 24.0;
 const RIGHT_LEGEND: f64 = 170.0;
 const TOP: f64 = 40.0;
+/// How far a subtitle moves the drawing down.
+const SUBTITLE: f64 = 18.0;
 const BOTTOM: f64 = 52.0;
 
 struct Map {
@@ -107,6 +183,12 @@ impl Map {
     }
     /// Whether a disk of radius `r` pixels at `(x, y)` holds the whole box
     /// (its edge is then not in the drawing).
+    /// Whether a point is inside the drawing itself (not its margin).
+    fn visible(&self, (x, y): (f64, f64)) -> bool {
+        let w = self.region.width() * self.scale;
+        (LEFT..=LEFT + w).contains(&x) && (TOP..=TOP + self.height).contains(&y)
+    }
+
     fn covers(&self, (x, y): (f64, f64), r: f64) -> bool {
         let (x0, y0, x1, y1) = self.bounds;
         let (fx, fy) = ((x - x0).abs().max((x - x1).abs()), (y - y0).abs().max((y - y1).abs()));
@@ -239,6 +321,59 @@ fn path_d(map: &Map, pts: &[Complex64]) -> String {
     d
 }
 
+/// The value a path's segment `k` (from point `k` to `k + 1`) is coloured
+/// by: its middle time, or its speed.
+fn segment_value(run: &RunLayer, p: &[Complex64], k: usize, colouring: Colouring) -> f64 {
+    let (t0, t1) = (run.times[k], run.times[k + 1]);
+    match colouring {
+        Colouring::Time => 0.5 * (t0 + t1),
+        _ => {
+            let dt = t1 - t0;
+            if dt > 0.0 { (p[k + 1] - p[k]).norm() / dt } else { 0.0 }
+        }
+    }
+}
+
+/// The range a run's colour bar spans (`None`: colouring by agent or as a
+/// group, or nothing to span): the run's times, or 0 to the 99th
+/// percentile of the segments' speeds (one flung agent does not wash the
+/// rest out; faster ones take the top colour).
+fn colour_range(run: &RunLayer, colouring: Colouring) -> Option<(f64, f64)> {
+    let n = run.times.len();
+    if n < 2 || run.paths.iter().any(|p| p.len() != n) {
+        return None;
+    }
+    let (lo, hi) = match colouring {
+        Colouring::Agent | Colouring::Group => return None,
+        Colouring::Time => (run.times[0], run.times[n - 1]),
+        Colouring::Speed => {
+            let mut v: Vec<f64> = run
+                .paths
+                .iter()
+                .flat_map(|p| (0..n - 1).map(move |k| segment_value(run, p, k, colouring)))
+                .filter(|v| v.is_finite())
+                .collect();
+            if v.is_empty() {
+                return None;
+            }
+            v.sort_by(f64::total_cmp);
+            (0.0, v[((v.len() - 1) as f64 * 0.99).round() as usize])
+        }
+    };
+    (hi > lo && (hi - lo).is_finite()).then_some((lo, hi))
+}
+
+/// A time for a label: four significant digits, no trailing zeros.
+fn short_time(t: f64) -> String {
+    let text = format!("{t:.4}");
+    let text = if text.contains('.') {
+        text.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        text
+    };
+    if text == "-0" { "0".into() } else { text }
+}
+
 /// Draws `scene` as an SVG document.
 pub fn svg(scene: &Scene) -> String {
     let r = scene.region;
@@ -247,7 +382,8 @@ pub fn svg(scene: &Scene) -> String {
     let map = Map::new(r, scale, height, scene.width);
     let has_legend = scene.run.is_some() || !scene.stagnation.is_empty();
     let right = if has_legend { RIGHT_LEGEND } else { RIGHT_PLAIN };
-    let (w, h) = (LEFT + scene.width + right, TOP + height + BOTTOM);
+    let shift = if scene.subtitle.is_empty() { 0.0 } else { SUBTITLE };
+    let (w, h) = (LEFT + scene.width + right, TOP + height + BOTTOM + shift);
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -256,14 +392,24 @@ pub fn svg(scene: &Scene) -> String {
     let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
     let _ = writeln!(
         s,
-        r#"<defs><clipPath id="plot"><rect x="{LEFT}" y="{TOP}" width="{:.3}" height="{height:.3}"/></clipPath></defs>"#,
-        scene.width
-    );
-    let _ = writeln!(
-        s,
         r#"<text x="{:.1}" y="24" font-size="15" text-anchor="middle">{}</text>"#,
         LEFT + scene.width / 2.0,
         escape(&scene.title)
+    );
+    if shift > 0.0 {
+        let _ = writeln!(
+            s,
+            r##"<text x="{:.1}" y="42" font-size="11" fill="#444" text-anchor="middle">{}</text>"##,
+            LEFT + scene.width / 2.0,
+            escape(&scene.subtitle)
+        );
+    }
+    // Below the title lines, everything in the drawing's own coordinates.
+    let _ = writeln!(s, r#"<g transform="translate(0 {shift})">"#);
+    let _ = writeln!(
+        s,
+        r#"<defs><clipPath id="plot"><rect x="{LEFT}" y="{TOP}" width="{:.3}" height="{height:.3}"/></clipPath></defs>"#,
+        scene.width
     );
     let _ = writeln!(s, r#"<g clip-path="url(#plot)">"#);
     // Moving bodies: the field frozen at the scene's time (the streamlines
@@ -410,27 +556,82 @@ pub fn svg(scene: &Scene) -> String {
         }
     }
     // The run.
+    let colour_range = scene.run.as_ref().and_then(|run| colour_range(run, scene.colouring));
     if let Some(run) = &scene.run {
+        let agent_colour = |i: usize| match scene.colouring {
+            Colouring::Agent => PALETTE[i % 10],
+            _ => GROUP,
+        };
         for (i, p) in run.paths.iter().enumerate() {
-            let _ = writeln!(
-                s,
-                r#"<path d="{}" fill="none" stroke="{}" stroke-width="1.6" stroke-linejoin="round"/>"#,
-                path_d(&map, p),
-                PALETTE[i % 10]
-            );
+            match colour_range.filter(|_| run.times.len() == p.len()) {
+                Some((lo, hi)) => {
+                    // The path in pieces, one per run of segments in one
+                    // colour bin (each piece ends where the next starts).
+                    let value = |k: usize| segment_value(run, p, k, scene.colouring);
+                    let bin = |v: f64| (((v - lo) / (hi - lo) * BINS as f64).floor().max(0.0) as usize).min(BINS - 1);
+                    let mut k = 0;
+                    while k + 1 < p.len() {
+                        let b = bin(value(k));
+                        let mut e = k + 1;
+                        while e + 1 < p.len() && bin(value(e)) == b {
+                            e += 1;
+                        }
+                        let d = path_d(&map, &p[k..=e]);
+                        if !d.is_empty() {
+                            let _ = writeln!(
+                                s,
+                                r#"<path d="{d}" fill="none" stroke="{}" stroke-width="1.6" stroke-linejoin="round" stroke-linecap="round"/>"#,
+                                viridis((b as f64 + 0.5) / BINS as f64)
+                            );
+                        }
+                        k = e;
+                    }
+                }
+                None => {
+                    let _ = writeln!(
+                        s,
+                        r#"<path d="{}" fill="none" stroke="{}" stroke-width="{}" stroke-linejoin="round"/>"#,
+                        path_d(&map, p),
+                        agent_colour(i),
+                        if scene.colouring == Colouring::Agent { "1.6" } else { "1.1" }
+                    );
+                }
+            }
         }
-        for (k, (_, pts)) in run.snapshots.iter().enumerate() {
+        // Where snapshot labels went: a later one that would overlap moves up.
+        let mut labels: Vec<(f64, f64)> = Vec::new();
+        for (k, (t, pts)) in run.snapshots.iter().enumerate() {
             let last = k + 1 == run.snapshots.len();
             for (i, &z) in pts.iter().enumerate() {
                 let (x, y) = map.p(z);
                 if !map.reaches((x, y), 8.0) {
                     continue;
                 }
-                let fill = if last { PALETTE[i % 10] } else { "white" };
+                let stroke = if matches!(scene.colouring, Colouring::Agent | Colouring::Group) {
+                    agent_colour(i)
+                } else {
+                    "#333"
+                };
+                let fill = if last { stroke } else { "white" };
                 let _ = writeln!(
                     s,
-                    r#"<circle cx="{x:.3}" cy="{y:.3}" r="3.6" fill="{fill}" stroke="{}" stroke-width="1.3"/>"#,
-                    PALETTE[i % 10]
+                    r#"<circle cx="{x:.3}" cy="{y:.3}" r="3.6" fill="{fill}" stroke="{stroke}" stroke-width="1.3"/>"#
+                );
+            }
+            // The snapshot's time, above its agents.
+            let shown: Vec<(f64, f64)> = pts.iter().map(|&z| map.p(z)).filter(|&p| map.visible(p)).collect();
+            if !shown.is_empty() {
+                let cx = shown.iter().map(|p| p.0).sum::<f64>() / shown.len() as f64;
+                let top = shown.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+                let mut y = (top - 8.0).max(TOP + 12.0);
+                while labels.iter().any(|&(lx, ly)| (lx - cx).abs() < 48.0 && (ly - y).abs() < 13.0) {
+                    y -= 13.0;
+                }
+                labels.push((cx, y));
+                let _ = writeln!(
+                    s,
+                    r##"<text x="{cx:.1}" y="{y:.1}" font-size="11" text-anchor="middle" fill="#222" stroke="white" stroke-width="3" paint-order="stroke">t = {}</text>"##,
+                    short_time(*t)
                 );
             }
         }
@@ -534,29 +735,88 @@ pub fn svg(scene: &Scene) -> String {
     let _ = writeln!(s, "</g>");
     // Legend.
     let mut items: Vec<String> = Vec::new();
+    let item = |sym: &str, text: &str| format!(r#"{sym}<text x="20" y="4">{}</text>"#, escape(text));
     if let Some(run) = &scene.run {
-        let n = run.paths.len();
-        let shown = n.min(10);
-        for i in 0..shown {
-            items.push(format!(
-                r#"<line x1="0" y1="0" x2="16" y2="0" stroke="{}" stroke-width="2"/><text x="20" y="4">agent {i}</text>"#,
-                PALETTE[i]
+        let n = run.agents.max(run.paths.len());
+        match (scene.colouring, colour_range) {
+            (Colouring::Agent, _) => {
+                let shown = run.paths.len().min(10);
+                for i in 0..shown {
+                    items.push(item(
+                        &format!(r#"<line x1="0" y1="0" x2="16" y2="0" stroke="{}" stroke-width="2"/>"#, PALETTE[i]),
+                        &format!("agent {i}"),
+                    ));
+                }
+                if n > shown {
+                    items.push(format!(r#"<text x="0" y="4">... {n} agents in all</text>"#));
+                }
+            }
+            (Colouring::Group, _) | (_, None) => items.push(item(
+                &format!(r#"<line x1="0" y1="0" x2="16" y2="0" stroke="{GROUP}" stroke-width="2"/>"#),
+                &format!("{n} agent{}", if n == 1 { "" } else { "s" }),
+            )),
+            (c, Some(_)) => items.push(item(
+                &format!(r#"<line x1="0" y1="0" x2="16" y2="0" stroke="{}" stroke-width="2"/>"#, viridis(0.6)),
+                &format!("{n} agents, by {}", if c == Colouring::Time { "time" } else { "speed" }),
+            )),
+        }
+        if !run.snapshots.is_empty() {
+            items.push(item(
+                r##"<circle cx="5" cy="0" r="3.6" fill="white" stroke="#333" stroke-width="1.3"/><circle cx="13" cy="0" r="3.6" fill="#333" stroke="#333" stroke-width="1.3"/>"##,
+                "snapshots (t =), last",
             ));
         }
-        if n > shown {
-            items.push(format!(r#"<text x="0" y="4">... {n} agents in all</text>"#));
-        }
         if !run.collisions.is_empty() {
-            items.push(
-                r##"<path d="M2 -5 L12 5 M2 5 L12 -5" stroke="#d00" stroke-width="2.2"/><text x="20" y="4">collision</text>"##.to_string(),
-            );
+            items.push(item(
+                r##"<path d="M2 -5 L12 5 M2 5 L12 -5" stroke="#d00" stroke-width="2.2"/>"##,
+                "collision",
+            ));
         }
         if !run.stuck.is_empty() {
-            items.push(r##"<rect x="2" y="-5" width="10" height="10" fill="none" stroke="#000" stroke-width="1.5"/><text x="20" y="4">stuck</text>"##.to_string());
+            items.push(item(
+                r##"<rect x="2" y="-5" width="10" height="10" fill="none" stroke="#000" stroke-width="1.5"/>"##,
+                "stuck",
+            ));
         }
     }
     if !scene.stagnation.is_empty() {
-        items.push(r##"<path d="M7 -5 L12 0 L7 5 L2 0 Z" fill="#ff7f0e" stroke="#7a3b00" stroke-width="0.8"/><text x="20" y="4">stagnation point</text>"##.to_string());
+        items.push(item(
+            r##"<path d="M7 -5 L12 0 L7 5 L2 0 Z" fill="#ff7f0e" stroke="#7a3b00" stroke-width="0.8"/>"##,
+            "stagnation point",
+        ));
+    }
+    if has_legend {
+        let obstacles = field.obstacles();
+        if !obstacles.is_empty() {
+            items.push(item(
+                r##"<circle cx="8" cy="0" r="5.5" fill="#d9d9d9" stroke="#404040" stroke-width="1.2"/>"##,
+                "obstacle (body)",
+            ));
+        }
+        if obstacles.iter().any(|o| o.body < o.radius) {
+            items.push(item(
+                r##"<circle cx="8" cy="0" r="5.5" fill="none" stroke="#404040" stroke-width="0.9" stroke-dasharray="3 2"/>"##,
+                "flow cylinder",
+            ));
+        }
+        if obstacles.iter().any(|o| o.moves()) {
+            items.push(item(
+                r##"<line x1="0" y1="0" x2="16" y2="0" stroke="#808080" stroke-width="1.1" stroke-dasharray="2 3"/>"##,
+                "moving body's path",
+            ));
+        }
+        if !scene.field.free_stream().sinks.is_empty() {
+            items.push(item(
+                r##"<circle cx="8" cy="0" r="3" fill="#000"/><circle cx="8" cy="0" r="5.5" fill="none" stroke="#000" stroke-width="1"/>"##,
+                "sink",
+            ));
+        }
+        if scene.goal.is_some() {
+            items.push(item(
+                r##"<line x1="0" y1="0" x2="16" y2="0" stroke="#2ca02c" stroke-width="1.5" stroke-dasharray="6 4"/>"##,
+                "goal line",
+            ));
+        }
     }
     if !items.is_empty() {
         let lh = 17.0;
@@ -577,7 +837,43 @@ pub fn svg(scene: &Scene) -> String {
             );
         }
         let _ = writeln!(s, "</g>");
+        // The colour bar, under the legend.
+        if let Some((lo, hi)) = colour_range.filter(|_| matches!(scene.colouring, Colouring::Time | Colouring::Speed)) {
+            let (bx, by, bwid) = (x0 + 8.0, y0 + bh + 22.0, 14.0);
+            let bhgt = (height - bh - 40.0).clamp(40.0, 200.0);
+            let label = if scene.colouring == Colouring::Time { "t" } else { "speed" };
+            let _ = writeln!(s, r#"<g font-size="11"><text x="{bx:.1}" y="{:.1}">{label}</text>"#, by - 6.0);
+            for b in 0..BINS {
+                let y = by + bhgt * (1.0 - (b + 1) as f64 / BINS as f64);
+                let _ = writeln!(
+                    s,
+                    r#"<rect x="{bx:.1}" y="{y:.2}" width="{bwid}" height="{:.2}" fill="{}"/>"#,
+                    bhgt / BINS as f64 + 0.3,
+                    viridis((b as f64 + 0.5) / BINS as f64)
+                );
+            }
+            let step = nice_step(hi - lo, 4);
+            let mut v = (lo / step).ceil() * step;
+            while v <= hi + 1e-9 * step {
+                let y = by + bhgt * (1.0 - (v - lo) / (hi - lo));
+                let _ = writeln!(
+                    s,
+                    r##"<line x1="{:.1}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="#000"/><text x="{:.1}" y="{:.1}">{}</text>"##,
+                    bx + bwid,
+                    bx + bwid + 4.0,
+                    bx + bwid + 7.0,
+                    y + 4.0,
+                    fmt_tick(v, step)
+                );
+                v += step;
+            }
+            let _ = writeln!(
+                s,
+                r##"<rect x="{bx:.1}" y="{by:.1}" width="{bwid}" height="{bhgt:.1}" fill="none" stroke="#444"/></g>"##
+            );
+        }
     }
+    let _ = writeln!(s, "</g>");
     s.push_str("</svg>\n");
     s
 }

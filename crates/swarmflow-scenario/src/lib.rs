@@ -115,7 +115,9 @@ pub fn parse(text: &str, file: &str, overrides: &[String]) -> Result<Scenario, S
             message,
         })?;
     }
-    scenario::from_tree(&doc, file)
+    let mut s = scenario::from_tree(&doc, file)?;
+    s.overrides = overrides.to_vec();
+    Ok(s)
 }
 
 impl Scenario {

@@ -159,10 +159,14 @@ pub(crate) fn write(s: &Scenario, stuck_speed: Option<f64>) -> String {
         doc.insert("goal".into(), table(vec![("x", Value::Float(x))]));
     }
     let r = s.region();
-    doc.insert(
-        "plot".into(),
-        table(vec![("region", table(vec![("min", point(r.min)), ("max", point(r.max))]))]),
-    );
+    let mut plot = vec![("region", table(vec![("min", point(r.min)), ("max", point(r.max))]))];
+    if let Some(t) = &s.plot_title {
+        plot.push(("title", Value::String(t.clone())));
+    }
+    if let Some(c) = &s.plot_color {
+        plot.push(("color", Value::String(c.clone())));
+    }
+    doc.insert("plot".into(), table(plot));
     if let Some(sim) = s.sim {
         let mut t = vec![
             ("dt", Value::Float(sim.dt)),

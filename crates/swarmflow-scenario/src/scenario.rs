@@ -129,6 +129,15 @@ pub struct Scenario {
     pub goal: Option<f64>,
     /// `[plot] region`.
     pub plot_region: Option<Region>,
+    /// `[plot] title`: the figure's caption (else the name and the first
+    /// sentence of the description).
+    pub plot_title: Option<String>,
+    /// `[plot] color`: how agents are coloured, `"agent"`, `"group"`,
+    /// `"time"` or `"speed"` (else by agent up to 10 agents, as a group
+    /// above).
+    pub plot_color: Option<String>,
+    /// The `--set` overrides applied, as given (the figures' subtitle).
+    pub overrides: Vec<String>,
     /// `[sim]`.
     pub sim: Option<SimSpec>,
     /// Origins of things checked after parsing (for later errors).
@@ -341,20 +350,21 @@ pub fn from_tree(doc: &Node, file: &str) -> Result<Scenario, ScenarioError> {
             Some(w.number(x, "goal.x")?)
         }
     };
-    let plot_region = match top.get("plot") {
-        None => None,
-        Some(n) => {
-            let t = w.table(n, "plot")?;
-            w.check_keys(&t, &["region"])?;
-            match t.get("region") {
-                None => None,
-                Some(r) => {
-                    w.check_keys(&w.table(r, "plot.region")?, &["min", "max"])?;
-                    Some(read_box(&w, r, "plot.region")?)
-                }
-            }
+    let (mut plot_region, mut plot_title, mut plot_color) = (None, None, None);
+    if let Some(n) = top.get("plot") {
+        let t = w.table(n, "plot")?;
+        w.check_keys(&t, &["region", "title", "color"])?;
+        if let Some(r) = t.get("region") {
+            w.check_keys(&w.table(r, "plot.region")?, &["min", "max"])?;
+            plot_region = Some(read_box(&w, r, "plot.region")?);
         }
-    };
+        if let Some(v) = t.get("title") {
+            plot_title = Some(w.string(v, "plot.title")?.to_string());
+        }
+        if let Some(v) = t.get("color") {
+            plot_color = Some(w.choice(v, "plot.color", &["agent", "group", "time", "speed"])?.to_string());
+        }
+    }
     let sim = match top.get("sim") {
         None => None,
         Some(n) => {
@@ -381,6 +391,9 @@ pub fn from_tree(doc: &Node, file: &str) -> Result<Scenario, ScenarioError> {
         agents,
         goal,
         plot_region,
+        plot_title,
+        plot_color,
+        overrides: Vec::new(),
         sim,
         origins,
     })

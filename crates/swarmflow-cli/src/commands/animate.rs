@@ -67,6 +67,12 @@ pub fn animate(s: &Scenario, field: &Field, r: &super::run::RunResult, path: &Pa
     let mut scene = Scene::new(field, region, s.name.clone());
     scene.goal = s.goal();
     scene.width = 560.0;
+    let agents = r.metrics.agents;
+    scene.colouring = s
+        .plot_color
+        .as_deref()
+        .and_then(swarmflow_plot::Colouring::from_name)
+        .unwrap_or(swarmflow_plot::Colouring::default_for(agents));
     scene.span = (
         0.0,
         s.sim.map_or(0.0, |sim| swarmflow::sim::step_count(sim.duration, sim.dt) * sim.dt),
@@ -94,8 +100,9 @@ pub fn animate(s: &Scenario, field: &Field, r: &super::run::RunResult, path: &Pa
         let layer = RunLayer {
             paths: (0..kept).map(|i| upto.iter().map(|fr| fr.1[i]).collect()).collect(),
             snapshots: vec![frames[f].clone()],
-            collisions: Vec::new(),
-            stuck: Vec::new(),
+            times: upto.iter().map(|fr| fr.0).collect(),
+            agents,
+            ..RunLayer::default()
         };
         scene.run = Some(layer);
         scene.title = format!("{}   t = {:.2}", s.name, frames[f].0);

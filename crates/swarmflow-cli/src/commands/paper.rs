@@ -15,27 +15,89 @@ pub struct PaperArgs {
     /// The output directory (created if needed).
     #[arg(long)]
     pub out: PathBuf,
-    /// SVG only (skip the PNG renderings).
+    /// SVG only (skip the PNG and PDF renderings).
     #[arg(long)]
     pub no_png: bool,
 }
 
 /// The command-line runner: each run's folder under `runs/` and each
-/// figure (SVG, and PNG unless `--no-png`) written as the table is made.
+/// figure (SVG, and PNG and PDF unless `--no-png`) written as the table is
+/// made.
 struct Ctx<'a> {
     out: &'a Path,
     png: bool,
+    /// Each figure's SVG by its stem, for the multi-panel figures.
+    drawn: std::collections::BTreeMap<String, String>,
 }
 
+/// The multi-panel figures: stem, caption, panels (figure stems), columns.
+const PANELS: [(&str, &str, &[&str], usize); 6] = [
+    (
+        "fig01",
+        "Fig. 1: a cylinder in a uniform flow (left) and in a sink flow (right)",
+        &["fig01a", "fig01b"],
+        2,
+    ),
+    (
+        "fig03",
+        "Fig. 3: a robot stuck at a stagnation point (left), freed by the escape vortex (right)",
+        &["fig03a", "fig03b"],
+        2,
+    ),
+    (
+        "fig04",
+        "Fig. 4: the three cases of eq. 9, C < 2aU, C = 2aU, C > 2aU",
+        &["fig04a", "fig04b", "fig04c"],
+        3,
+    ),
+    (
+        "fig07-09",
+        "Figs. 7-9: simple superposition, switching, repellent obstacle profiles",
+        &["fig07", "fig08", "fig09"],
+        3,
+    ),
+    (
+        "fig10-all",
+        "Fig. 10, line-of-sight connectivity, against every agent connected (ours)",
+        &["fig10", "fig10all"],
+        2,
+    ),
+    (
+        "fig10-11",
+        "Figs. 10 and 11: line-of-sight against random connectivity",
+        &["fig10", "fig11"],
+        2,
+    ),
+];
+
 impl Ctx<'_> {
-    fn figure(&self, stem: &str, svg: &str) -> Result<Vec<String>> {
+    fn figure(&mut self, stem: &str, svg: &str) -> Result<Vec<String>> {
         let mut files = vec![format!("{stem}.svg")];
-        super::plot::write_figure(svg, &self.out.join(&files[0]))?;
         if self.png {
             files.push(format!("{stem}.png"));
-            super::plot::write_figure(svg, &self.out.join(&files[1]))?;
+            files.push(format!("{stem}.pdf"));
         }
+        for f in &files {
+            super::plot::write_figure(svg, &self.out.join(f))?;
+        }
+        self.drawn.insert(stem.to_string(), svg.to_string());
         Ok(files)
+    }
+
+    /// Writes the multi-panel figures of those drawn; returns their lines
+    /// for summary.md.
+    fn panels(&mut self) -> Result<Vec<String>> {
+        let mut lines = Vec::new();
+        for (stem, caption, parts, columns) in PANELS {
+            let docs: Option<Vec<String>> = parts.iter().map(|p| self.drawn.get(*p).cloned()).collect();
+            let Some(svg) = docs.and_then(|d| swarmflow_plot::compose(caption, &d, columns)) else {
+                continue;
+            };
+            let files = self.figure(stem, &svg)?;
+            let links: Vec<String> = files.iter().map(|f| format!("[{f}]({f})")).collect();
+            lines.push(format!("- {caption}: {}", links.join(", ")));
+        }
+        Ok(lines)
     }
 }
 
@@ -85,9 +147,11 @@ pub fn paper(args: &PaperArgs) -> Result {
     let mut ctx = Ctx {
         out: &args.out,
         png: !args.no_png,
+        drawn: Default::default(),
     };
     let rows = swarmflow_paper::reproduce(&mut ctx)?;
-    write_summary(&args.out, &rows)?;
+    let panels = ctx.panels()?;
+    write_summary(&args.out, &rows, &panels)?;
     let held = rows.iter().filter(|r| r.holds).count();
     tell!(
         "paper: {held} of {} claims hold; wrote {}",
@@ -98,10 +162,18 @@ pub fn paper(args: &PaperArgs) -> Result {
 }
 
 /// Writes `summary.json` and `summary.md`.
-fn write_summary(dir: &Path, rows: &[Figure]) -> Result {
+fn write_summary(dir: &Path, rows: &[Figure], panels: &[String]) -> Result {
     let text = serde_json::to_string_pretty(&swarmflow_paper::summary_json(rows)).unwrap_or_default() + "\n";
     let p = dir.join("summary.json");
     write_atomic(&p, text.as_bytes()).map_err(|e| io(&p, e))?;
     let p = dir.join("summary.md");
-    write_atomic(&p, swarmflow_paper::summary_markdown(rows).as_bytes()).map_err(|e| io(&p, e))
+    let mut md = swarmflow_paper::summary_markdown(rows);
+    if !panels.is_empty() {
+        md.push_str("\nMulti-panel figures (the figures above side by side):\n\n");
+        for l in panels {
+            md.push_str(l);
+            md.push('\n');
+        }
+    }
+    write_atomic(&p, md.as_bytes()).map_err(|e| io(&p, e))
 }

@@ -11,14 +11,16 @@ use swarmflow_scenario::Scenario;
 pub enum Format {
     Svg,
     Png,
+    Pdf,
 }
 
 pub fn format_of(out: &Path) -> std::result::Result<Format, Failure> {
     match out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
         Some("svg") => Ok(Format::Svg),
         Some("png") => Ok(Format::Png),
+        Some("pdf") => Ok(Format::Pdf),
         _ => Err(Failure::Input(format!(
-            "--out {}: the file must end in .svg or .png",
+            "{}: a figure's file must end in .svg, .png or .pdf",
             out.display()
         ))),
     }
@@ -29,6 +31,7 @@ pub fn write_figure(svg: &str, out: &Path) -> Result {
     let bytes = match format_of(out)? {
         Format::Svg => svg.as_bytes().to_vec(),
         Format::Png => swarmflow_plot::png(svg, 2.0).map_err(|e| Failure::Run(e.to_string()))?,
+        Format::Pdf => swarmflow_plot::pdf(svg).map_err(|e| Failure::Run(e.to_string()))?,
     };
     if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).map_err(|e| io(parent, e))?;
@@ -39,7 +42,14 @@ pub fn write_figure(svg: &str, out: &Path) -> Result {
 /// A scene of a scenario's flow with its stagnation points.
 pub fn flow_svg(s: &Scenario, field: &swarmflow::flow::Field, time: f64, run: Option<swarmflow_plot::RunLayer>) -> String {
     let region = s.region();
-    let mut scene = Scene::new(field, region, s.name.clone());
+    let mut scene = Scene::new(field, region, caption(s));
+    scene.subtitle = subtitle(s);
+    let agents = run.as_ref().map_or(0, |r| r.agents.max(r.paths.len()));
+    scene.colouring = s
+        .plot_color
+        .as_deref()
+        .and_then(swarmflow_plot::Colouring::from_name)
+        .unwrap_or(swarmflow_plot::Colouring::default_for(agents));
     scene.time = time;
     scene.span = (
         0.0,
@@ -129,14 +139,48 @@ fn timeseries_svg(dir: &Path, set: &[String]) -> std::result::Result<String, Fai
     Ok(swarmflow_plot::panels_svg(&title, &subtitle, "t", &panels, 3))
 }
 
-/// A figure's caption: the scenario's name and the first sentence of its
-/// description.
+/// A figure's caption: `[plot] title`, else the scenario's name and the
+/// first sentence of its description.
 pub fn caption(s: &Scenario) -> String {
-    let first = s.description.as_deref().unwrap_or("").lines().next().unwrap_or("").trim();
-    let first = first.split(". ").next().unwrap_or(first).trim_end_matches('.');
+    if let Some(t) = &s.plot_title {
+        return t.clone();
+    }
+    let line = s.description.as_deref().unwrap_or("").lines().next().unwrap_or("").trim();
+    let first = first_sentence(line);
     if first.is_empty() {
         s.name.clone()
     } else {
         format!("{}: {first}", s.name)
+    }
+}
+
+/// The first sentence of `text`: up to the first ". " after a word of
+/// more than three letters ("Fig. 10" and "e.g. " do not end one), at
+/// most about 72 characters (cut at a word, with an ellipsis: a title
+/// that fits over the drawing).
+fn first_sentence(text: &str) -> String {
+    let mut end = text.len();
+    for (i, _) in text.match_indices(". ") {
+        let word = text[..i].rsplit(|c: char| !c.is_alphanumeric()).next().unwrap_or("");
+        if word.chars().count() > 3 {
+            end = i;
+            break;
+        }
+    }
+    let sentence = text[..end].trim_end_matches('.');
+    if sentence.chars().count() <= 72 {
+        return sentence.to_string();
+    }
+    let cut: String = sentence.chars().take(72).collect();
+    let cut = cut.rsplit_once(' ').map_or(cut.as_str(), |(a, _)| a);
+    format!("{cut}\u{2026}")
+}
+
+/// A figure's subtitle: the `--set` overrides it was drawn with.
+pub fn subtitle(s: &Scenario) -> String {
+    if s.overrides.is_empty() {
+        String::new()
+    } else {
+        format!("--set {}", s.overrides.join(", "))
     }
 }

@@ -146,7 +146,7 @@ fn simulate(
         .finish()
         .map_err(|e| Failure::Run(format!("cannot write the time series: {e}")))?;
     let wall_seconds = started.elapsed().as_secs_f64();
-    let layer = layer_from(&frames_kept, &outcome.metrics, config.dt);
+    let layer = layer_from(&frames_kept, &outcome.metrics, outcome.metrics.agents);
     Ok(RunResult {
         interrupted: outcome.stop == StopReason::Interrupted,
         metrics: outcome.metrics,
@@ -158,7 +158,8 @@ fn simulate(
 }
 
 /// Paths, four snapshots, collisions and stuck agents for the plot.
-pub fn layer_from(frames: &[(f64, Vec<Complex64>)], m: &Metrics, _dt: f64) -> RunLayer {
+/// (`agents`: how many the run had; the frames hold the first few.)
+pub fn layer_from(frames: &[(f64, Vec<Complex64>)], m: &Metrics, agents: usize) -> RunLayer {
     let kept = frames.first().map_or(0, |f| f.1.len());
     let paths: Vec<Vec<Complex64>> = (0..kept).map(|i| frames.iter().map(|f| f.1[i]).collect()).collect();
     let mut snapshots = Vec::new();
@@ -186,6 +187,8 @@ pub fn layer_from(frames: &[(f64, Vec<Complex64>)], m: &Metrics, _dt: f64) -> Ru
             .filter(|&&a| a < kept)
             .filter_map(|&a| last.map(|f| (a, f.1[a])))
             .collect(),
+        times: frames.iter().map(|f| f.0).collect(),
+        agents,
     }
 }
 
@@ -664,7 +667,7 @@ pub fn plot_run_dir(dir: &Path, set: &[String], out: &Path, time: f64) -> Result
         first_collisions: firsts,
         ..Metrics::default()
     };
-    let layer = layer_from(&frames, &m, 1.0);
+    let layer = layer_from(&frames, &m, agents);
     super::plot::write_figure(&super::plot::flow_svg(&s, &field, time, Some(layer)), out)
 }
 
