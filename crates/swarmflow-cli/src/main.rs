@@ -87,6 +87,9 @@ enum Command {
     Run(commands::run::RunArgs),
     /// Reproduce the paper's figures (1-4, 7-11) with a summary of its claims.
     Paper(commands::paper::PaperArgs),
+    /// Run a scenario over every combination of varied values and seeds:
+    /// runs.csv, summary.csv (means with 95% intervals), sweep.svg.
+    Sweep(commands::sweep::SweepArgs),
     /// Measure agent-steps per second at constant density for growing swarms,
     /// and the machine's own parallel ceiling.
     Bench(commands::bench::BenchArgs),
@@ -122,6 +125,7 @@ fn main() -> ExitCode {
         Command::Run(args) => commands::run::run(&args),
         Command::Paper(args) => commands::paper::paper(&args),
         Command::Bench(args) => commands::bench::bench(&args),
+        Command::Sweep(args) => commands::sweep::sweep(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1309,3 +1309,106 @@ fn show_prints_a_scenario_that_gives_the_same_run() {
     let o = run(&["check", file.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
 }
+
+/// A sweep: its rows are single runs' metrics with the same settings; a
+/// second call resumes (nothing rerun, the same tables); shards add up to
+/// the whole, in one folder or merged from several; a bad sweep file is
+/// refused with its line and key.
+#[test]
+fn a_sweep_is_single_runs_resumable_and_sharded() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sweep = write(
+        tmp.path(),
+        "s.toml",
+        "scenario = \"paper/fig09\"\nseeds = [0, 5]\n[vary]\n\"swarm.view\" = [\"front\", \"all\"]\n\"sim.duration\" = [0.5, 1.0]\n",
+    );
+    let out = tmp.path().join("o");
+    let o = run(&["sweep", sweep.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let runs = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    let mut lines = runs.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(&header[..4], ["run", "swarm.view", "sim.duration", "seed"]);
+    assert!(header.contains(&"collisions.agent_obstacle") && header.contains(&"mean_swarm_radius"));
+    assert!(!header.contains(&"wall_seconds"));
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 8);
+    // Row c3-s5 (view all, duration 1.0, seed 5) against a run of its own.
+    let row = rows.iter().find(|r| r[0] == "c3-s5").unwrap();
+    assert_eq!(&row[1..4], ["all", "1", "5"]);
+    let (_t, single, o) = run_dir(
+        "paper/fig09",
+        &["--set", "swarm.view=all", "--set", "sim.duration=1.0", "--set", "sim.seed=5"],
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let m: Value = serde_json::from_str(&std::fs::read_to_string(single.join("metrics.json")).unwrap()).unwrap();
+    let col = |name: &str| row[header.iter().position(|h| *h == name).unwrap()].parse::<f64>().unwrap();
+    assert_eq!(col("steps"), m["steps"].as_f64().unwrap());
+    for k in ["mean_swarm_radius", "path_length_mean", "min_clearance"] {
+        let (a, b) = (col(k), m[k].as_f64().unwrap());
+        assert!((a - b).abs() <= 1e-15 * b.abs(), "{k}: {a} vs {b}");
+    }
+    let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+    assert_eq!(summary.lines().count(), 1 + 4);
+    assert!(summary.starts_with("swarm.view,sim.duration,runs,collision_free_fraction,collision_free_low,collision_free_high,"));
+    assert!(summary.contains("mean_swarm_radius.mean,mean_swarm_radius.std,mean_swarm_radius.ci_low,mean_swarm_radius.ci_high"));
+    for f in [
+        "runs.arrow",
+        "summary.arrow",
+        "sweep.svg",
+        "runs/c0-s0/metrics.json",
+        "runs/c0-s0/run.json",
+    ] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    // Resumed: nothing to run, the same tables.
+    let o = run(&["sweep", sweep.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stderr(&o).contains("(0 run now, 8 already finished"), "{}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(out.join("runs.csv")).unwrap(), runs);
+    // Three shards in three folders, merged.
+    let mut shards = Vec::new();
+    for i in 0..3 {
+        let d = tmp.path().join(format!("shard{i}"));
+        let o = run(&[
+            "sweep",
+            sweep.to_str().unwrap(),
+            "--out",
+            d.to_str().unwrap(),
+            "-q",
+            "--shard",
+            &format!("{i}/3"),
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        assert!(!d.join("runs.csv").exists(), "a shard writes no tables");
+        shards.push(d);
+    }
+    let merged = tmp.path().join("merged");
+    let mut args = vec!["sweep", sweep.to_str().unwrap(), "--out", merged.to_str().unwrap(), "-q"];
+    for d in &shards {
+        args.extend(["--merge", d.to_str().unwrap()]);
+    }
+    let o = run(&args);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stderr(&o).contains("(0 run now, 8 already finished"), "{}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(merged.join("runs.csv")).unwrap(), runs);
+    assert_eq!(std::fs::read_to_string(merged.join("summary.csv")).unwrap(), summary);
+    // Refusals.
+    let bad = write(
+        tmp.path(),
+        "bad.toml",
+        "scenario = \"paper/fig09\"\nseeds = 2\n[vary]\n\"swarm.view\" = [\"front\", \"up\"]\n",
+    );
+    let o = run(&["sweep", bad.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("bad.toml:4: vary.\"swarm.view\"[1]: with swarm.view = \"up\""),
+        "{}",
+        stderr(&o)
+    );
+    for shard in ["3/3", "x", "1/0"] {
+        let o = run(&["sweep", sweep.to_str().unwrap(), "--out", out.to_str().unwrap(), "--shard", shard]);
+        assert_eq!(o.status.code(), Some(2), "{shard}");
+        assert!(stderr(&o).contains("--shard"), "{}", stderr(&o));
+    }
+}

@@ -39,7 +39,13 @@ pub fn panels_svg(title: &str, subtitle: &str, x_label: &str, panels: &[Panel], 
     let columns = columns.clamp(1, panels.len().max(1));
     let rows = panels.len().div_ceil(columns).max(1);
     let (pw, ph) = (380.0, 200.0);
-    let (ml, mr, mt, mb) = (62.0, 16.0, 26.0, 40.0);
+    // Legends go under the panels: room for the longest.
+    let legend = panels
+        .iter()
+        .map(|p| if p.series.len() > 1 { p.series.len() } else { 0 })
+        .max()
+        .unwrap_or(0);
+    let (ml, mr, mt, mb) = (62.0, 16.0, 26.0, 40.0 + 13.0 * legend as f64 + if legend > 0 { 8.0 } else { 0.0 });
     let top = if subtitle.is_empty() { 40.0 } else { 58.0 };
     let (w, h) = (columns as f64 * (pw + ml + mr), top + rows as f64 * (ph + mt + mb));
     let mut s = String::new();
@@ -92,7 +98,23 @@ fn draw_panel(s: &mut String, panel: &Panel, x_label: &str, (x0, y0, pw, ph): (f
         .series
         .iter()
         .flat_map(|se| se.points.iter().map(|p| p.0).chain(se.intervals.iter().map(|i| i.0)));
-    let (xl, xh) = range(xs);
+    let (mut xl, mut xh) = range(xs);
+    let marked = panel.series.iter().any(|se| se.markers);
+    if marked {
+        // Room at the sides for the end points and their bars.
+        let pad = 0.06 * (xh - xl);
+        xl -= pad;
+        xh += pad;
+    }
+    // Marked series side by side at one x (a small dodge each).
+    let count = panel.series.len();
+    let dodge = |k: usize| {
+        if marked && count > 1 {
+            (k as f64 - (count - 1) as f64 / 2.0) * 0.012 * (xh - xl)
+        } else {
+            0.0
+        }
+    };
     let ys = panel.series.iter().flat_map(|se| {
         se.points
             .iter()
@@ -167,9 +189,10 @@ fn draw_panel(s: &mut String, panel: &Panel, x_label: &str, (x0, y0, pw, ph): (f
     }
     for (k, se) in panel.series.iter().enumerate() {
         let colour = COLOURS[k % COLOURS.len()];
+        let shift = dodge(k);
         for &(x, lo, hi) in &se.intervals {
             if [x, lo, hi].iter().all(|v| v.is_finite()) {
-                let (x, a, b) = (px(x), py(lo), py(hi));
+                let (x, a, b) = (px(x + shift), py(lo), py(hi));
                 let _ = writeln!(
                     s,
                     r#"<path d="M{x:.1} {a:.1}V{b:.1}M{:.1} {a:.1}H{:.1}M{:.1} {b:.1}H{:.1}" stroke="{colour}" fill="none"/>"#,
@@ -183,7 +206,7 @@ fn draw_panel(s: &mut String, panel: &Panel, x_label: &str, (x0, y0, pw, ph): (f
         if se.markers {
             for &(x, y) in &se.points {
                 if let Some(y) = y.filter(|y| y.is_finite() && x.is_finite()) {
-                    let _ = writeln!(s, r#"<circle cx="{:.1}" cy="{:.1}" r="3" fill="{colour}"/>"#, px(x), py(y));
+                    let _ = writeln!(s, r#"<circle cx="{:.1}" cy="{:.1}" r="3" fill="{colour}"/>"#, px(x + shift), py(y));
                 }
             }
         } else {
@@ -203,13 +226,14 @@ fn draw_panel(s: &mut String, panel: &Panel, x_label: &str, (x0, y0, pw, ph): (f
             }
         }
         if panel.series.len() > 1 && !se.label.is_empty() {
-            let y = y0 + 14.0 + 14.0 * k as f64;
+            // Under the plot area, one line per series.
+            let y = y0 + ph + 44.0 + 13.0 * k as f64;
             let _ = writeln!(
                 s,
                 r#"<rect x="{:.1}" y="{:.1}" width="10" height="3" fill="{colour}"/><text x="{:.1}" y="{:.1}" font-size="10">{}</text>"#,
-                x0 + pw - 120.0,
+                x0,
                 y - 4.0,
-                x0 + pw - 106.0,
+                x0 + 14.0,
                 y,
                 escape(&se.label)
             );

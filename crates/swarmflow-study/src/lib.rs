@@ -1,0 +1,524 @@
+//! Studies: a sweep runs one scenario over every combination of varied
+//! values and over seeds, each run independent and deterministic; its
+//! tables give a row per run and, per combination, each metric's mean,
+//! spread and 95% interval (docs/studies.md).
+//!
+//! The engine is shared: the CLI (`swarmflow sweep`) and Python
+//! (`swarmflow.sweep`, on a Dask cluster or not) plan the same runs with
+//! the same ids, run them with [`run_one`], and make the same rows with
+//! [`runs_table`].
+#![warn(missing_docs)]
+
+pub mod stats;
+mod tables;
+
+pub use tables::{Cell, SUMMARY_METRICS, Table, csv_text, flatten, runs_table, summary_table, write_arrow, write_csv};
+
+use serde_json::Value as Json;
+use std::fmt;
+use std::path::{Path, PathBuf};
+use swarmflow_scenario::tree::{Node, Value, parse_document};
+
+/// The most runs one sweep may plan.
+pub const MAX_RUNS: usize = 1_000_000;
+
+/// A sweep file that cannot be used, or a run that failed: the file, the
+/// line and the key where known.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StudyError {
+    /// The sweep file.
+    pub file: String,
+    /// The line, if known.
+    pub line: Option<usize>,
+    /// The key, if any (`vary."swarm.view"[1]`).
+    pub key: Option<String>,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl fmt::Display for StudyError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.line {
+            Some(l) => write!(f, "{}:{l}: ", self.file)?,
+            None => write!(f, "{}: ", self.file)?,
+        }
+        if let Some(k) = &self.key {
+            write!(f, "{k}: ")?;
+        }
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for StudyError {}
+
+/// One varied key: its values as `--set` takes them, and as the tables
+/// show them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Varied {
+    /// The dotted key (`swarm.connectivity`, `obstacles[0].repel.reach`).
+    pub key: String,
+    /// Each value as TOML text (the right side of `--set KEY=VALUE`).
+    pub values: Vec<String>,
+    /// Each value as the tables show it (a string without its quotes).
+    pub labels: Vec<String>,
+    /// Each value as a number, where every value is one.
+    pub numbers: Option<Vec<f64>>,
+}
+
+/// A sweep file: `scenario`, `seeds` and `[vary]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sweep {
+    /// The sweep file, for messages.
+    pub file: String,
+    /// The scenario: a path (relative ones taken from the sweep file's
+    /// folder) or a built-in name.
+    pub scenario: String,
+    /// The seeds (`sim.seed` of each run).
+    pub seeds: Vec<u64>,
+    /// The varied keys, in file order.
+    pub vary: Vec<Varied>,
+}
+
+/// One run of a sweep.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSpec {
+    /// Its stable id: the combination's index and the seed (`c03-s7`).
+    pub id: String,
+    /// The combination's index (the first varied key's values change
+    /// slowest).
+    pub combination: usize,
+    /// The seed.
+    pub seed: u64,
+    /// The varied values, as [`Varied::labels`].
+    pub labels: Vec<String>,
+    /// The overrides that make it (`KEY=VALUE`, the seed last).
+    pub overrides: Vec<String>,
+}
+
+impl Sweep {
+    /// Reads a sweep file.
+    pub fn load(path: &Path) -> Result<Sweep, StudyError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| StudyError {
+            file: file.clone(),
+            line: None,
+            key: None,
+            message: format!("cannot read the sweep file: {e}"),
+        })?;
+        let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        Sweep::parse(&text, &file, &base)
+    }
+
+    /// Parses sweep text; `file` names it in messages, relative scenario
+    /// paths are taken from `base`.
+    pub fn parse(text: &str, file: &str, base: &Path) -> Result<Sweep, StudyError> {
+        let err = |line: Option<usize>, key: &str, message: String| StudyError {
+            file: file.to_string(),
+            line,
+            key: (!key.is_empty()).then(|| key.to_string()),
+            message,
+        };
+        let line_of = |n: &Node| match n.origin {
+            swarmflow_scenario::Origin::Line(l) => Some(l),
+            _ => None,
+        };
+        let doc = parse_document(text).map_err(|e| err(e.line, "", format!("not valid TOML: {}", e.message)))?;
+        let Value::Table(top) = &doc.value else {
+            return Err(err(None, "", "not a table".into()));
+        };
+        for (k, n) in top {
+            if !["scenario", "seeds", "vary"].contains(&k.as_str()) {
+                return Err(err(
+                    line_of(n),
+                    k,
+                    "unknown key; a sweep file has `scenario`, `seeds` and `[vary]`".into(),
+                ));
+            }
+        }
+        let get = |k: &str| top.iter().find(|(key, _)| key == k).map(|(_, n)| n);
+        let scenario = match get("scenario") {
+            None => {
+                return Err(err(
+                    None,
+                    "scenario",
+                    "missing: the scenario to sweep (a file, relative to this one, or a built-in name)".into(),
+                ));
+            }
+            Some(n) => match &n.value {
+                Value::Str(s) => {
+                    let local = base.join(s);
+                    if local.is_file() {
+                        local.display().to_string()
+                    } else if swarmflow_scenario::builtin::get(s).is_some() {
+                        s.clone()
+                    } else {
+                        return Err(err(
+                            line_of(n),
+                            "scenario",
+                            format!(
+                                "`{s}`: no such file ({}) and not a built-in scenario (`swarmflow list` shows those)",
+                                local.display()
+                            ),
+                        ));
+                    }
+                }
+                v => return Err(err(line_of(n), "scenario", format!("expected a string, got {}", v.type_name()))),
+            },
+        };
+        let seeds = match get("seeds") {
+            None => {
+                return Err(err(
+                    None,
+                    "seeds",
+                    "missing: `seeds = N` (seeds 0 to N-1) or a list of seeds".into(),
+                ));
+            }
+            Some(n) => match &n.value {
+                Value::Int(k) if *k >= 1 && (*k as usize) <= MAX_RUNS => (0..*k as u64).collect(),
+                Value::Int(k) => {
+                    return Err(err(line_of(n), "seeds", format!("must be 1 to {MAX_RUNS}, got {k}")));
+                }
+                Value::Array(items) if !items.is_empty() => {
+                    let mut seeds: Vec<u64> = Vec::new();
+                    for (i, it) in items.iter().enumerate() {
+                        match it.value {
+                            Value::Int(s) if s >= 0 && !seeds.contains(&(s as u64)) => seeds.push(s as u64),
+                            Value::Int(s) if s >= 0 => {
+                                return Err(err(line_of(it), &format!("seeds[{i}]"), format!("seed {s} is listed twice")));
+                            }
+                            _ => {
+                                return Err(err(line_of(it), &format!("seeds[{i}]"), "a seed is an integer >= 0".into()));
+                            }
+                        }
+                    }
+                    seeds
+                }
+                v => {
+                    return Err(err(
+                        line_of(n),
+                        "seeds",
+                        format!(
+                            "expected a count (an integer >= 1) or a non-empty list of seeds, got {}",
+                            v.type_name()
+                        ),
+                    ));
+                }
+            },
+        };
+        let mut vary = Vec::new();
+        if let Some(n) = get("vary") {
+            let Value::Table(keys) = &n.value else {
+                return Err(err(line_of(n), "vary", "expected a table of dotted keys to lists of values".into()));
+            };
+            for (key, list) in keys {
+                let name = format!("vary.\"{key}\"");
+                if key == "sim.seed" {
+                    return Err(err(line_of(list), &name, "the seeds are `seeds`, not a varied key".into()));
+                }
+                let Value::Array(items) = &list.value else {
+                    return Err(err(
+                        line_of(list),
+                        &name,
+                        format!("expected a list of values, got {}", list.value.type_name()),
+                    ));
+                };
+                if items.is_empty() {
+                    return Err(err(line_of(list), &name, "an empty list: give at least one value".into()));
+                }
+                let values: Vec<String> = items.iter().map(|v| toml_text(&v.value)).collect();
+                for (i, v) in values.iter().enumerate() {
+                    if values[..i].contains(v) {
+                        return Err(err(line_of(&items[i]), &format!("{name}[{i}]"), format!("{v} is listed twice")));
+                    }
+                }
+                let labels = items
+                    .iter()
+                    .map(|v| match &v.value {
+                        Value::Str(s) => s.clone(),
+                        other => toml_text(other),
+                    })
+                    .collect();
+                let numbers = items
+                    .iter()
+                    .map(|v| match v.value {
+                        Value::Int(i) => Some(i as f64),
+                        Value::Float(f) if f.is_finite() => Some(f),
+                        _ => None,
+                    })
+                    .collect();
+                vary.push(Varied {
+                    key: key.clone(),
+                    values,
+                    labels,
+                    numbers,
+                });
+            }
+        }
+        let combos = vary.iter().try_fold(1usize, |a, v| a.checked_mul(v.values.len()));
+        let runs = combos.and_then(|c| c.checked_mul(seeds.len()));
+        if runs.is_none_or(|r| r > MAX_RUNS) {
+            return Err(err(None, "vary", format!("plans more than {MAX_RUNS} runs; split the sweep")));
+        }
+        let sweep = Sweep {
+            file: file.to_string(),
+            scenario,
+            seeds,
+            vary,
+        };
+        // Every combination must be a valid scenario: found now, with the
+        // value's key, not halfway through.
+        for c in 0..sweep.combinations() {
+            let spec = sweep.run(c, sweep.seeds[0]);
+            if let Err(e) = swarmflow_scenario::load(&sweep.scenario, &spec.overrides) {
+                let (k, i) = sweep.value_of(c, &e.to_string());
+                let line = keys_line(n_vary(top), &sweep.vary[k].key, i);
+                return Err(err(
+                    line,
+                    &format!("vary.\"{}\"[{i}]", sweep.vary[k].key),
+                    format!("with {} = {}: {e}", sweep.vary[k].key, sweep.vary[k].values[i]),
+                ));
+            }
+        }
+        Ok(sweep)
+    }
+
+    /// How many combinations of the varied values.
+    pub fn combinations(&self) -> usize {
+        self.vary.iter().map(|v| v.values.len()).product()
+    }
+
+    /// Every run, combination by combination, seed by seed.
+    pub fn plan(&self) -> Vec<RunSpec> {
+        (0..self.combinations())
+            .flat_map(|c| self.seeds.iter().map(move |&s| self.run(c, s)))
+            .collect()
+    }
+
+    /// The indices of combination `c`'s values, one per varied key.
+    pub fn indices(&self, c: usize) -> Vec<usize> {
+        let mut rest = c;
+        let mut idx = vec![0; self.vary.len()];
+        for (k, v) in self.vary.iter().enumerate().rev() {
+            idx[k] = rest % v.values.len();
+            rest /= v.values.len();
+        }
+        idx
+    }
+
+    /// The run of combination `c` with `seed`.
+    pub fn run(&self, c: usize, seed: u64) -> RunSpec {
+        let idx = self.indices(c);
+        let width = (self.combinations().max(1) - 1).to_string().len();
+        let mut overrides: Vec<String> = self
+            .vary
+            .iter()
+            .zip(&idx)
+            .map(|(v, &i)| format!("{}={}", v.key, v.values[i]))
+            .collect();
+        overrides.push(format!("sim.seed={seed}"));
+        RunSpec {
+            id: format!("c{c:0width$}-s{seed}"),
+            combination: c,
+            seed,
+            labels: self.vary.iter().zip(&idx).map(|(v, &i)| v.labels[i].clone()).collect(),
+            overrides,
+        }
+    }
+
+    /// For an error of combination `c`: the varied key its message names
+    /// (else the last), and that key's value index.
+    fn value_of(&self, c: usize, message: &str) -> (usize, usize) {
+        let idx = self.indices(c);
+        let k = self
+            .vary
+            .iter()
+            .position(|v| message.contains(&v.key))
+            .unwrap_or(self.vary.len().saturating_sub(1));
+        (k, idx.get(k).copied().unwrap_or(0))
+    }
+}
+
+fn n_vary(top: &[(String, Node)]) -> Option<&Node> {
+    top.iter().find(|(k, _)| k == "vary").map(|(_, n)| n)
+}
+
+/// The line of value `i` of varied key `key`.
+fn keys_line(vary: Option<&Node>, key: &str, i: usize) -> Option<usize> {
+    let Value::Table(keys) = &vary?.value else { return None };
+    let (_, list) = keys.iter().find(|(k, _)| k == key)?;
+    let node = match &list.value {
+        Value::Array(items) => items.get(i).unwrap_or(list),
+        _ => list,
+    };
+    match node.origin {
+        swarmflow_scenario::Origin::Line(l) => Some(l),
+        _ => None,
+    }
+}
+
+/// A value as TOML text, as `--set` reads it back.
+fn toml_text(v: &Value) -> String {
+    match v {
+        Value::Str(s) => {
+            let mut out = String::from("\"");
+            for c in s.chars() {
+                match c {
+                    '"' => out.push_str("\\\""),
+                    '\\' => out.push_str("\\\\"),
+                    '\n' => out.push_str("\\n"),
+                    '\t' => out.push_str("\\t"),
+                    c if (c as u32) < 0x20 || c == '\u{7f}' => out.push_str(&format!("\\u{:04X}", c as u32)),
+                    c => out.push(c),
+                }
+            }
+            out.push('"');
+            out
+        }
+        Value::Int(i) => i.to_string(),
+        // `{:?}` keeps a float a float (`1.0`, `1e-7`), and says inf/NaN
+        // as TOML does not; those are refused by the scenario with its key.
+        Value::Float(f) if f.is_finite() => format!("{f:?}"),
+        Value::Float(f) if f.is_nan() => "nan".into(),
+        Value::Float(f) => {
+            if *f > 0.0 {
+                "inf".into()
+            } else {
+                "-inf".into()
+            }
+        }
+        Value::Bool(b) => b.to_string(),
+        Value::Datetime(d) => d.clone(),
+        Value::Array(items) => format!("[{}]", items.iter().map(|n| toml_text(&n.value)).collect::<Vec<_>>().join(", ")),
+        Value::Table(kv) => format!(
+            "{{ {} }}",
+            kv.iter()
+                .map(|(k, n)| format!("{} = {}", toml_key(k), toml_text(&n.value)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
+}
+
+fn toml_key(k: &str) -> String {
+    if !k.is_empty() && k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
+        k.to_string()
+    } else {
+        toml_text(&Value::Str(k.to_string()))
+    }
+}
+
+/// Runs one run of `sweep` on the current rayon pool: its `metrics.json`
+/// as `swarmflow run` writes it.
+pub fn run_one(sweep: &Sweep, spec: &RunSpec) -> Result<Json, String> {
+    let s = swarmflow_scenario::load(&sweep.scenario, &spec.overrides).map_err(|e| e.to_string())?;
+    if s.agents.is_none() {
+        return Err(format!(
+            "{}: agents: missing: a sweep runs a scenario with [agents] and [sim]",
+            s.source
+        ));
+    }
+    let started = std::time::Instant::now();
+    let prepared = s.prepare(None).map_err(|e| e.to_string())?;
+    let dt = prepared.config.dt;
+    let mut sim: swarmflow::sim::Simulation = prepared.simulation().map_err(|e| format!("{}: {e}", s.source))?;
+    let out = sim.run(&mut swarmflow::sim::NoObserver).map_err(|e| format!("{}: {e}", s.source))?;
+    Ok(swarmflow_io::metrics_json(
+        &s.name,
+        &out.metrics,
+        dt,
+        started.elapsed().as_secs_f64(),
+    ))
+}
+
+/// The folder of a run under a sweep's output folder: `runs/<id>`.
+pub fn run_dir(out: &Path, spec: &RunSpec) -> PathBuf {
+    out.join("runs").join(&spec.id)
+}
+
+/// What identifies a run's settings in its folder (`run.json`).
+pub fn run_json(sweep: &Sweep, spec: &RunSpec) -> Json {
+    serde_json::json!({
+        "run": spec.id,
+        "scenario": sweep.scenario,
+        "seed": spec.seed,
+        "vary": sweep.vary.iter().zip(&spec.labels).map(|(v, l)| (v.key.clone(), Json::String(l.clone()))).collect::<serde_json::Map<_, _>>(),
+        "overrides": spec.overrides,
+    })
+}
+
+/// The metrics of a run already in `out` with these settings (its
+/// `run.json` the same, its `metrics.json` whole), if there is one.
+pub fn finished(out: &Path, sweep: &Sweep, spec: &RunSpec) -> Option<Json> {
+    let dir = run_dir(out, spec);
+    let settings: Json = serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).ok()?).ok()?;
+    if settings != run_json(sweep, spec) {
+        return None;
+    }
+    let metrics: Json = serde_json::from_str(&std::fs::read_to_string(dir.join("metrics.json")).ok()?).ok()?;
+    metrics.get("complete").and_then(Json::as_bool).map(|_| metrics)
+}
+
+/// Writes a finished run's folder: `run.json`, then `metrics.json` (last:
+/// its mark of a whole run).
+pub fn write_run(out: &Path, sweep: &Sweep, spec: &RunSpec, metrics: &Json) -> std::io::Result<()> {
+    let dir = run_dir(out, spec);
+    std::fs::create_dir_all(&dir)?;
+    let text = |v: &Json| serde_json::to_string_pretty(v).unwrap_or_default() + "\n";
+    swarmflow_io::write_atomic(&dir.join("run.json"), text(&run_json(sweep, spec)).as_bytes())?;
+    swarmflow_io::write_atomic(&dir.join("metrics.json"), text(metrics).as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sweep(text: &str) -> Result<Sweep, StudyError> {
+        Sweep::parse(text, "s.toml", Path::new("."))
+    }
+
+    #[test]
+    fn a_plan_is_every_combination_and_seed_with_stable_ids() {
+        let s = sweep(
+            "scenario = \"paper/fig09\"\nseeds = [3, 1]\n[vary]\n\"swarm.view\" = [\"front\", \"all\"]\n\"swarm.attraction\" = [1, 2.5, 3.0]\n",
+        )
+        .unwrap();
+        let plan = s.plan();
+        assert_eq!(plan.len(), 12);
+        assert_eq!(plan[0].id, "c0-s3");
+        assert_eq!(plan[1].id, "c0-s1");
+        assert_eq!(plan[11].id, "c5-s1");
+        assert_eq!(plan[11].labels, ["all", "3.0"]);
+        assert_eq!(plan[11].overrides, ["swarm.view=\"all\"", "swarm.attraction=3.0", "sim.seed=1"]);
+        assert_eq!(s.vary[1].numbers, Some(vec![1.0, 2.5, 3.0]));
+        assert_eq!(s.vary[0].numbers, None);
+    }
+
+    #[test]
+    fn bad_sweeps_name_the_line_and_key() {
+        let cases = [
+            ("seeds = 2\n", "scenario: missing"),
+            ("scenario = \"paper/nope\"\nseeds = 2\n", "s.toml:1: scenario: `paper/nope`"),
+            ("scenario = \"paper/fig09\"\n", "seeds: missing"),
+            ("scenario = \"paper/fig09\"\nseeds = 0\n", "s.toml:2: seeds: must be 1"),
+            ("scenario = \"paper/fig09\"\nseeds = [1, 1]\n", "seeds[1]: seed 1 is listed twice"),
+            ("scenario = \"paper/fig09\"\nseeds = 2\nextra = 1\n", "s.toml:3: extra: unknown key"),
+            (
+                "scenario = \"paper/fig09\"\nseeds = 2\n[vary]\n\"swarm.view\" = []\n",
+                "s.toml:4: vary.\"swarm.view\": an empty list",
+            ),
+            (
+                "scenario = \"paper/fig09\"\nseeds = 2\n[vary]\n\"swarm.view\" = [\"front\",\n \"sideways\"]\n",
+                "s.toml:5: vary.\"swarm.view\"[1]: with swarm.view = \"sideways\"",
+            ),
+            (
+                "scenario = \"paper/fig09\"\nseeds = 2\n[vary]\n\"sim.seed\" = [1]\n",
+                "the seeds are `seeds`",
+            ),
+            ("scenario = [\n", "not valid TOML"),
+        ];
+        for (text, want) in cases {
+            let e = sweep(text).unwrap_err().to_string();
+            assert!(e.contains(want), "{text:?}: {e}");
+        }
+    }
+}
