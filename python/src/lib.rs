@@ -859,6 +859,114 @@ fn constant_density(agents: usize, connectivity: &str, method: &str, steps: u64,
     swarmflow_scenario::synthetic::constant_density(agents, connectivity, method, steps, seed)
 }
 
+/// A sweep file (`swarmflow sweep`'s): its plan, one run, its rows.
+/// `swarmflow.sweep` (Python) drives it, on a Dask cluster or not.
+#[pyclass(module = "swarmflow._core", name = "Sweep", frozen)]
+struct PySweep {
+    sweep: swarmflow_study::Sweep,
+    plan: Vec<swarmflow_study::RunSpec>,
+}
+
+impl PySweep {
+    fn spec(&self, id: &str) -> PyResult<&swarmflow_study::RunSpec> {
+        self.plan
+            .iter()
+            .find(|s| s.id == id)
+            .ok_or_else(|| PyValueError::new_err(format!("{}: no run `{id}` in this sweep", self.sweep.file)))
+    }
+}
+
+#[pymethods]
+impl PySweep {
+    /// Reads a sweep file (raises `ScenarioError` with its line and key).
+    #[new]
+    fn new(path: &str) -> PyResult<Self> {
+        let sweep = swarmflow_study::Sweep::load(std::path::Path::new(path)).map_err(|e| ScenarioError::new_err(e.to_string()))?;
+        let plan = sweep.plan();
+        Ok(PySweep { sweep, plan })
+    }
+
+    /// The run ids, in the plan's order (as `runs.csv` lists them).
+    fn ids(&self) -> Vec<String> {
+        self.plan.iter().map(|s| s.id.clone()).collect()
+    }
+
+    /// The scenario the sweep runs.
+    #[getter]
+    fn scenario(&self) -> String {
+        self.sweep.scenario.clone()
+    }
+
+    /// Runs run `id` (the GIL released) and returns its `metrics.json`
+    /// as text; raises `SimulationError` if it fails.
+    #[pyo3(signature = (id, threads=None))]
+    fn run(&self, py: Python<'_>, id: &str, threads: Option<usize>) -> PyResult<String> {
+        let spec = self.spec(id)?;
+        let pool = pool_of(threads)?;
+        let m = py
+            .detach(|| pool.install(|| swarmflow_study::run_one(&self.sweep, spec)))
+            .map_err(SimulationError::new_err)?;
+        Ok(serde_json::to_string(&m).unwrap_or_default())
+    }
+
+    /// The metrics of run `id` already in the output folder `out`, as
+    /// text, or `None`.
+    fn finished(&self, out: &str, id: &str) -> PyResult<Option<String>> {
+        let spec = self.spec(id)?;
+        Ok(swarmflow_study::finished(std::path::Path::new(out), &self.sweep, spec).map(|m| m.to_string()))
+    }
+
+    /// Writes run `id`'s folder under `out` (`run.json`, `metrics.json`).
+    fn write_run(&self, out: &str, id: &str, metrics: &str) -> PyResult<()> {
+        let spec = self.spec(id)?;
+        let m: serde_json::Value = serde_json::from_str(metrics).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        swarmflow_study::write_run(std::path::Path::new(out), &self.sweep, spec, &m).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+    }
+
+    /// The rows of `runs.csv` for `results` (a list of `(id, metrics
+    /// text)`, in any order; put in the plan's): `(columns, rows)`, each
+    /// cell a float (NaN for a missing value) or a string. With `out`, also writes
+    /// `runs.csv`, `summary.csv` and their Arrow copies there.
+    #[pyo3(signature = (results, out=None))]
+    fn table<'py>(
+        &self,
+        py: Python<'py>,
+        results: Vec<(String, String)>,
+        out: Option<&str>,
+    ) -> PyResult<(Vec<String>, Bound<'py, pyo3::types::PyList>)> {
+        let mut got: Vec<(swarmflow_study::RunSpec, serde_json::Value)> = Vec::new();
+        for spec in &self.plan {
+            if let Some((_, m)) = results.iter().find(|(id, _)| *id == spec.id) {
+                let m: serde_json::Value = serde_json::from_str(m).map_err(|e| PyValueError::new_err(e.to_string()))?;
+                got.push((spec.clone(), m));
+            }
+        }
+        let table = swarmflow_study::runs_table(&self.sweep, &got);
+        if let Some(out) = out {
+            let out = std::path::Path::new(out);
+            let summary = swarmflow_study::summary_table(&self.sweep, &table);
+            for (t, stem) in [(&table, "runs"), (&summary, "summary")] {
+                let err = |e: std::io::Error| PyRuntimeError::new_err(format!("{}: {e}", out.display()));
+                swarmflow_study::write_csv(t, &out.join(format!("{stem}.csv"))).map_err(err)?;
+                swarmflow_study::write_arrow(t, &out.join(format!("{stem}.arrow"))).map_err(err)?;
+            }
+        }
+        let rows = pyo3::types::PyList::empty(py);
+        for r in &table.rows {
+            let row = pyo3::types::PyList::empty(py);
+            for c in r {
+                match c {
+                    swarmflow_study::Cell::Text(t) => row.append(t)?,
+                    // A missing value as NaN, as pandas reads an empty field.
+                    swarmflow_study::Cell::Number(v) => row.append(v.unwrap_or(f64::NAN))?,
+                }
+            }
+            rows.append(row)?;
+        }
+        Ok((table.columns.clone(), rows))
+    }
+}
+
 /// The built-in scenarios: a list of `(name, description)`.
 #[pyfunction]
 fn builtins() -> Vec<(String, String)> {
@@ -873,6 +981,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyScenario>()?;
     m.add_class::<PyField>()?;
     m.add_class::<PySimulation>()?;
+    m.add_class::<PySweep>()?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(builtins, m)?)?;
     m.add_function(wrap_pyfunction!(paper, m)?)?;

@@ -18,6 +18,8 @@ core as the ``swarmflow`` command-line tool, with NumPy arrays in and out.
   extra velocity, read the metrics.
 - :func:`run`: a whole run, as ``swarmflow run`` makes it.
 - :func:`paper`: the paper's claims checked, as ``swarmflow paper`` checks them.
+- :func:`sweep`: a sweep file's runs as a pandas DataFrame, here or on a
+  Dask cluster (as ``swarmflow sweep`` runs them).
 - :mod:`swarmflow.env`: a PettingZoo ``ParallelEnv`` (one agent per robot).
 """
 
@@ -27,12 +29,14 @@ from ._core import (
     ScenarioError,
     Simulation,
     SimulationError,
+    Sweep,
     __version__,
     builtins,
     constant_density,
     paper,
     run,
 )
+from .study import sweep
 
 __all__ = [
     "Field",
@@ -40,9 +44,11 @@ __all__ = [
     "ScenarioError",
     "Simulation",
     "SimulationError",
+    "Sweep",
     "__version__",
     "builtins",
     "constant_density",
     "paper",
     "run",
+    "sweep",
 ]
