@@ -175,12 +175,23 @@ pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
         "sim.duration=40.0".into(),
         "sim.record_every=4".into(),
     ];
+    // Thresholding as the paper means it: no obstacle's correction reaches
+    // another circle (`influence = "auto"`, MODEL.md section 10); the
+    // built-in's fixed influence 3, and the exact method, for comparison.
+    let mut over_auto = over.clone();
+    over_auto.push("flow.influence=\"auto\"".into());
     let PaperRun {
         metrics: r2,
         json: mut m2,
         files: f2,
         ..
-    } = runner.run("paper/fig02", "fig02", &over)?;
+    } = runner.run("paper/fig02", "fig02", &over_auto)?;
+    let PaperRun {
+        metrics: r2f,
+        json: m2f,
+        files: f2f,
+        ..
+    } = runner.run("paper/fig02", "fig02fixed", &over)?;
     let mut over_exact = over.clone();
     over_exact.push("flow.method=exact".into());
     let PaperRun {
@@ -189,6 +200,7 @@ pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
         files: f2x,
         ..
     } = runner.run("paper/fig02", "fig02exact", &over_exact)?;
+    m2["comparison_fixed_influence"] = m2f;
     m2["comparison_exact_method"] = m2x;
     let m = &r2;
     rows.push(Figure {
@@ -196,13 +208,14 @@ pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
         scenario: "paper/fig02",
         scenarios: vec!["paper/fig02"],
         claim: format!(
-            "Addition and thresholding: 25 robots released along the upstream edge follow the flow around three obstacles to the sink without touching any (thresholded: {} touch; the exact method on the same seeds: {})",
+            "Addition and thresholding: 25 robots released along the upstream edge follow the flow around three obstacles to the sink without touching any (thresholded, each correction kept off the other circles: {} touch; with the fixed influence 3, whose bands overlap: {}; the exact method: {})",
             m.agents_collided.len(),
+            r2f.agents_collided.len(),
             r2x.agents_collided.len()
         ),
         holds: m.agents_collided.is_empty() && m.arrived == m.agents,
         metrics: m2,
-        files: [f2, f2x].concat(),
+        files: [f2, f2f, f2x].concat(),
     });
 
     // Fig. 3: stuck on a stagnation point, freed by the escape vortex.

@@ -55,7 +55,14 @@ pub(crate) fn write(s: &Scenario, stuck_speed: Option<f64>) -> String {
         Method::Thresholded { influence } => influence,
         _ => s.flow.influence,
     };
-    flow.insert("influence".into(), Value::Float(influence));
+    flow.insert(
+        "influence".into(),
+        if s.flow.influence_auto {
+            Value::String("auto".into())
+        } else {
+            Value::Float(influence)
+        },
+    );
     if let Some(e) = s.flow.escape {
         flow.insert(
             "escape".into(),

@@ -38,6 +38,11 @@ pub struct FlowSpec {
     pub method: Method,
     /// `influence` (kept for the resolved file even when not thresholded).
     pub influence: f64,
+    /// `influence = "auto"`: each obstacle's `R_k` from the geometry
+    /// (MODEL.md section 10), set on the obstacles ([`Obstacle::threshold`]).
+    pub influence_auto: bool,
+    /// Where `influence` was given.
+    pub influence_origin: Option<Origin>,
     /// The escape vortex.
     pub escape: Option<Escape>,
 }
@@ -381,6 +386,8 @@ pub fn from_tree(doc: &Node, file: &str) -> Result<Scenario, ScenarioError> {
         ));
     }
     check_motions(&w, &obstacles, &flow, sim.as_ref(), &origins)?;
+    let mut obstacles = obstacles;
+    auto_thresholds(&w, &mut obstacles, &flow, sim.as_ref())?;
     Ok(Scenario {
         source: file.to_string(),
         name,
@@ -473,11 +480,15 @@ fn read_flow(w: &Walker, n: &Node, origins: &mut Origins) -> Result<FlowSpec, Sc
             "needs a uniform flow (`uniform = { speed = ... }`) or at least one sink",
         ));
     }
-    let influence = t
-        .get("influence")
-        .map(|i| w.positive(i, "flow.influence"))
-        .transpose()?
-        .unwrap_or(3.0);
+    let (influence, influence_auto) = match t.get("influence") {
+        None => (3.0, false),
+        Some(i) if matches!(&i.value, Value::Str(s) if s == "auto") => (3.0, true),
+        Some(i) if matches!(i.value, Value::Str(_)) => {
+            return Err(w.err(&i.origin, "flow.influence", "expected a number > 0 or \"auto\""));
+        }
+        Some(i) => (w.positive(i, "flow.influence")?, false),
+    };
+    let influence_origin = t.get("influence").map(|i| i.origin.clone());
     let method = match t.get("method") {
         None => {
             origins.method = Some(n.origin.clone());
@@ -512,8 +523,57 @@ fn read_flow(w: &Walker, n: &Node, origins: &mut Origins) -> Result<FlowSpec, Sc
         sinks,
         method,
         influence,
+        influence_auto,
+        influence_origin,
         escape,
     })
+}
+
+/// `influence = "auto"` (MODEL.md section 10): for each obstacle the
+/// largest `R_k` whose band `2 R_k` reaches no other circle over the run
+/// (`2 R_k <= d_kj - a_j`, `d_kj` the centres' closest approach), never
+/// less than `a_k`: refused, with the pair, where even that band reaches
+/// another circle. A lone obstacle's `R_k` is infinite (its image
+/// everywhere: the superposed flow).
+fn auto_thresholds(w: &Walker, obstacles: &mut [ObstacleSpec], flow: &FlowSpec, sim: Option<&SimSpec>) -> Result<(), ScenarioError> {
+    if !(flow.influence_auto && matches!(flow.method, Method::Thresholded { .. })) {
+        return Ok(());
+    }
+    let end = sim.map_or(0.0, |s| swarmflow::sim::step_count(s.duration, s.dt) * s.dt);
+    let list: Vec<Obstacle> = obstacles.iter().map(|o| o.obstacle.clone()).collect();
+    let origin = flow.influence_origin.clone().unwrap_or(Origin::Default);
+    for (k, o) in list.iter().enumerate() {
+        let mut r = f64::INFINITY;
+        let mut by = None;
+        for (j, p) in list.iter().enumerate().filter(|(j, _)| *j != k) {
+            let d = if o.moves() || p.moves() {
+                swarmflow::flow::motion::closest_approach(o, p, 0.0, end).1
+            } else {
+                swarmflow::geometry::abs(o.center - p.center)
+            };
+            let room = 0.5 * (d - p.radius);
+            if room < r {
+                r = room;
+                by = Some((j, d));
+            }
+        }
+        if let Some((j, d)) = by
+            && !(r >= o.radius)
+        {
+            return Err(w.err(
+                &origin,
+                "flow.influence",
+                format!(
+                    "\"auto\": the band of obstacles[{k}] (twice its radius, {}) reaches obstacles[{j}] ({d:.4} from its centre{}, radius {}): no threshold keeps each obstacle's correction off the other circles; use method = \"exact\", or a number",
+                    short(2.0 * o.radius),
+                    if o.moves() || list[j].moves() { " at their closest" } else { "" },
+                    short(list[j].radius)
+                ),
+            ));
+        }
+        obstacles[k].obstacle.threshold = Some(r);
+    }
+    Ok(())
 }
 
 fn read_obstacles(w: &Walker, n: &Node, flow: &FlowSpec, origins: &mut Origins) -> Result<Vec<ObstacleSpec>, ScenarioError> {

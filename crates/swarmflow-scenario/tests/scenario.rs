@@ -230,3 +230,63 @@ proptest! {
             }
     }
 }
+
+/// `influence = "auto"` (MODEL.md section 10): each obstacle's `R_k` is
+/// half the room to the nearest other circle, `(|b_k - b_j| - a_j) / 2`;
+/// a lone obstacle's is infinite; a band of `2 a_k` that already reaches
+/// another circle is refused with the pair; with moving bodies the room is
+/// their closest approach over the run; the field blends with those radii.
+#[test]
+fn automatic_influence_follows_the_geometry() {
+    let base = "name = \"a\"\n[flow]\nuniform = { speed = 1.0 }\nmethod = \"thresholded\"\ninfluence = \"auto\"\n";
+    let two = format!("{base}[[obstacles]]\ncenter = [0.0, 0.0]\nradius = 1.0\n[[obstacles]]\ncenter = [10.0, 0.0]\nradius = 2.0\n");
+    let s = parse(&two, "a.toml", &[]).unwrap();
+    let r: Vec<f64> = s.obstacles.iter().map(|o| o.obstacle.threshold.unwrap()).collect();
+    assert_eq!(r, [(10.0 - 2.0) / 2.0, (10.0 - 1.0) / 2.0]);
+    assert!(s.to_resolved_toml(None).contains("influence = \"auto\""));
+    // The field blends with them: obstacle 0's R_0 = 4 is a fixed
+    // influence of 4 for it; at (-6.5, 0.5), in its blending band (4 to
+    // 8 from it) and 16.5 from obstacle 1 (out of its band with either
+    // R_1 = 4.5 or 8), both fields are the same.
+    let field = s.field().unwrap();
+    let fixed = parse(&two.replace("influence = \"auto\"", "influence = 4.0"), "b.toml", &[])
+        .unwrap()
+        .field()
+        .unwrap();
+    let z = swarmflow::Complex64::new(-6.5, 0.5);
+    let (a, b) = (field.velocity(z, 0.0), fixed.velocity(z, 0.0));
+    let bare = parse(&one_of(&two), "c.toml", &[]).unwrap().field().unwrap().velocity(z, 0.0);
+    assert!((a - bare).norm() > 1e-3, "the blend matters there");
+    assert!((a - b).norm() < 1e-15, "{a} vs {b}");
+    // Alone: infinite, the superposed image everywhere.
+    let one = format!("{base}[[obstacles]]\ncenter = [0.0, 0.0]\nradius = 1.0\n");
+    assert_eq!(
+        parse(&one, "a.toml", &[]).unwrap().obstacles[0].obstacle.threshold,
+        Some(f64::INFINITY)
+    );
+    // Too close: 2 a_0 = 2 reaches the other circle (room 3 - 1.5 = 1.5).
+    let close = format!("{base}[[obstacles]]\ncenter = [0.0, 0.0]\nradius = 1.0\n[[obstacles]]\ncenter = [3.0, 0.0]\nradius = 1.5\n");
+    let e = parse(&close, "a.toml", &[]).unwrap_err().to_string();
+    assert!(
+        e.contains("a.toml:5: flow.influence: \"auto\": the band of obstacles[0]") && e.contains("obstacles[1]"),
+        "{e}"
+    );
+    // A body that passes closer during the run leaves less room.
+    let moving = format!(
+        "{base}[[obstacles]]\ncenter = [0.0, 0.0]\nradius = 1.0\n[[obstacles]]\ncenter = [20.0, 0.0]\nradius = 1.0\nmotion = {{ velocity = [-1.0, 0.0] }}\n[agents]\npositions = [[-5.0, 3.0]]\n[sim]\ndt = 0.1\nduration = 12.0\n"
+    );
+    let s = parse(&moving, "a.toml", &[]).unwrap();
+    // Closest at t = 12: centres 8 apart, room (8 - 1) / 2.
+    assert!((s.obstacles[0].obstacle.threshold.unwrap() - 3.5).abs() < 1e-12);
+    // Not thresholded: nothing set.
+    let exact = parse(&two.replace("\"thresholded\"", "\"exact\""), "a.toml", &[]).unwrap();
+    assert_eq!(exact.obstacles[0].obstacle.threshold, None);
+}
+
+/// The scenario with its obstacles' flow left out (uniform flow only).
+fn one_of(text: &str) -> String {
+    text.split("[[obstacles]]")
+        .next()
+        .unwrap()
+        .replace("method = \"thresholded\"\ninfluence = \"auto\"\n", "")
+}

@@ -209,7 +209,7 @@ impl Field {
                 &spec
                     .obstacles
                     .iter()
-                    .map(|o| (o.center, 2.0 * influence * o.radius))
+                    .map(|o| (o.center, 2.0 * o.threshold_radius(influence)))
                     .collect::<Vec<_>>(),
             )),
             _ => None,
@@ -365,12 +365,12 @@ impl Field {
                 for &k in near {
                     let k = k as usize;
                     let o = &self.spec.obstacles[k];
-                    let band = 2.0 * influence * o.radius;
+                    let big_r = o.threshold_radius(influence);
+                    let band = 2.0 * big_r;
                     let r2 = (z - o.center).norm_sqr();
                     if r2 >= band * band {
                         continue;
                     }
-                    let big_r = influence * o.radius;
                     // Well inside the inner disk the weight is 1: no square root.
                     let s = if r2 < big_r * big_r * (1.0 - 1e-12) {
                         1.0
@@ -469,7 +469,7 @@ impl Field {
                 term -= o.velocity * self.a2[k] / (z - o.center);
             }
             let s = match self.spec.method {
-                Method::Thresholded { influence } => threshold_weight(crate::geometry::abs(z - o.center), influence * o.radius),
+                Method::Thresholded { influence } => threshold_weight(crate::geometry::abs(z - o.center), o.threshold_radius(influence)),
                 _ => 1.0,
             };
             if s > 0.0 {
@@ -603,6 +603,14 @@ fn validate_parameters(spec: &FieldSpec) -> Result<(), FlowError> {
             });
         }
         sink_outside(spec, k, o)?;
+        if let Some(r) = o.threshold
+            && !(r > 0.0)
+        {
+            return Err(FlowError::InvalidParameter {
+                what: format!("obstacle {k}"),
+                message: format!("threshold radius must be > 0, got {r}"),
+            });
+        }
     }
     no_overlap(spec)?;
     if let Method::Thresholded { influence } = spec.method

@@ -27,6 +27,10 @@ pub struct Obstacle {
     /// ([`Obstacle::at`] sets it), so it is only set by hand for a body
     /// frozen at an instant.
     pub velocity: Complex64,
+    /// The thresholded method's `R_k` for this obstacle (`None`:
+    /// `influence * radius`); `influence = "auto"` sets it from the
+    /// geometry (MODEL.md section 10).
+    pub threshold: Option<f64>,
 }
 
 impl Obstacle {
@@ -39,7 +43,15 @@ impl Obstacle {
             circulation: 0.0,
             motion: None,
             velocity: Complex64::new(0.0, 0.0),
+            threshold: None,
         }
+    }
+
+    /// `R_k` of the thresholded method: [`Obstacle::threshold`], else
+    /// `influence * radius`.
+    #[inline]
+    pub fn threshold_radius(&self, influence: f64) -> f64 {
+        self.threshold.unwrap_or(influence * self.radius)
     }
 
     /// The same obstacle moving with `motion`.
@@ -82,7 +94,7 @@ impl Obstacle {
             center: self.center_at(t),
             velocity: self.velocity_at(t),
             motion: None,
-            ..*self
+            ..self.clone()
         }
     }
 
