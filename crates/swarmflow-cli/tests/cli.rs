@@ -1412,3 +1412,28 @@ fn a_sweep_is_single_runs_resumable_and_sharded() {
         assert!(stderr(&o).contains("--shard"), "{}", stderr(&o));
     }
 }
+
+/// `paper --seeds N`: the rows whose scenarios start at random say how
+/// often their claim holds over the seeds, with a Wilson interval; the
+/// others (fixed starts, analytic rows) do not depend on the seed.
+#[test]
+fn paper_over_seeds_gives_rates_with_intervals() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("p");
+    let o = run(&["paper", "--out", out.to_str().unwrap(), "--no-png", "--seeds", "2"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for f in v["figures"].as_array().unwrap() {
+        let random = ["10", "11", "moving"].contains(&f["figure"].as_str().unwrap());
+        assert_eq!(f.get("seeds").is_some(), random, "{}", f["figure"]);
+        if random {
+            assert_eq!(f["seeds"], 2);
+            let p = f["holds_fraction"].as_f64().unwrap();
+            let (lo, hi) = (f["holds_interval"][0].as_f64().unwrap(), f["holds_interval"][1].as_f64().unwrap());
+            assert!((0.0..=1.0).contains(&p) && lo <= p && p <= hi && hi <= 1.0, "{f}");
+        }
+    }
+    assert!(std::fs::read_to_string(out.join("summary.md")).unwrap().contains("over seeds: "));
+    let o = run(&["paper", "--out", out.to_str().unwrap(), "--seeds", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+}

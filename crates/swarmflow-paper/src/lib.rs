@@ -17,6 +17,24 @@ use swarmflow::sim::{Metrics, Simulation};
 use swarmflow_io::metrics_json;
 use swarmflow_scenario::{Scenario, ScenarioError};
 
+/// How a row's claim fares over seeds (`paper --seeds N`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct OverSeeds {
+    /// How many seeds.
+    pub seeds: usize,
+    /// On how many the claim held.
+    pub held: usize,
+    /// The 95% Wilson interval of the fraction that holds.
+    pub interval: (f64, f64),
+}
+
+impl OverSeeds {
+    /// The fraction of seeds on which the claim held.
+    pub fn fraction(&self) -> f64 {
+        self.held as f64 / self.seeds.max(1) as f64
+    }
+}
+
 /// One row of the table: a figure and its claim.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Figure {
@@ -34,6 +52,9 @@ pub struct Figure {
     pub metrics: Value,
     /// The files the runner wrote for it (none for [`Headless`]).
     pub files: Vec<String>,
+    /// Over seeds, for a row whose scenarios start at random
+    /// ([`over_seeds`]).
+    pub over_seeds: Option<OverSeeds>,
 }
 
 /// What a run gives the table.
@@ -165,6 +186,7 @@ pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
         holds: ea < 1e-9 && eb < 1e-9,
         metrics: json!({"uniform": {"stagnation_points": points(&pa), "max_error": finite_or_null(ea)}, "sink": {"stagnation_points": points(&pb), "max_error": finite_or_null(eb)}}),
         files: [fa, fb].concat(),
+        over_seeds: None,
     });
 
     // Fig. 2: streamlines from upstream reach the goal around three obstacles.
@@ -216,6 +238,7 @@ pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
         holds: m.agents_collided.is_empty() && m.arrived == m.agents,
         metrics: m2,
         files: [f2, f2f, f2x].concat(),
+        over_seeds: None,
     });
 
     // Fig. 3: stuck on a stagnation point, freed by the escape vortex.
@@ -239,6 +262,7 @@ pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
         holds: !ra.stuck_agents.is_empty() && rb.stuck_agents.is_empty() && rb.arrived == rb.agents && rb.agents_collided.is_empty(),
         metrics: json!({"without_escape": ma, "with_escape": mb}),
         files: [fa, fb].concat(),
+        over_seeds: None,
     });
 
     // Fig. 4: the three cases of eq. 9.
@@ -275,6 +299,7 @@ pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
         holds: ok4,
         metrics: Value::Object(m4),
         files: f4,
+        over_seeds: None,
     });
 
     // Figs. 7-9.
@@ -292,6 +317,7 @@ pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
         holds: !r7.agents_collided.is_empty(),
         metrics: m7,
         files: f7,
+        over_seeds: None,
     });
     let PaperRun {
         metrics: r8,
@@ -310,6 +336,7 @@ pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
         holds: r8.agents_collided.is_empty(),
         metrics: m8,
         files: f8,
+        over_seeds: None,
     });
     let PaperRun {
         metrics: r9,
@@ -325,6 +352,7 @@ pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
         holds: r9.agents_collided.is_empty() && spread9 < spread8,
         metrics: m9,
         files: f9,
+        over_seeds: None,
     });
 
     // Figs. 10-11 and the all-connected comparison on the same starts.
@@ -367,6 +395,7 @@ pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
             holds: r.agents_collided.is_empty(),
             metrics: m,
             files: f,
+            over_seeds: None,
         });
     }
 
@@ -405,17 +434,92 @@ pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
         holds: rm.agents_collided.is_empty() && rm.arrived == rm.agents,
         metrics: mm,
         files: fm,
+        over_seeds: None,
     });
     Ok(rows)
 }
 
+/// A runner for [`over_seeds`]: a scenario with random starts runs with
+/// `sim.seed` set; one without runs once (it does not depend on the seed).
+struct Seeded<'c> {
+    seed: u64,
+    fixed: &'c std::sync::Mutex<std::collections::HashMap<(String, Vec<String>), PaperRun>>,
+    random: std::collections::BTreeSet<String>,
+}
+
+impl Runner for Seeded<'_> {
+    type Error = PaperError;
+
+    fn flow(&mut self, name: &str, stem: &str) -> Result<(Vec<Complex64>, Vec<String>), PaperError> {
+        Headless.flow(name, stem)
+    }
+
+    fn run(&mut self, name: &str, stem: &str, overrides: &[String]) -> Result<PaperRun, PaperError> {
+        let s = swarmflow_scenario::load(name, overrides)?;
+        let random = s
+            .agents
+            .as_ref()
+            .is_some_and(|a| matches!(a.starts, swarmflow_scenario::Starts::Random { .. }));
+        if random {
+            self.random.insert(name.to_string());
+            let mut o = overrides.to_vec();
+            o.push(format!("sim.seed={}", self.seed));
+            return Headless.run(name, stem, &o);
+        }
+        let key = (name.to_string(), overrides.to_vec());
+        if let Some(r) = self.fixed.lock().unwrap_or_else(|e| e.into_inner()).get(&key) {
+            return Ok(r.clone());
+        }
+        let r = Headless.run(name, stem, overrides)?;
+        self.fixed.lock().unwrap_or_else(|e| e.into_inner()).insert(key, r.clone());
+        Ok(r)
+    }
+}
+
+/// The claims over seeds `0 .. n` (`paper --seeds N`): the table is made
+/// again with each seed as `sim.seed` of every scenario that starts at
+/// random (those that do not run once: they do not depend on it), the
+/// seeds side by side on the current rayon pool; each row of `rows` that
+/// runs such a scenario gets how often its claim held, with the 95%
+/// Wilson interval.
+pub fn over_seeds(rows: &mut [Figure], n: usize) -> Result<(), PaperError> {
+    use rayon::prelude::*;
+    if n == 0 {
+        return Ok(());
+    }
+    let fixed = std::sync::Mutex::new(std::collections::HashMap::new());
+    let tables: Vec<(Vec<Figure>, std::collections::BTreeSet<String>)> = (0..n as u64)
+        .into_par_iter()
+        .map(|seed| {
+            let mut runner = Seeded {
+                seed,
+                fixed: &fixed,
+                random: Default::default(),
+            };
+            reproduce(&mut runner).map(|t| (t, runner.random))
+        })
+        .collect::<Result<_, _>>()?;
+    let random: std::collections::BTreeSet<String> = tables.iter().flat_map(|t| t.1.iter().cloned()).collect();
+    for (i, row) in rows.iter_mut().enumerate() {
+        if !row.scenarios.iter().any(|s| random.contains(*s)) {
+            continue;
+        }
+        let held = tables.iter().filter(|t| t.0.get(i).is_some_and(|r| r.holds)).count();
+        let interval = swarmflow_study::stats::wilson(held, n).unwrap_or((0.0, 1.0));
+        row.over_seeds = Some(OverSeeds { seeds: n, held, interval });
+    }
+    Ok(())
+}
+
 /// `summary.json` of a table: `{"figures": [{"figure", "scenario",
-/// "scenarios", "claim", "holds", "metrics", "files"}, ...]}`.
+/// "scenarios", "claim", "holds", "metrics", "files"}, ...]}`; a row
+/// checked over seeds adds `seeds`, `holds_fraction` and `holds_interval`
+/// (`[low, high]`, 95% Wilson).
 pub fn summary_json(rows: &[Figure]) -> Value {
     let figures: Vec<Value> = rows
         .iter()
         .map(|r| {
-            json!({
+            let mut v = json!({
                 "figure": r.figure,
                 "scenario": r.scenario,
                 "scenarios": r.scenarios,
@@ -423,7 +527,13 @@ pub fn summary_json(rows: &[Figure]) -> Value {
                 "holds": r.holds,
                 "metrics": r.metrics,
                 "files": r.files,
-            })
+            });
+            if let Some(o) = &r.over_seeds {
+                v["seeds"] = json!(o.seeds);
+                v["holds_fraction"] = json!(o.fraction());
+                v["holds_interval"] = json!([o.interval.0, o.interval.1]);
+            }
+            v
         })
         .collect();
     json!({ "figures": figures })
@@ -443,7 +553,17 @@ pub fn summary_markdown(rows: &[Figure]) -> String {
             "| {} | {} | {} | {} | {} | {} |\n",
             r.figure,
             r.claim,
-            if r.holds { "yes" } else { "**no**" },
+            match &r.over_seeds {
+                None => (if r.holds { "yes" } else { "**no**" }).to_string(),
+                Some(o) => format!(
+                    "{} (over seeds: {} of {}, 95% [{:.2}, {:.2}])",
+                    if r.holds { "yes" } else { "**no**" },
+                    o.held,
+                    o.seeds,
+                    o.interval.0,
+                    o.interval.1
+                ),
+            },
             coll,
             clear,
             files.join(" ")

@@ -18,6 +18,10 @@ pub struct PaperArgs {
     /// SVG only (skip the PNG and PDF renderings).
     #[arg(long)]
     pub no_png: bool,
+    /// Also check each claim whose scenarios start at random over seeds
+    /// 0..N-1: how often it holds, with its 95% Wilson interval.
+    #[arg(long, value_name = "N")]
+    pub seeds: Option<usize>,
 }
 
 /// The command-line runner: each run's folder under `runs/` and each
@@ -140,6 +144,11 @@ impl Runner for Ctx<'_> {
 }
 
 pub fn paper(args: &PaperArgs) -> Result {
+    if let Some(n) = args.seeds
+        && !(1..=10_000).contains(&n)
+    {
+        return Err(Failure::Input(format!("--seeds {n}: from 1 to 10000")));
+    }
     super::run::make_dir(&args.out)?;
     // One writer at a time (held to the end; the system drops it however
     // the process ends).
@@ -149,8 +158,11 @@ pub fn paper(args: &PaperArgs) -> Result {
         png: !args.no_png,
         drawn: Default::default(),
     };
-    let rows = swarmflow_paper::reproduce(&mut ctx)?;
+    let mut rows = swarmflow_paper::reproduce(&mut ctx)?;
     let panels = ctx.panels()?;
+    if let Some(n) = args.seeds {
+        swarmflow_paper::over_seeds(&mut rows, n).map_err(|e| Failure::Run(e.to_string()))?;
+    }
     write_summary(&args.out, &rows, &panels)?;
     let held = rows.iter().filter(|r| r.holds).count();
     tell!(
