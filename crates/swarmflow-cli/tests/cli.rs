@@ -469,6 +469,20 @@ fn run_writes_every_output_and_repeats_from_the_resolved_scenario() {
     let recorded = rows.iter().map(|r| r[1]).sum::<f64>() / rows.len() as f64;
     let mean = m["mean_swarm_radius"].as_f64().unwrap();
     assert!((recorded - mean).abs() < 0.05 * mean, "{recorded} vs {mean}");
+    // A figure path that cannot be written is refused before anything is.
+    let blocker = out.join("afile");
+    std::fs::write(&blocker, "x").unwrap();
+    let first = out.join("first.svg");
+    let o = run(&[
+        "plot",
+        out.to_str().unwrap(),
+        "--out",
+        first.to_str().unwrap(),
+        "--metrics",
+        blocker.join("m.svg").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(!first.exists(), "the other figure was written");
     // Its chart.
     let chart = out.join("series.svg");
     let o = run(&["plot", out.to_str().unwrap(), "--metrics", chart.to_str().unwrap()]);
@@ -1406,6 +1420,39 @@ fn a_sweep_is_single_runs_resumable_and_sharded() {
         "{}",
         stderr(&o)
     );
+    // A broken scenario with nothing varied is the scenario's own error.
+    let broken = write(tmp.path(), "broken.toml", "name = \"b\"\n[flow]\nuniform = { speed = -1.0 }\n");
+    let plain = write(tmp.path(), "plain.toml", "scenario = \"broken.toml\"\nseeds = 2\n");
+    let o = run(&["sweep", plain.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("flow.uniform.speed") && stderr(&o).contains(broken.to_str().unwrap()),
+        "{}",
+        stderr(&o)
+    );
+    // One key varied under two spellings.
+    let twice = write(
+        tmp.path(),
+        "twice.toml",
+        "scenario = \"paper/fig09\"\nseeds = 1\n[vary]\n\"obstacles[0].radius\" = [1.0]\n\"obstacles.0.radius\" = [1.1]\n",
+    );
+    let o = run(&["sweep", twice.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("twice.toml:5:") && stderr(&o).contains("a second time"),
+        "{}",
+        stderr(&o)
+    );
+    // An edit of the scenario file makes the finished runs stale.
+    let own = write(tmp.path(), "own.toml", &std::fs::read_to_string(crate_scenario("fig09")).unwrap());
+    let edited = write(tmp.path(), "edited.toml", "scenario = \"own.toml\"\nseeds = 1\n");
+    let eo = tmp.path().join("eo");
+    let o = run(&["sweep", edited.to_str().unwrap(), "--out", eo.to_str().unwrap(), "-q"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&own).unwrap().replace("duration = 6.0", "duration = 1.0");
+    std::fs::write(&own, text).unwrap();
+    let o = run(&["sweep", edited.to_str().unwrap(), "--out", eo.to_str().unwrap(), "-q"]);
+    assert!(stderr(&o).contains("(1 run now, 0 already finished"), "{}", stderr(&o));
     for shard in ["3/3", "x", "1/0"] {
         let o = run(&["sweep", sweep.to_str().unwrap(), "--out", out.to_str().unwrap(), "--shard", shard]);
         assert_eq!(o.status.code(), Some(2), "{shard}");
@@ -1436,4 +1483,9 @@ fn paper_over_seeds_gives_rates_with_intervals() {
     assert!(std::fs::read_to_string(out.join("summary.md")).unwrap().contains("over seeds: "));
     let o = run(&["paper", "--out", out.to_str().unwrap(), "--seeds", "0"]);
     assert_eq!(o.status.code(), Some(2));
+}
+
+/// The built-in scenario file of the source tree.
+fn crate_scenario(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../swarmflow-scenario/scenarios/paper/{name}.toml"))
 }

@@ -53,7 +53,11 @@ impl Timeseries {
                     "components" | "arrived" | "stuck" | "collisions" | "agent_agent" => DataType::UInt64,
                     _ => DataType::Float64,
                 };
-                Field::new(name, kind, matches!(name, "min_clearance" | "min_agent_distance"))
+                Field::new(
+                    name,
+                    kind,
+                    matches!(name, "min_clearance" | "min_agent_distance" | "swarm_radius" | "mean_speed"),
+                )
             };
             let schema = std::sync::Arc::new(Schema::new(COLUMNS.iter().map(|c| column(c)).collect::<Vec<_>>()));
             let writer = arrow_ipc::writer::FileWriter::try_new(file, &schema).map_err(std::io::Error::other)?;
@@ -78,18 +82,19 @@ impl Timeseries {
         match &mut self.format {
             Format::Csv(out) => {
                 let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
+                let swarm = |v: f64| opt((s.in_swarm > 0).then_some(v));
                 writeln!(
                     out,
                     "{},{},{},{},{},{},{},{},{},{}",
                     s.time,
-                    s.swarm_radius,
+                    swarm(s.swarm_radius),
                     s.components,
                     opt(s.min_clearance),
                     opt(s.min_agent_distance),
                     s.arrived,
                     s.stuck,
                     s.collisions,
-                    s.mean_speed,
+                    swarm(s.mean_speed),
                     s.agent_agent
                 )
             }
@@ -118,14 +123,14 @@ impl Timeseries {
         };
         let cols = vec![
             f(|r| r.time),
-            f(|r| r.swarm_radius),
+            o(|r| (r.in_swarm > 0).then_some(r.swarm_radius)),
             u(|r| r.components),
             o(|r| r.min_clearance),
             o(|r| r.min_agent_distance),
             u(|r| r.arrived),
             u(|r| r.stuck),
             u(|r| r.collisions),
-            f(|r| r.mean_speed),
+            o(|r| (r.in_swarm > 0).then_some(r.mean_speed)),
             u(|r| r.agent_agent),
         ];
         let batch = RecordBatch::try_new(schema.clone(), cols).map_err(std::io::Error::other)?;
@@ -333,6 +338,7 @@ mod tests {
         s.min_clearance = clearance;
         s.arrived = step as usize;
         s.mean_speed = 0.25;
+        s.in_swarm = 3;
         s
     }
 

@@ -826,7 +826,7 @@ pub fn svg(scene: &Scene) -> String {
         let y0 = TOP;
         let _ = writeln!(
             s,
-            r##"<g font-size="11"><rect x="{x0:.1}" y="{y0:.1}" width="{bw}" height="{bh:.1}" fill="white" fill-opacity="0.85" stroke="#888"/>"##
+            r##"<g font-size="11"><rect x="{x0:.1}" y="{y0:.1}" width="{bw}" height="{bh:.1}" fill="white" stroke="#888"/>"##
         );
         for (k, it) in items.iter().enumerate() {
             let _ = writeln!(

@@ -41,8 +41,6 @@ pub struct FlowSpec {
     /// `influence = "auto"`: each obstacle's `R_k` from the geometry
     /// (MODEL.md section 10), set on the obstacles ([`Obstacle::threshold`]).
     pub influence_auto: bool,
-    /// Where `influence` was given.
-    pub influence_origin: Option<Origin>,
     /// The escape vortex.
     pub escape: Option<Escape>,
 }
@@ -154,6 +152,8 @@ pub struct Scenario {
 pub struct Origins {
     /// The `method` key (or the `[flow]` table).
     pub method: Option<Origin>,
+    /// The `influence` key, where given.
+    pub influence: Option<Origin>,
     /// Each obstacle's table.
     pub obstacles: Vec<Origin>,
     /// Each obstacle's `motion` key, where it has one.
@@ -387,7 +387,7 @@ pub fn from_tree(doc: &Node, file: &str) -> Result<Scenario, ScenarioError> {
     }
     check_motions(&w, &obstacles, &flow, sim.as_ref(), &origins)?;
     let mut obstacles = obstacles;
-    auto_thresholds(&w, &mut obstacles, &flow, sim.as_ref())?;
+    auto_thresholds(&w, &mut obstacles, &flow, sim.as_ref(), &origins)?;
     Ok(Scenario {
         source: file.to_string(),
         name,
@@ -483,12 +483,16 @@ fn read_flow(w: &Walker, n: &Node, origins: &mut Origins) -> Result<FlowSpec, Sc
     let (influence, influence_auto) = match t.get("influence") {
         None => (3.0, false),
         Some(i) if matches!(&i.value, Value::Str(s) if s == "auto") => (3.0, true),
-        Some(i) if matches!(i.value, Value::Str(_)) => {
-            return Err(w.err(&i.origin, "flow.influence", "expected a number > 0 or \"auto\""));
+        Some(i) if matches!(i.value, Value::Int(_) | Value::Float(_)) => (w.positive(i, "flow.influence")?, false),
+        Some(i) => {
+            return Err(w.err(
+                &i.origin,
+                "flow.influence",
+                format!("expected a number > 0 or \"auto\", got {}", i.value.type_name()),
+            ));
         }
-        Some(i) => (w.positive(i, "flow.influence")?, false),
     };
-    let influence_origin = t.get("influence").map(|i| i.origin.clone());
+    origins.influence = t.get("influence").map(|i| i.origin.clone());
     let method = match t.get("method") {
         None => {
             origins.method = Some(n.origin.clone());
@@ -524,7 +528,6 @@ fn read_flow(w: &Walker, n: &Node, origins: &mut Origins) -> Result<FlowSpec, Sc
         method,
         influence,
         influence_auto,
-        influence_origin,
         escape,
     })
 }
@@ -535,13 +538,19 @@ fn read_flow(w: &Walker, n: &Node, origins: &mut Origins) -> Result<FlowSpec, Sc
 /// less than `a_k`: refused, with the pair, where even that band reaches
 /// another circle. A lone obstacle's `R_k` is infinite (its image
 /// everywhere: the superposed flow).
-fn auto_thresholds(w: &Walker, obstacles: &mut [ObstacleSpec], flow: &FlowSpec, sim: Option<&SimSpec>) -> Result<(), ScenarioError> {
+fn auto_thresholds(
+    w: &Walker,
+    obstacles: &mut [ObstacleSpec],
+    flow: &FlowSpec,
+    sim: Option<&SimSpec>,
+    origins: &Origins,
+) -> Result<(), ScenarioError> {
     if !(flow.influence_auto && matches!(flow.method, Method::Thresholded { .. })) {
         return Ok(());
     }
     let end = sim.map_or(0.0, |s| swarmflow::sim::step_count(s.duration, s.dt) * s.dt);
     let list: Vec<Obstacle> = obstacles.iter().map(|o| o.obstacle.clone()).collect();
-    let origin = flow.influence_origin.clone().unwrap_or(Origin::Default);
+    let origin = origins.influence.clone().unwrap_or(Origin::Default);
     for (k, o) in list.iter().enumerate() {
         let mut r = f64::INFINITY;
         let mut by = None;

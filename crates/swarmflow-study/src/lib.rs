@@ -73,6 +73,9 @@ pub struct Sweep {
     /// The scenario: a path (relative ones taken from the sweep file's
     /// folder) or a built-in name.
     pub scenario: String,
+    /// `scenario` as the sweep file gives it (recorded with each run: the
+    /// same whatever folder the command runs from).
+    pub scenario_given: String,
     /// The seeds (`sim.seed` of each run).
     pub seeds: Vec<u64>,
     /// The varied keys, in file order.
@@ -136,6 +139,10 @@ impl Sweep {
             }
         }
         let get = |k: &str| top.iter().find(|(key, _)| key == k).map(|(_, n)| n);
+        let scenario_given = match get("scenario").map(|n| &n.value) {
+            Some(Value::Str(s)) => s.clone(),
+            _ => String::new(),
+        };
         let scenario = match get("scenario") {
             None => {
                 return Err(err(
@@ -210,9 +217,19 @@ impl Sweep {
             let Value::Table(keys) = &n.value else {
                 return Err(err(line_of(n), "vary", "expected a table of dotted keys to lists of values".into()));
             };
+            let mut seen: Vec<String> = Vec::new();
             for (key, list) in keys {
                 let name = format!("vary.\"{key}\"");
-                if key == "sim.seed" {
+                let canonical = canonical_key(key.trim());
+                if seen.contains(&canonical) {
+                    return Err(err(
+                        line_of(list),
+                        &name,
+                        format!("varies `{canonical}` a second time (spelled another way)"),
+                    ));
+                }
+                seen.push(canonical.clone());
+                if canonical == "sim.seed" {
                     return Err(err(line_of(list), &name, "the seeds are `seeds`, not a varied key".into()));
                 }
                 let Value::Array(items) = &list.value else {
@@ -262,21 +279,39 @@ impl Sweep {
         let sweep = Sweep {
             file: file.to_string(),
             scenario,
+            scenario_given,
             seeds,
             vary,
         };
+        // The scenario itself must be valid: its own error, as it is.
+        let scenario_line = get("scenario").and_then(line_of);
+        swarmflow_scenario::load(&sweep.scenario, &[format!("sim.seed={}", sweep.seeds[0])])
+            .map_err(|e| err(scenario_line, "scenario", e.to_string()))?;
         // Every combination must be a valid scenario: found now, with the
         // value's key, not halfway through.
         for c in 0..sweep.combinations() {
             let spec = sweep.run(c, sweep.seeds[0]);
             if let Err(e) = swarmflow_scenario::load(&sweep.scenario, &spec.overrides) {
-                let (k, i) = sweep.value_of(c, &e.to_string());
-                let line = keys_line(n_vary(top), &sweep.vary[k].key, i);
-                return Err(err(
-                    line,
-                    &format!("vary.\"{}\"[{i}]", sweep.vary[k].key),
-                    format!("with {} = {}: {e}", sweep.vary[k].key, sweep.vary[k].values[i]),
-                ));
+                let message = e.to_string();
+                let idx = sweep.indices(c);
+                // The varied key the message names (any spelling), else the
+                // combination as a whole.
+                let named = sweep
+                    .vary
+                    .iter()
+                    .position(|v| message.contains(&v.key) || message.contains(&canonical_key(&v.key)));
+                return Err(match named {
+                    Some(k) => err(
+                        keys_line(n_vary(top), &sweep.vary[k].key, idx[k]),
+                        &format!("vary.\"{}\"[{}]", sweep.vary[k].key, idx[k]),
+                        format!("with {} = {}: {e}", sweep.vary[k].key, sweep.vary[k].values[idx[k]]),
+                    ),
+                    None => err(
+                        get("vary").and_then(line_of),
+                        "vary",
+                        format!("the combination {}: {e}", spec.overrides[..spec.overrides.len() - 1].join(", ")),
+                    ),
+                });
             }
         }
         Ok(sweep)
@@ -324,18 +359,21 @@ impl Sweep {
             overrides,
         }
     }
+}
 
-    /// For an error of combination `c`: the varied key its message names
-    /// (else the last), and that key's value index.
-    fn value_of(&self, c: usize, message: &str) -> (usize, usize) {
-        let idx = self.indices(c);
-        let k = self
-            .vary
-            .iter()
-            .position(|v| message.contains(&v.key))
-            .unwrap_or(self.vary.len().saturating_sub(1));
-        (k, idx.get(k).copied().unwrap_or(0))
+/// A dotted key with every index written `[N]` (`obstacles.0.radius` and
+/// `obstacles[0].radius` are one key).
+pub fn canonical_key(key: &str) -> String {
+    let mut out: Vec<String> = Vec::new();
+    for part in key.split('.') {
+        if !part.is_empty() && part.chars().all(|c| c.is_ascii_digit()) && !out.is_empty() {
+            let last = out.pop().unwrap_or_default();
+            out.push(format!("{last}[{part}]"));
+        } else {
+            out.push(part.to_string());
+        }
     }
+    out.join(".")
 }
 
 fn n_vary(top: &[(String, Node)]) -> Option<&Node> {
@@ -435,11 +473,18 @@ pub fn run_dir(out: &Path, spec: &RunSpec) -> PathBuf {
     out.join("runs").join(&spec.id)
 }
 
-/// What identifies a run's settings in its folder (`run.json`).
+/// What identifies a run's settings in its folder (`run.json`): its id,
+/// the scenario as the sweep file names it, the seed, the varied values,
+/// the overrides, and the resolved scenario of the run (so that an edit
+/// of the scenario file makes the run stale).
 pub fn run_json(sweep: &Sweep, spec: &RunSpec) -> Json {
+    let resolved = swarmflow_scenario::load(&sweep.scenario, &spec.overrides)
+        .map(|s| s.to_resolved_toml(None))
+        .unwrap_or_default();
     serde_json::json!({
         "run": spec.id,
-        "scenario": sweep.scenario,
+        "scenario": sweep.scenario_given,
+        "resolved": resolved,
         "seed": spec.seed,
         "vary": sweep.vary.iter().zip(&spec.labels).map(|(v, l)| (v.key.clone(), Json::String(l.clone()))).collect::<serde_json::Map<_, _>>(),
         "overrides": spec.overrides,

@@ -918,18 +918,22 @@ fn retiring_lets_a_whole_swarm_reach_a_sink() {
         capture: 0.3,
     };
     let starts = scatter(40, 5, 6.0).iter().map(|z| z - c(9.0, 0.0)).collect::<Vec<_>>();
-    let go = |on_arrival| {
+    let go = |on_arrival, steps| {
         let field = Arc::new(sink_field(sink));
         let mut world = World::of_field(field);
         world.swarm = Some(all_to_all());
         let cfg = SimConfig {
             on_arrival,
-            ..config(0.005, 8000)
+            ..config(0.005, steps)
         };
         Simulation::new(world, cfg, &starts).unwrap().run(&mut NoObserver).unwrap()
     };
-    let stay = go(swarmflow::sim::OnArrival::Stay);
-    let retire = go(swarmflow::sim::OnArrival::Retire);
+    let stay = go(swarmflow::sim::OnArrival::Stay, 8000);
+    let retire = go(swarmflow::sim::OnArrival::Retire, 8000);
+    // Once every agent has retired no state has a swarm radius: the mean
+    // is over the states before, whatever the run's length.
+    let longer = go(swarmflow::sim::OnArrival::Retire, 12000);
+    assert_eq!(retire.metrics.mean_swarm_radius, longer.metrics.mean_swarm_radius);
     assert!(stay.metrics.arrived < 40, "{:?}", stay.metrics);
     assert_eq!(retire.metrics.arrived, 40, "{:?}", retire.metrics);
     assert!(retire.metrics.stuck_agents.is_empty());

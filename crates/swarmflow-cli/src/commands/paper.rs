@@ -84,6 +84,15 @@ impl Ctx<'_> {
         for f in &files {
             super::plot::write_figure(svg, &self.out.join(f))?;
         }
+        if !self.png {
+            // An earlier run's renderings would pass for this one's.
+            for ext in ["png", "pdf"] {
+                let p = self.out.join(format!("{stem}.{ext}"));
+                if p.is_file() {
+                    std::fs::remove_file(&p).map_err(|e| io(&p, e))?;
+                }
+            }
+        }
         self.drawn.insert(stem.to_string(), svg.to_string());
         Ok(files)
     }

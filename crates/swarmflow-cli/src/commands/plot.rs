@@ -26,6 +26,29 @@ pub fn format_of(out: &Path) -> std::result::Result<Format, Failure> {
     }
 }
 
+/// Refuses (exit 2) a figure path whose folder cannot be there: one of
+/// its ancestors is a file. Checked before anything is drawn or written.
+pub fn check_writable(out: &Path) -> Result {
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        for a in parent.ancestors().filter(|a| !a.as_os_str().is_empty()) {
+            if a.exists() {
+                if !a.is_dir() {
+                    return Err(Failure::Input(format!(
+                        "{}: cannot write there: {} is not a folder",
+                        out.display(),
+                        a.display()
+                    )));
+                }
+                break;
+            }
+        }
+    }
+    if out.is_dir() {
+        return Err(Failure::Input(format!("{}: is a folder, not a figure's file", out.display())));
+    }
+    Ok(())
+}
+
 /// Writes `svg` to `out` as SVG or PNG, whole or not at all.
 pub fn write_figure(svg: &str, out: &Path) -> Result {
     let bytes = match format_of(out)? {
@@ -64,6 +87,7 @@ pub fn flow_svg(s: &Scenario, field: &swarmflow::flow::Field, time: f64, run: Op
 pub fn plot(input: &str, set: &[String], out: Option<&Path>, metrics: Option<&Path>, time: f64) -> Result {
     for f in out.iter().chain(metrics.iter()) {
         format_of(f)?;
+        check_writable(f)?;
     }
     if !time.is_finite() {
         return Err(Failure::Input(format!("--time {time}: must be a finite number")));

@@ -32,7 +32,9 @@ pub struct Metrics {
     pub max_swarm_radius: f64,
     /// Swarm radius at the last state.
     pub final_swarm_radius: f64,
-    /// Swarm radius averaged over every state `t_0 ... t_S`.
+    /// Swarm radius averaged over every state `t_0 ... t_S` (those with an
+    /// agent in the swarm: with `on_arrival = "retire"`, not after the
+    /// last has retired).
     pub mean_swarm_radius: f64,
     /// Connected components of the sensor-range graph at the last state.
     pub final_components: usize,

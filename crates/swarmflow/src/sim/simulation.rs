@@ -96,6 +96,9 @@ pub struct StateSummary {
     pub agent_agent: usize,
     /// Mean speed of the agents (the velocity recorded with the state).
     pub mean_speed: f64,
+    /// Agents in the swarm at this state (all but the retired): where
+    /// none is, the swarm radius and the mean speed have no value.
+    pub in_swarm: usize,
 }
 
 /// Watches a run from outside: recorders, progress bars, interrupts.
@@ -742,6 +745,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             collisions: self.recorder.collided_first.iter().filter(|c| c.is_some()).count(),
             agent_agent: self.recorder.pair_count,
             mean_speed: if counted == 0 { 0.0 } else { speed / counted as f64 },
+            in_swarm: counted,
         }
     }
 
@@ -1003,8 +1007,12 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         let radius = self.swarm_radius();
         self.recorder.max_radius = self.recorder.max_radius.max(radius);
         self.recorder.final_radius = radius;
-        self.recorder.radius_sum += radius;
-        self.recorder.radius_states += 1;
+        // A state with no agent left in the swarm (all retired) has no
+        // radius to average.
+        if !(self.any_retired && self.retired.iter().all(|&r| r)) {
+            self.recorder.radius_sum += radius;
+            self.recorder.radius_states += 1;
+        }
     }
 
     /// The move: `x += dt v`, and the path lengths; then, with solid
