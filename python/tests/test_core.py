@@ -228,7 +228,8 @@ def test_the_papers_claims_match_the_cli(cli, tmp_path):
         return v
 
     assert strip(got) == strip(want)
-    assert [r["holds"] for r in got] == [r["figure"] != "2" for r in got]
+    # Every claim holds (Fig. 2 with thresholding kept off the other circles).
+    assert all(r["holds"] for r in got), [r["claim"] for r in got if not r["holds"]]
 
 
 def test_inputs_numpy_can_read_are_taken_and_others_refused():
