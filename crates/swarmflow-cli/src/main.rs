@@ -83,7 +83,7 @@ enum Command {
         #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
         time: f64,
     },
-    /// Run a scenario and write trajectory.csv, metrics.json, scenario.toml and plot.svg.
+    /// Run a scenario and write trajectory.csv, timeseries.csv, metrics.json, scenario.toml and plot.svg.
     Run(commands::run::RunArgs),
     /// Reproduce the paper's figures (1-4, 7-11) with a summary of its claims.
     Paper(commands::paper::PaperArgs),

@@ -36,8 +36,9 @@ pub struct RunArgs {
     /// Also write an animation of the run (`.gif`, or `.mp4` through ffmpeg).
     #[arg(long, value_name = "FILE")]
     pub animate: Option<PathBuf>,
-    /// The trajectory format: `csv` (trajectory.csv) or `arrow`
-    /// (trajectory.arrow, Arrow IPC / Feather v2, for big swarms).
+    /// The format of the trajectory and the time series: `csv`
+    /// (trajectory.csv, timeseries.csv) or `arrow` (trajectory.arrow,
+    /// timeseries.arrow: Arrow IPC / Feather v2, for big swarms).
     #[arg(long, default_value = "csv", value_parser = ["csv", "arrow"])]
     pub format: String,
 }
