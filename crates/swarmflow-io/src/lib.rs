@@ -49,6 +49,15 @@ pub fn temp_path(path: &Path) -> PathBuf {
 
 static TEMPORARIES: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
 
+/// Ends a file streamed under its temporary name `tmp`: `complete`
+/// writes what is left, then the file takes its name `path`. On any
+/// failure the temporary file is removed (none is left behind).
+pub(crate) fn commit(tmp: &Path, path: &Path, complete: impl FnOnce() -> std::io::Result<()>) -> std::io::Result<()> {
+    complete().and_then(|()| std::fs::rename(tmp, path)).inspect_err(|_| {
+        std::fs::remove_file(tmp).ok();
+    })
+}
+
 /// Removes every temporary file this process may be writing (those whose
 /// names [`temp_path`] gave out and that still exist): for an interrupt
 /// handler that ends the process.
@@ -107,14 +116,10 @@ impl TrajectoryCsv {
 
     /// Flushes and gives the file its real name.
     pub fn finish(mut self) -> std::io::Result<()> {
-        let tmp = self.tmp.clone();
-        let done = self.out.flush().and_then(|()| {
+        commit(&self.tmp, &self.path, || {
+            self.out.flush()?;
             self.out.get_ref().sync_all().ok();
-            std::fs::rename(&self.tmp, &self.path)
-        });
-        // A file that cannot take its name leaves no temporary behind.
-        done.inspect_err(|_| {
-            std::fs::remove_file(&tmp).ok();
+            Ok(())
         })
     }
 
@@ -219,16 +224,9 @@ impl TrajectoryArrow {
     /// Writes the footer and gives the file its real name.
     pub fn finish(mut self) -> std::io::Result<()> {
         let (tmp, path) = (self.tmp.clone(), self.path.clone());
-        let done = (|| {
+        commit(&tmp, &path, || {
             self.writer.finish().map_err(std::io::Error::other)?;
-            let mut inner = self.writer.into_inner().map_err(std::io::Error::other)?;
-            inner.flush()?;
-            drop(inner);
-            std::fs::rename(&tmp, &path)
-        })();
-        // A file that cannot take its name leaves no temporary behind.
-        done.inspect_err(|_| {
-            std::fs::remove_file(&tmp).ok();
+            self.writer.into_inner().map_err(std::io::Error::other)?.flush()
         })
     }
 

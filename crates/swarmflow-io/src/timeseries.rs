@@ -142,24 +142,19 @@ impl Timeseries {
     /// Writes what is left and gives the file its real name.
     pub fn finish(mut self) -> std::io::Result<()> {
         let (tmp, path) = (self.tmp.clone(), self.path.clone());
-        let done = (|| {
+        crate::commit(&tmp, &path, || {
             self.flush_batch()?;
             match self.format {
                 Format::Csv(mut out) => {
                     out.flush()?;
                     out.get_ref().sync_all().ok();
+                    Ok(())
                 }
                 Format::Arrow { mut writer, .. } => {
                     writer.finish().map_err(std::io::Error::other)?;
-                    let mut inner = writer.into_inner().map_err(std::io::Error::other)?;
-                    inner.flush()?;
+                    writer.into_inner().map_err(std::io::Error::other)?.flush()
                 }
             }
-            std::fs::rename(&tmp, &path)
-        })();
-        // A file that cannot take its name leaves no temporary behind.
-        done.inspect_err(|_| {
-            std::fs::remove_file(&tmp).ok();
         })
     }
 

@@ -33,6 +33,7 @@ use crate::geometry::DiskIndex;
 use crate::swarm::{Connectivity, switching};
 use num_complex::Complex64;
 use rayon::prelude::*;
+use std::borrow::Cow;
 use std::ops::ControlFlow;
 use std::sync::Arc;
 
@@ -1208,14 +1209,13 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         }
     }
 
+    /// The positions of the agents in the swarm (all but the retired).
+    fn in_swarm(&self) -> (Cow<'_, [f64]>, Cow<'_, [f64]>) {
+        in_swarm(&self.x, &self.y, self.any_retired.then_some(&self.retired[..]))
+    }
+
     fn full_min_pair(&self) -> f64 {
-        let kept;
-        let (x, y) = if self.any_retired {
-            kept = active(&self.x, &self.y, &self.retired);
-            (&kept.0[..], &kept.1[..])
-        } else {
-            (&self.x[..], &self.y[..])
-        };
+        let (x, y) = self.in_swarm();
         let n = x.len();
         (0..n)
             .into_par_iter()
@@ -1231,30 +1231,33 @@ impl<F: FlowField + ?Sized> Simulation<F> {
     }
 
     fn swarm_radius(&self) -> f64 {
-        if self.any_retired {
-            let (x, y) = active(&self.x, &self.y, &self.retired);
-            return swarm_radius(&x, &y);
-        }
-        swarm_radius(&self.x, &self.y)
+        let (x, y) = self.in_swarm();
+        swarm_radius(&x, &y)
     }
 
     fn components(&mut self) -> usize {
         let range = self.world.swarm.map_or(f64::INFINITY, |s| s.sensor_range);
-        let kept;
-        let (x, y) = if self.any_retired {
-            kept = active(&self.x, &self.y, &self.retired);
-            (&kept.0[..], &kept.1[..])
-        } else {
-            (&self.x[..], &self.y[..])
-        };
+        let (x, y) = in_swarm(&self.x, &self.y, self.any_retired.then_some(&self.retired[..]));
         if x.is_empty() {
             return 0;
         }
         if !range.is_finite() {
             return 1;
         }
-        self.grid.build(x, y, range);
+        self.grid.build(&x, &y, range);
         self.grid.components(range)
+    }
+}
+
+/// The positions of the agents in the swarm: all, or (with `retired`)
+/// those that have not retired.
+fn in_swarm<'a>(x: &'a [f64], y: &'a [f64], retired: Option<&[bool]>) -> (Cow<'a, [f64]>, Cow<'a, [f64]>) {
+    match retired {
+        Some(r) => {
+            let (x, y) = active(x, y, r);
+            (Cow::Owned(x), Cow::Owned(y))
+        }
+        None => (Cow::Borrowed(x), Cow::Borrowed(y)),
     }
 }
 
