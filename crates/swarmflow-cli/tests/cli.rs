@@ -1481,6 +1481,21 @@ fn paper_over_seeds_gives_rates_with_intervals() {
         }
     }
     assert!(std::fs::read_to_string(out.join("summary.md")).unwrap().contains("over seeds: "));
+    // Fig. 2 as a fair measure: 2,000 robots by each method; thresholding
+    // kept off the other circles lets none touch, as the exact flow, and
+    // its circles have no inward flow; the fixed influence does not.
+    let fig2 = &v["figures"][1]["metrics"];
+    let dense = &fig2["dense_release"];
+    assert_eq!(dense["robots"], 2000);
+    assert_eq!(dense["thresholded_auto"], 0.0);
+    assert_eq!(dense["exact"], 0.0);
+    assert!(dense["thresholded_fixed"].as_f64().unwrap() > 0.0, "{dense}");
+    let inward = &fig2["max_inward_normal_velocity"];
+    assert!(
+        inward["thresholded_auto"].as_f64().unwrap() < 1e-9 && inward["exact"].as_f64().unwrap() < 1e-9,
+        "{inward}"
+    );
+    assert!(inward["thresholded_fixed"].as_f64().unwrap() > 0.01, "{inward}");
     let o = run(&["paper", "--out", out.to_str().unwrap(), "--seeds", "0"]);
     assert_eq!(o.status.code(), Some(2));
 }

@@ -224,6 +224,18 @@ pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
     } = runner.run("paper/fig02", "fig02exact", &over_exact)?;
     m2["comparison_fixed_influence"] = m2f;
     m2["comparison_exact_method"] = m2x;
+    // (The built-in loads and builds by every method: a failure is null.)
+    m2["max_inward_normal_velocity"] = fig2_methods()
+        .iter()
+        .map(|(name, over)| {
+            let field = swarmflow_scenario::load("paper/fig02", over).ok().and_then(|s| s.field().ok());
+            (
+                name.to_string(),
+                field.map_or(Value::Null, |f| finite_or_null(max_inward_velocity(&f))),
+            )
+        })
+        .collect::<serde_json::Map<_, _>>()
+        .into();
     let m = &r2;
     rows.push(Figure {
         figure: "2",
@@ -437,6 +449,63 @@ pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
         over_seeds: None,
     });
     Ok(rows)
+}
+
+/// Fig. 2's flow by each method: a name and its overrides (the
+/// thresholded one as the paper means it, with the built-in's fixed
+/// influence, exact, superposed).
+fn fig2_methods() -> [(&'static str, Vec<String>); 4] {
+    [
+        ("thresholded_auto", vec!["flow.influence=\"auto\"".into()]),
+        ("thresholded_fixed", vec![]),
+        ("exact", vec!["flow.method=exact".into()]),
+        ("superposed", vec!["flow.method=superposed".into()]),
+    ]
+}
+
+/// The largest inward normal velocity on any circle, relative to the
+/// speed scale: `max_k max_theta (-u . n)` at 720 points per circle (0
+/// for a flow tangent to every circle, to round-off).
+pub fn max_inward_velocity(field: &swarmflow::flow::Field) -> f64 {
+    let scale = field.speed_scale().unwrap_or(1.0);
+    let mut worst: f64 = 0.0;
+    for o in field.obstacles() {
+        for j in 0..720 {
+            let n = Complex64::from_polar(1.0, std::f64::consts::TAU * j as f64 / 720.0);
+            let z = o.center + n * o.radius * (1.0 + 1e-12);
+            let u = field.velocity(z, 0.0);
+            worst = worst.max(-(u.re * n.re + u.im * n.im));
+        }
+    }
+    if scale > 0.0 { worst / scale } else { worst }
+}
+
+/// Fig. 2 as a fair measure, not a lottery of one release (`paper
+/// --seeds`): `robots` released evenly along the upstream edge (x = -8.9,
+/// y from -5.5 to 5.5) for 20 s, by each method; the fraction of them that
+/// touch a body. Sets `dense_release` in the Fig. 2 row's metrics.
+pub fn dense_release(rows: &mut [Figure], robots: usize) -> Result<(), PaperError> {
+    let starts: Vec<String> = (0..robots)
+        .map(|k| format!("[-8.9, {}]", -5.5 + 11.0 * k as f64 / (robots.max(2) - 1) as f64))
+        .collect();
+    let base = vec![
+        format!("agents.positions=[{}]", starts.join(", ")),
+        "sim.dt=0.005".into(),
+        "sim.duration=20.0".into(),
+        "sim.record_every=4000".into(),
+    ];
+    let mut out = serde_json::Map::new();
+    out.insert("robots".into(), json!(robots));
+    for (name, over) in fig2_methods() {
+        let mut o = base.clone();
+        o.extend(over);
+        let r = Headless.run("paper/fig02", "fig02dense", &o)?;
+        out.insert(name.into(), json!(r.metrics.agents_collided.len() as f64 / robots.max(1) as f64));
+    }
+    if let Some(row) = rows.iter_mut().find(|r| r.figure == "2") {
+        row.metrics["dense_release"] = Value::Object(out);
+    }
+    Ok(())
 }
 
 /// A runner for [`over_seeds`]: a scenario with random starts runs with

@@ -19,7 +19,9 @@ pub struct PaperArgs {
     #[arg(long)]
     pub no_png: bool,
     /// Also check each claim whose scenarios start at random over seeds
-    /// 0..N-1: how often it holds, with its 95% Wilson interval.
+    /// 0..N-1 (how often it holds, with its 95% Wilson interval), and
+    /// release 2,000 robots in Fig. 2's flow by each method (a minute or
+    /// two more).
     #[arg(long, value_name = "N")]
     pub seeds: Option<usize>,
 }
@@ -33,6 +35,9 @@ struct Ctx<'a> {
     /// Each figure's SVG by its stem, for the multi-panel figures.
     drawn: std::collections::BTreeMap<String, String>,
 }
+
+/// Robots of Fig. 2's dense release (`--seeds`).
+const DENSE_RELEASE: usize = 2000;
 
 /// The multi-panel figures: stem, caption, panels (figure stems), columns.
 const PANELS: [(&str, &str, &[&str], usize); 6] = [
@@ -171,6 +176,7 @@ pub fn paper(args: &PaperArgs) -> Result {
     let panels = ctx.panels()?;
     if let Some(n) = args.seeds {
         swarmflow_paper::over_seeds(&mut rows, n).map_err(|e| Failure::Run(e.to_string()))?;
+        swarmflow_paper::dense_release(&mut rows, DENSE_RELEASE).map_err(|e| Failure::Run(e.to_string()))?;
     }
     write_summary(&args.out, &rows, &panels)?;
     let held = rows.iter().filter(|r| r.holds).count();
