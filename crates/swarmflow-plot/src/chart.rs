@@ -2,7 +2,7 @@
 //! own y axis (a run's time series, a sweep's metrics against a varied
 //! value).
 
-use crate::svg::{escape, fmt_tick, nice_step};
+use crate::svg::{document, escape, fmt_tick, nice_step};
 use std::fmt::Write;
 
 /// One line (or set of marked points) in a panel.
@@ -48,18 +48,7 @@ pub fn panels_svg(title: &str, subtitle: &str, x_label: &str, panels: &[Panel], 
     let (ml, mr, mt, mb) = (62.0, 16.0, 26.0, 40.0 + 13.0 * legend as f64 + if legend > 0 { 8.0 } else { 0.0 });
     let top = if subtitle.is_empty() { 40.0 } else { 58.0 };
     let (w, h) = (columns as f64 * (pw + ml + mr), top + rows as f64 * (ph + mt + mb));
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{h:.0}" viewBox="0 0 {w:.0} {h:.0}" font-family="DejaVu Sans, sans-serif">"#
-    );
-    let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
-    let _ = writeln!(
-        s,
-        r#"<text x="{:.1}" y="24" font-size="16" text-anchor="middle">{}</text>"#,
-        w / 2.0,
-        escape(title)
-    );
+    let mut s = document(w, h, title, w / 2.0, 16.0);
     if !subtitle.is_empty() {
         let _ = writeln!(
             s,
@@ -302,18 +291,7 @@ pub fn compose(title: &str, figures: &[String], columns: usize) -> Option<String
         .collect();
     let top = 34.0;
     let (w, h) = (col_w.iter().sum::<f64>(), top + row_h.iter().sum::<f64>());
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{h:.0}" viewBox="0 0 {w:.3} {h:.3}" font-family="DejaVu Sans, sans-serif">"#
-    );
-    let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
-    let _ = writeln!(
-        s,
-        r#"<text x="{:.1}" y="24" font-size="17" text-anchor="middle">{}</text>"#,
-        w / 2.0,
-        escape(title)
-    );
+    let mut s = document(w, h, title, w / 2.0, 17.0);
     for (k, (tag, body, _, _)) in parts.iter().enumerate() {
         let (c, r) = (k % columns, k / columns);
         let x: f64 = col_w[..c].iter().sum();

@@ -272,6 +272,23 @@ pub(crate) fn fmt_tick(v: f64, step: f64) -> String {
     format!("{v:.decimals$}")
 }
 
+/// The start of a figure `w` by `h` px: the root element, a white
+/// background, and `title` centred on `title_x` at the top.
+pub(crate) fn document(w: f64, h: f64, title: &str, title_x: f64, size: f64) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{h:.0}" viewBox="0 0 {w:.3} {h:.3}" font-family="DejaVu Sans, sans-serif">"#
+    );
+    let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    let _ = writeln!(
+        s,
+        r#"<text x="{title_x:.1}" y="24" font-size="{size}" text-anchor="middle">{}</text>"#,
+        escape(title)
+    );
+    s
+}
+
 /// Text for an XML element: markup characters escaped, and characters that
 /// XML 1.0 does not allow at all (control characters other than tab and
 /// line ends, U+FFFE, U+FFFF) replaced by U+FFFD.
@@ -384,18 +401,7 @@ pub fn svg(scene: &Scene) -> String {
     let right = if has_legend { RIGHT_LEGEND } else { RIGHT_PLAIN };
     let shift = if scene.subtitle.is_empty() { 0.0 } else { SUBTITLE };
     let (w, h) = (LEFT + scene.width + right, TOP + height + BOTTOM + shift);
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{h:.0}" viewBox="0 0 {w:.3} {h:.3}" font-family="DejaVu Sans, sans-serif">"#
-    );
-    let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
-    let _ = writeln!(
-        s,
-        r#"<text x="{:.1}" y="24" font-size="15" text-anchor="middle">{}</text>"#,
-        LEFT + scene.width / 2.0,
-        escape(&scene.title)
-    );
+    let mut s = document(w, h, &scene.title, LEFT + scene.width / 2.0, 15.0);
     if shift > 0.0 {
         let _ = writeln!(
             s,

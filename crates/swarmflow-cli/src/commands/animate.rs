@@ -68,11 +68,7 @@ pub fn animate(s: &Scenario, field: &Field, r: &super::run::RunResult, path: &Pa
     scene.goal = s.goal();
     scene.width = 560.0;
     let agents = r.metrics.agents;
-    scene.colouring = s
-        .plot_color
-        .as_deref()
-        .and_then(swarmflow_plot::Colouring::from_name)
-        .unwrap_or(swarmflow_plot::Colouring::default_for(agents));
+    scene.colouring = super::plot::colouring(s, agents);
     scene.span = (
         0.0,
         s.sim.map_or(0.0, |sim| swarmflow::sim::step_count(sim.duration, sim.dt) * sim.dt),

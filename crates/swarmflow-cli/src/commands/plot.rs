@@ -68,11 +68,7 @@ pub fn flow_svg(s: &Scenario, field: &swarmflow::flow::Field, time: f64, run: Op
     let mut scene = Scene::new(field, region, caption(s));
     scene.subtitle = subtitle(s);
     let agents = run.as_ref().map_or(0, |r| r.agents.max(r.paths.len()));
-    scene.colouring = s
-        .plot_color
-        .as_deref()
-        .and_then(swarmflow_plot::Colouring::from_name)
-        .unwrap_or(swarmflow_plot::Colouring::default_for(agents));
+    scene.colouring = colouring(s, agents);
     scene.time = time;
     scene.span = (
         0.0,
@@ -207,4 +203,13 @@ pub fn subtitle(s: &Scenario) -> String {
     } else {
         format!("--set {}", s.overrides.join(", "))
     }
+}
+
+/// How a figure colours its agents: `[plot] color`, else by agent up to
+/// ten agents and as a group above.
+pub fn colouring(s: &Scenario, agents: usize) -> swarmflow_plot::Colouring {
+    s.plot_color
+        .as_deref()
+        .and_then(swarmflow_plot::Colouring::from_name)
+        .unwrap_or(swarmflow_plot::Colouring::default_for(agents))
 }

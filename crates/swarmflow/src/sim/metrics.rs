@@ -200,6 +200,13 @@ impl Recorder {
         self.pair_count += added;
     }
 
+    /// Whether agent `i` is stuck at state `step` taken as the last (MODEL.md
+    /// section 9): not arrived, and slow at every state of the last
+    /// `window` steps.
+    pub fn stuck(&self, i: usize, step: u64, window: u64) -> bool {
+        self.arrival[i].is_none() && step >= window && self.slow_since[i].is_some_and(|s| s <= step - window)
+    }
+
     /// The metrics, with the last recorded state as the run's last.
     pub fn metrics(&self, dt: f64, stuck_window: u64, has_obstacles: bool, complete: bool, final_components: usize) -> Metrics {
         let n = self.arrival.len();
@@ -211,9 +218,7 @@ impl Recorder {
             .collect();
         let arrived_times: Vec<f64> = self.arrival.iter().flatten().map(|&s| s as f64 * dt).collect();
         let w = stuck_window;
-        let stuck_agents = (0..n)
-            .filter(|&i| self.arrival[i].is_none() && last_step >= w && self.slow_since[i].is_some_and(|s| s <= last_step - w))
-            .collect();
+        let stuck_agents = (0..n).filter(|&i| self.stuck(i, last_step, w)).collect();
         Metrics {
             agents: n,
             steps: last_step,

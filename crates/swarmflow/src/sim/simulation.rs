@@ -712,9 +712,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         let step = self.step;
         let w = self.config.stuck_window;
         let rec = &self.recorder;
-        let stuck = (0..self.x.len())
-            .filter(|&i| rec.arrival[i].is_none() && step >= w && rec.slow_since[i].is_some_and(|s| s <= step - w))
-            .count();
+        let stuck = (0..self.x.len()).filter(|&i| rec.stuck(i, step, w)).count();
         let gone = |i: usize| self.any_retired && self.retired[i];
         // Fixed chunks summed in order: independent of the thread count.
         let sums: Vec<(f64, usize)> = self
