@@ -237,3 +237,118 @@ fn path_lengths_of_huge_and_tiny_steps() {
         );
     }
 }
+
+/// An agent added before the first step is the same as one started with
+/// the others: the same bits, the same metrics (either integrator, with an
+/// extra velocity in force and with arrivals retiring); one added in the
+/// middle of a run is stepped and counted from there.
+#[test]
+fn agents_can_join_between_steps() {
+    for integrator in [Integrator::Euler, Integrator::Rk4] {
+        for on_arrival in [swarmflow::sim::OnArrival::Stay, swarmflow::sim::OnArrival::Retire] {
+            let (world, starts) = busy_world(Connectivity::LineOfSight);
+            let cfg = SimConfig {
+                on_arrival,
+                ..config(integrator, 400)
+            };
+            let whole = Simulation::new(world.clone(), cfg, &starts).unwrap().run(&mut NoObserver).unwrap();
+            let (last, first) = starts.split_last().unwrap();
+            let mut sim = Simulation::new(world.clone(), cfg, first).unwrap();
+            sim.set_extra_velocity(Some((&vec![0.0; first.len()], &vec![0.0; first.len()])))
+                .unwrap();
+            assert_eq!(sim.add_agent(*last).unwrap(), first.len());
+            assert_eq!(sim.extra_velocity().unwrap().0.len(), starts.len());
+            let joined = sim.run(&mut NoObserver).unwrap();
+            assert_eq!(joined.x, whole.x, "{integrator:?} {on_arrival:?}");
+            assert_eq!(joined.y, whole.y);
+            assert_eq!(joined.metrics, whole.metrics);
+
+            let mut sim = Simulation::new(world, cfg, &starts).unwrap();
+            for _ in 0..100 {
+                sim.step().unwrap();
+            }
+            let k = sim.add_agent(c(-5.0, 0.1)).unwrap();
+            assert_eq!(k, starts.len());
+            for _ in 0..50 {
+                sim.step().unwrap();
+            }
+            let (x, _) = sim.positions();
+            assert!(x[k] > -5.0, "the new agent moves downstream: {}", x[k]);
+            let m = sim.finish().unwrap().metrics;
+            assert_eq!(m.agents, starts.len() + 1);
+            assert!(sim.add_agent(c(0.0, 0.0)).is_err(), "a finished run takes no agent");
+        }
+    }
+    let (world, starts) = busy_world(Connectivity::All);
+    let mut sim = Simulation::new(world, config(Integrator::Euler, 10), &starts).unwrap();
+    assert!(sim.add_agent(c(f64::NAN, 0.0)).is_err());
+    assert_eq!(sim.len(), starts.len());
+}
+
+/// Setting the same world again changes nothing; a world whose obstacle
+/// has moved is where the next state's clearance and collisions are
+/// measured.
+#[test]
+fn the_world_can_change_between_steps() {
+    let (world, starts) = busy_world(Connectivity::Random);
+    let cfg = config(Integrator::Rk4, 200);
+    let whole = Simulation::new(world.clone(), cfg, &starts).unwrap().run(&mut NoObserver).unwrap();
+    let mut sim = Simulation::new(world.clone(), cfg, &starts).unwrap();
+    for _ in 0..80 {
+        sim.step().unwrap();
+    }
+    sim.set_world(world.clone()).unwrap();
+    let end = sim.run(&mut NoObserver).unwrap();
+    assert_eq!(end.x, whole.x);
+    assert_eq!(end.metrics, whole.metrics);
+
+    // The first obstacle dragged onto agent 0.
+    let mut sim = Simulation::new(world.clone(), config(Integrator::Euler, 200), &starts).unwrap();
+    for _ in 0..10 {
+        sim.step().unwrap();
+    }
+    let (x, y) = sim.positions();
+    let onto = c(x[0], y[0] + 0.3);
+    let mut spec = world.flow.spec().clone();
+    spec.obstacles[0].center = onto;
+    let field = Arc::new(Field::build(spec.clone()).unwrap());
+    let mut moved = world.clone();
+    moved.flow = field;
+    moved.obstacles = spec.obstacles.clone();
+    sim.set_world(moved).unwrap();
+    let events = sim.step().unwrap();
+    assert!(events.inside.contains(&0), "{:?}", events.inside);
+    assert!(events.min_clearance.unwrap() < 0.0);
+    assert!(sim.collided()[0]);
+}
+
+/// `step_summarized` takes the step `step` takes and measures the state
+/// it starts from as a run's time series does.
+#[test]
+fn a_step_can_report_its_state_measures() {
+    let (world, starts) = busy_world(Connectivity::LineOfSight);
+    let cfg = config(Integrator::Euler, 120);
+    let mut rows = Vec::new();
+    struct Rows<'a>(&'a mut Vec<swarmflow::sim::StateSummary>);
+    impl swarmflow::sim::Observer for Rows<'_> {
+        fn observe(&mut self, f: &swarmflow::sim::Frame) -> std::ops::ControlFlow<()> {
+            self.0.push(*f.summary.unwrap());
+            std::ops::ControlFlow::Continue(())
+        }
+        fn wants_summary(&mut self, _: u64, _: bool) -> bool {
+            true
+        }
+    }
+    let whole = Simulation::new(world.clone(), cfg, &starts)
+        .unwrap()
+        .run(&mut Rows(&mut rows))
+        .unwrap();
+    let mut sim = Simulation::new(world, cfg, &starts).unwrap();
+    for row in &rows[..120] {
+        let (events, summary) = sim.step_summarized().unwrap();
+        assert_eq!(&summary, row);
+        assert_eq!(events.step, row.step);
+    }
+    assert_eq!(sim.finish().unwrap().x, whole.x);
+    assert!(rows.iter().any(|r| r.arrived > 0 || r.min_clearance.is_some()));
+}

@@ -159,6 +159,17 @@ impl Recorder {
         }
     }
 
+    /// Makes room for one more agent, with nothing recorded.
+    pub fn add_agent(&mut self) {
+        self.collided_first.push(None);
+        if !self.pairs.is_empty() {
+            self.pairs.push(Vec::new());
+        }
+        self.arrival.push(None);
+        self.slow_since.push(None);
+        self.path.push(0.0);
+    }
+
     /// Adds the close pairs `(i, j)`, `j > i`, of one state, given in
     /// pieces (one per task of the velocity pass; each sorted here).
     /// Agents are split into a fixed number of contiguous shards, each

@@ -300,6 +300,62 @@ fn scene<'a, F: FlowField + ?Sized>(
     }
 }
 
+/// What a simulation derives from its world: the obstacles' index (each
+/// disk as far as anything acting on an agent reaches), and the grid's
+/// search radius.
+struct Layout {
+    index: DiskIndex,
+    /// `min_k (index radius_k - body_k)`.
+    clearance_exact_below: f64,
+    reach: Vec<f64>,
+    moving: bool,
+    cell: f64,
+}
+
+impl Layout {
+    fn of<F: FlowField + ?Sized>(world: &World<F>, config: &SimConfig) -> Layout {
+        let range = world.swarm.map_or(f64::INFINITY, |s| s.sensor_range);
+        let los = world.swarm.is_some_and(|s| !matches!(s.connectivity, Connectivity::All));
+        let switch = world.swarm.and_then(|s| s.switching).unwrap_or(0.0);
+        let radii: Vec<(Complex64, f64)> = world
+            .obstacles
+            .iter()
+            .zip(&world.repellents)
+            .map(|(o, r)| {
+                let mut reach = o.radius * 1.5;
+                if let Some(r) = r {
+                    reach = reach.max(r.reach * o.radius);
+                }
+                if los {
+                    reach = reach.max(o.radius + range);
+                }
+                reach = reach.max(o.radius + switch);
+                (o.center, reach)
+            })
+            .collect();
+        let clearance_exact_below = world
+            .obstacles
+            .iter()
+            .zip(&radii)
+            .map(|(o, (_, r))| r - o.body)
+            .fold(f64::INFINITY, f64::min);
+        // The grid's search radius: the sensor range (or the collision
+        // distance if larger); without a swarm, one chosen from the density.
+        let cell = match world.swarm {
+            Some(s) => s.sensor_range.max(2.0 * config.agent_radius),
+            None if config.agent_radius > 0.0 => 2.0 * config.agent_radius,
+            None => f64::NAN,
+        };
+        Layout {
+            index: DiskIndex::new(&radii),
+            clearance_exact_below,
+            reach: radii.iter().map(|r| r.1).collect(),
+            moving: world.obstacles.iter().any(|o| o.moves()),
+            cell,
+        }
+    }
+}
+
 struct Rk4Buffers {
     sx: Vec<f64>,
     sy: Vec<f64>,
@@ -340,34 +396,13 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             )));
         }
         let n = starts.len();
-        let range = world.swarm.map_or(f64::INFINITY, |s| s.sensor_range);
-        let los = world.swarm.is_some_and(|s| !matches!(s.connectivity, Connectivity::All));
-        let switch = world.swarm.and_then(|s| s.switching).unwrap_or(0.0);
-        let radii: Vec<(Complex64, f64)> = world
-            .obstacles
-            .iter()
-            .zip(&world.repellents)
-            .map(|(o, r)| {
-                let mut reach = o.radius * 1.5;
-                if let Some(r) = r {
-                    reach = reach.max(r.reach * o.radius);
-                }
-                if los {
-                    reach = reach.max(o.radius + range);
-                }
-                reach = reach.max(o.radius + switch);
-                (o.center, reach)
-            })
-            .collect();
-        let moving = world.obstacles.iter().any(|o| o.moves());
-        let reach = radii.iter().map(|r| r.1).collect();
-        let obstacle_index = DiskIndex::new(&radii);
-        let clearance_exact_below = world
-            .obstacles
-            .iter()
-            .zip(&radii)
-            .map(|(o, (_, r))| r - o.body)
-            .fold(f64::INFINITY, f64::min);
+        let Layout {
+            index: obstacle_index,
+            clearance_exact_below,
+            reach,
+            moving,
+            cell,
+        } = Layout::of(&world, &config);
         let rk = matches!(config.integrator, Integrator::Rk4).then(|| Rk4Buffers {
             sx: vec![0.0; n],
             sy: vec![0.0; n],
@@ -376,13 +411,6 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             kx: vec![0.0; n],
             ky: vec![0.0; n],
         });
-        // The grid's search radius: the sensor range (or the collision
-        // distance if larger); without a swarm, one chosen from the density.
-        let cell = match world.swarm {
-            Some(s) => s.sensor_range.max(2.0 * config.agent_radius),
-            None if config.agent_radius > 0.0 => 2.0 * config.agent_radius,
-            None => f64::NAN,
-        };
         Ok(Simulation {
             world,
             rng: CounterRng::new(config.seed),
@@ -575,6 +603,77 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             }
         }
         Ok(())
+    }
+
+    /// Adds an agent at `z` to the current state (a robot that joins the
+    /// swarm between steps); returns its index, the last. It starts with
+    /// velocity 0 and nothing recorded; the run's metrics count it from
+    /// here. An extra velocity in force gets a 0 for it.
+    pub fn add_agent(&mut self, z: Complex64) -> Result<usize, SimError> {
+        self.check_open()?;
+        if !(z.re.is_finite() && z.im.is_finite()) {
+            return Err(SimError::InvalidConfig("an added agent must start at a finite position".into()));
+        }
+        let n = self.x.len();
+        if n + 1 >= NO_PARTNER as usize {
+            return Err(SimError::InvalidConfig(format!("{} agents: at most {} fit", n + 1, NO_PARTNER - 1)));
+        }
+        self.x.push(z.re);
+        self.y.push(z.im);
+        for v in [&mut self.vx, &mut self.vy, &mut self.svx, &mut self.svy] {
+            v.push(0.0);
+        }
+        self.frozen.push(false);
+        self.partner.push(NO_PARTNER);
+        self.spartner.push(NO_PARTNER);
+        if let Some(rk) = &mut self.rk {
+            for v in [&mut rk.sx, &mut rk.sy, &mut rk.ax, &mut rk.ay, &mut rk.kx, &mut rk.ky] {
+                v.push(0.0);
+            }
+        }
+        if let Some((ux, uy)) = &mut self.extra {
+            ux.push(0.0);
+            uy.push(0.0);
+        }
+        if self.config.on_arrival == OnArrival::Retire {
+            self.retired.push(false);
+        }
+        self.recorder.add_agent();
+        Ok(n)
+    }
+
+    /// Replaces the world between steps (an obstacle dragged elsewhere, a
+    /// law changed): the next step moves the agents in the new one. The
+    /// world's obstacles are indexed again and the moving bodies' cache
+    /// emptied; what the run has recorded stays. Agents that the new
+    /// bodies cover count as inside at the next state (with solid bodies,
+    /// the move out of it puts them on the surface).
+    pub fn set_world(&mut self, world: World<F>) -> Result<(), SimError> {
+        if let Some(e) = &self.failed {
+            return Err(e.clone());
+        }
+        world.validate()?;
+        let layout = Layout::of(&world, &self.config);
+        self.world = world;
+        self.obstacle_index = layout.index;
+        self.clearance_exact_below = layout.clearance_exact_below;
+        self.reach = layout.reach;
+        self.moving = layout.moving;
+        self.cell = layout.cell;
+        self.placed.clear();
+        self.contacts.clear();
+        Ok(())
+    }
+
+    /// One step, as [`Simulation::step`], with the measures of the state it
+    /// started from (a row of the time series; a viewer's charts).
+    pub fn step_summarized(&mut self) -> Result<(StepEvents, StateSummary), SimError> {
+        self.check_open()?;
+        let events = self.evaluate(true).inspect_err(|e| self.failed = Some(e.clone()))?;
+        self.settle();
+        let summary = self.summary(&events);
+        self.advance().inspect_err(|e| self.failed = Some(e.clone()))?;
+        Ok((events, summary))
     }
 
     /// The extra velocity in force, if any.
