@@ -9,6 +9,9 @@ pub enum Failure {
     Input(String),
     /// A failure while running: exit code 1.
     Run(String),
+    /// Stopped by Ctrl-C where that is the way to end the command
+    /// (`serve`): the message as it is, exit code 130.
+    Stopped(String),
     /// Standard output was closed by its reader (`swarmflow ... | head`):
     /// the command stops quietly, with exit code 0.
     Closed,
@@ -17,7 +20,7 @@ pub enum Failure {
 impl Failure {
     pub fn message(&self) -> &str {
         match self {
-            Failure::Input(m) | Failure::Run(m) => m,
+            Failure::Input(m) | Failure::Run(m) | Failure::Stopped(m) => m,
             Failure::Closed => "",
         }
     }
@@ -25,6 +28,7 @@ impl Failure {
         match self {
             Failure::Input(_) => 2,
             Failure::Run(_) => 1,
+            Failure::Stopped(_) => 130,
             Failure::Closed => 0,
         }
     }

@@ -8,12 +8,14 @@
 //! a second Ctrl-C) the process ends at once with exit code 130, after
 //! removing the temporary `.NAME.partial` files it was writing: what was
 //! already written whole stays, and a run folder without `metrics.json`
-//! (written last) is not a whole run.
+//! (written last) is not a whole run. `serve` is watched too: the first
+//! Ctrl-C closes its pages' connections and stops it (exit code 130).
 
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, LazyLock};
 
-/// Set by the first Ctrl-C while a run is watched.
-pub static STOP: AtomicBool = AtomicBool::new(false);
+/// Set by the first Ctrl-C while a run (or `serve`) is watched.
+pub static STOP: LazyLock<Arc<AtomicBool>> = LazyLock::new(|| Arc::new(AtomicBool::new(false)));
 static WATCHING: AtomicBool = AtomicBool::new(false);
 
 /// Installs the handler (once, at start). If it cannot be installed,

@@ -90,6 +90,9 @@ enum Command {
     /// Run a scenario over every combination of varied values and seeds:
     /// runs.csv, summary.csv (means with 95% intervals), sweep.svg.
     Sweep(commands::sweep::SweepArgs),
+    /// Watch a scenario live in the browser (play, pause, change the
+    /// strategy, add agents, drag obstacles), or replay a run directory.
+    Serve(commands::serve::ServeArgs),
     /// Measure agent-steps per second at constant density for growing swarms,
     /// and the machine's own parallel ceiling.
     Bench(commands::bench::BenchArgs),
@@ -126,10 +129,15 @@ fn main() -> ExitCode {
         Command::Paper(args) => commands::paper::paper(&args),
         Command::Bench(args) => commands::bench::bench(&args),
         Command::Sweep(args) => commands::sweep::sweep(&args),
+        Command::Serve(args) => commands::serve::serve(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(failure::Failure::Closed) => ExitCode::SUCCESS,
+        Err(f @ failure::Failure::Stopped(_)) => {
+            tell!("{}", f.message());
+            ExitCode::from(f.code())
+        }
         Err(f) => {
             tell!("error: {}", f.message());
             ExitCode::from(f.code())

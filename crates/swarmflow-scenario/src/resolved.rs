@@ -4,7 +4,6 @@ use crate::scenario::{Scenario, Starts};
 use swarmflow::Complex64;
 use swarmflow::flow::{Method, Motion};
 use swarmflow::sim::Integrator;
-use swarmflow::swarm::{Connectivity, View};
 use toml::{Table, Value};
 
 fn point(z: Complex64) -> Value {
@@ -120,27 +119,8 @@ pub(crate) fn write(s: &Scenario, stuck_speed: Option<f64>) -> String {
         if w.sensor_range.is_finite() {
             t.push(("sensor_range", Value::Float(w.sensor_range)));
         }
-        t.push((
-            "view",
-            Value::String(
-                match w.view {
-                    View::Front => "front",
-                    View::All => "all",
-                }
-                .into(),
-            ),
-        ));
-        t.push((
-            "connectivity",
-            Value::String(
-                match w.connectivity {
-                    Connectivity::All => "all",
-                    Connectivity::LineOfSight => "line-of-sight",
-                    Connectivity::Random => "random",
-                }
-                .into(),
-            ),
-        ));
+        t.push(("view", Value::String(w.view.name().into())));
+        t.push(("connectivity", Value::String(w.connectivity.name().into())));
         if let Some(d) = w.switching {
             t.push(("switching", table(vec![("distance", Value::Float(d))])));
         }

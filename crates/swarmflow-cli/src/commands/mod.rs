@@ -7,6 +7,7 @@ pub mod paper;
 pub mod plot;
 pub mod probe;
 pub mod run;
+pub mod serve;
 pub mod sweep;
 
 /// The most worker threads a command takes: far past any machine's cores,

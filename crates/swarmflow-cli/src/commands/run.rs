@@ -483,7 +483,7 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>) -> Result {
     // `interrupt`); before and after, it ends the process at once.
     let result = {
         let _watch = crate::interrupt::watch();
-        pool.install(|| simulate_into(s, field, files, Some(&crate::interrupt::STOP), progress))
+        pool.install(|| simulate_into(s, field, files, Some(&*crate::interrupt::STOP), progress))
     };
     let result = result.inspect_err(|_| remove_earlier_outputs(args))?;
     // The other format's trajectory of an earlier run would pass for this
@@ -676,7 +676,7 @@ pub fn plot_run_dir(dir: &Path, set: &[String], out: &Path, time: f64) -> Result
 /// panic of a damaged footer inside arrow-ipc and reports the file as
 /// damaged, and its message would only confuse. The binary owns the
 /// process, so it may swap the hook (the library does not).
-fn quiet_panics<R>(f: impl FnOnce() -> R) -> R {
+pub(crate) fn quiet_panics<R>(f: impl FnOnce() -> R) -> R {
     let hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(|_| {}));
     let r = f();

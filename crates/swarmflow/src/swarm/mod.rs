@@ -44,6 +44,27 @@ pub enum Connectivity {
     Random,
 }
 
+impl View {
+    /// The scenario-file name (`swarm.view`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            View::Front => "front",
+            View::All => "all",
+        }
+    }
+}
+
+impl Connectivity {
+    /// The scenario-file name (`swarm.connectivity`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Connectivity::All => "all",
+            Connectivity::LineOfSight => "line-of-sight",
+            Connectivity::Random => "random",
+        }
+    }
+}
+
 /// The swarm's laws: everything of `[swarm]` in a scenario.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SwarmLaws {

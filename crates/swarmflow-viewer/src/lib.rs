@@ -1,0 +1,264 @@
+//! # swarmflow-viewer
+//!
+//! The live viewer behind `swarmflow serve`: a web server in the binary
+//! that serves one page (embedded: no network needed) and, over a
+//! WebSocket, either runs a scenario for each page that connects ([`live`]:
+//! play, pause, step, restart with other controls, add agents, drag
+//! obstacles) or replays a run folder ([`replay`]: a time slider). The
+//! [`protocol`] module holds the messages; docs/viewer.md describes them
+//! for other clients.
+//!
+//! Each page gets its own session in a thread of its own (so one slow page
+//! slows nobody else); frames go out through a short queue, so a page
+//! that cannot keep up is sent fewer frames rather than a growing backlog.
+//!
+//! ```no_run
+//! use std::sync::Arc;
+//! use std::sync::atomic::AtomicBool;
+//! let source = swarmflow_viewer::Source::open("paper/fig10", &[]).unwrap();
+//! let server = swarmflow_viewer::Server::bind(source, "127.0.0.1", Some(0)).unwrap();
+//! println!("http://{}/", server.local_addr());
+//! server.run(Arc::new(AtomicBool::new(false))).unwrap();
+//! ```
+
+pub mod live;
+pub mod protocol;
+pub mod replay;
+mod scene;
+
+use std::net::SocketAddr;
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::time::Duration;
+
+use axum::Router;
+use axum::extract::State;
+use axum::extract::ws::{self, WebSocket, WebSocketUpgrade};
+use axum::http::header;
+use axum::response::{Html, IntoResponse, Response};
+use axum::routing::get;
+
+pub use live::ScenarioSource;
+pub use protocol::{Command, Controls, Frame};
+pub use replay::Run;
+
+/// The page.
+const INDEX_HTML: &str = include_str!("page/index.html");
+/// Its script.
+const VIEWER_JS: &str = include_str!("page/viewer.js");
+
+/// Pages served at once; more are told to come back later.
+pub const MAX_CLIENTS: usize = 32;
+
+/// What is served: a scenario, run afresh for each page, or a run folder,
+/// replayed.
+pub enum Source {
+    /// A scenario file or built-in name with overrides.
+    Scenario(ScenarioSource),
+    /// A run folder read into memory.
+    Run(Arc<Run>),
+}
+
+impl Source {
+    /// A run folder if `arg` is a directory, else a scenario (a file or a
+    /// built-in name), checked here: it loads, its flow builds and its
+    /// simulation starts, so that a bad one is refused before serving.
+    pub fn open(arg: &str, overrides: &[String]) -> Result<Source, String> {
+        let path = Path::new(arg);
+        if path.is_dir() {
+            if !overrides.is_empty() {
+                return Err(format!(
+                    "{arg}: --set changes a scenario, not a recorded run (serve {arg}/scenario.toml to run it again with changes)"
+                ));
+            }
+            return Ok(Source::Run(Arc::new(Run::open(path)?)));
+        }
+        let source = ScenarioSource {
+            path: arg.to_string(),
+            overrides: overrides.to_vec(),
+        };
+        live::Live::new(source.clone())?;
+        Ok(Source::Scenario(source))
+    }
+}
+
+/// A message to a page.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Message {
+    /// JSON.
+    Text(String),
+    /// A [`Frame`].
+    Binary(Vec<u8>),
+}
+
+/// The queue from a session's thread to its page.
+pub struct Outgoing(tokio::sync::mpsc::Sender<Message>);
+
+impl Outgoing {
+    /// Sends, waiting while the queue is full; `false` once the page is gone.
+    pub fn send(&self, m: Message) -> bool {
+        self.0.blocking_send(m).is_ok()
+    }
+}
+
+struct App {
+    source: Source,
+    clients: AtomicUsize,
+    next_id: AtomicUsize,
+    stop: Arc<AtomicBool>,
+    shutdown: tokio::sync::watch::Receiver<bool>,
+}
+
+/// A bound server, not yet serving.
+pub struct Server {
+    runtime: tokio::runtime::Runtime,
+    listener: std::net::TcpListener,
+    source: Source,
+}
+
+impl Server {
+    /// Binds `host:port`; `None`: port 8765 if it is free, else any free
+    /// port. The error names the address.
+    pub fn bind(source: Source, host: &str, port: Option<u16>) -> Result<Server, String> {
+        let bind = |p: u16| std::net::TcpListener::bind((host, p));
+        let listener = match port {
+            Some(p) => bind(p).map_err(|e| format!("cannot listen on {host}:{p}: {e}"))?,
+            None => bind(8765)
+                .or_else(|_| bind(0))
+                .map_err(|e| format!("cannot listen on {host}: {e}"))?,
+        };
+        listener.set_nonblocking(true).map_err(|e| e.to_string())?;
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_io()
+            .enable_time()
+            .thread_name("swarmflow-serve")
+            .build()
+            .map_err(|e| e.to_string())?;
+        Ok(Server { runtime, listener, source })
+    }
+
+    /// The address it listens on.
+    pub fn local_addr(&self) -> SocketAddr {
+        self.listener.local_addr().expect("a bound listener has an address")
+    }
+
+    /// Serves until `stop` is set, then closes every page's connection
+    /// (a WebSocket close) and returns within about a second.
+    pub fn run(self, stop: Arc<AtomicBool>) -> Result<(), String> {
+        let Server { runtime, listener, source } = self;
+        let (tell, shutdown) = tokio::sync::watch::channel(false);
+        let app = Arc::new(App {
+            source,
+            clients: AtomicUsize::new(0),
+            next_id: AtomicUsize::new(1),
+            stop: Arc::clone(&stop),
+            shutdown: shutdown.clone(),
+        });
+        let router = Router::new()
+            .route("/", get(|| async { Html(INDEX_HTML) }))
+            .route(
+                "/viewer.js",
+                get(|| async { ([(header::CONTENT_TYPE, "text/javascript; charset=utf-8")], VIEWER_JS) }),
+            )
+            .route("/ws", get(upgrade))
+            .with_state(Arc::clone(&app));
+        let result = runtime.block_on(async move {
+            let listener = tokio::net::TcpListener::from_std(listener).map_err(|e| e.to_string())?;
+            let watcher = tokio::spawn(async move {
+                while !stop.load(Ordering::Relaxed) {
+                    tokio::time::sleep(Duration::from_millis(50)).await;
+                }
+                let _ = tell.send(true);
+            });
+            let mut down = shutdown;
+            let served = axum::serve(listener, router)
+                .with_graceful_shutdown(async move {
+                    let _ = down.wait_for(|d| *d).await;
+                })
+                .await
+                .map_err(|e| e.to_string());
+            watcher.abort();
+            served
+        });
+        // Pages still connected are closed by their tasks; give them a moment.
+        runtime.shutdown_timeout(Duration::from_secs(1));
+        result
+    }
+}
+
+async fn upgrade(socket: WebSocketUpgrade, State(app): State<Arc<App>>) -> Response {
+    socket.max_message_size(1 << 20).on_upgrade(move |s| client(s, app)).into_response()
+}
+
+/// One page: its session's thread, and the messages both ways.
+async fn client(mut socket: WebSocket, app: Arc<App>) {
+    let id = app.next_id.fetch_add(1, Ordering::Relaxed);
+    if app.clients.fetch_add(1, Ordering::SeqCst) >= MAX_CLIENTS {
+        app.clients.fetch_sub(1, Ordering::SeqCst);
+        eprintln!("serve: page {id} refused: {MAX_CLIENTS} pages are open");
+        let m = serde_json::json!({"type": "error", "message": format!("the server has {MAX_CLIENTS} pages open; close one and reload")});
+        let _ = socket.send(ws::Message::Text(m.to_string().into())).await;
+        let _ = socket.send(ws::Message::Close(None)).await;
+        return;
+    }
+    eprintln!("serve: page {id} connected");
+    let (commands, inbox) = std::sync::mpsc::channel::<Command>();
+    let (outbox, mut from_session) = tokio::sync::mpsc::channel::<Message>(2);
+    let stop = Arc::clone(&app.stop);
+    let session = Arc::clone(&app);
+    std::thread::spawn(move || {
+        let out = Outgoing(outbox);
+        match &session.source {
+            Source::Scenario(s) => match live::Live::new(s.clone()) {
+                Ok(l) => l.run(inbox, out, stop),
+                Err(e) => {
+                    out.send(Message::Text(serde_json::json!({"type": "error", "message": e}).to_string()));
+                }
+            },
+            Source::Run(r) => replay::serve(Arc::clone(r), inbox, out, stop),
+        }
+    });
+    let mut shutdown = app.shutdown.clone();
+    loop {
+        tokio::select! {
+            m = from_session.recv() => {
+                let sent = match m {
+                    Some(Message::Text(t)) => socket.send(ws::Message::Text(t.into())).await,
+                    Some(Message::Binary(b)) => socket.send(ws::Message::Binary(b.into())).await,
+                    None => break,
+                };
+                if sent.is_err() {
+                    break;
+                }
+            }
+            r = socket.recv() => match r {
+                Some(Ok(ws::Message::Text(t))) => match Command::parse(t.as_str()) {
+                    Ok(c) => {
+                        if commands.send(c).is_err() {
+                            break;
+                        }
+                    }
+                    Err(e) => {
+                        eprintln!("serve: page {id}: ignored a bad message: {e}");
+                        let m = serde_json::json!({"type": "error", "message": format!("ignored a bad message: {e}")});
+                        if socket.send(ws::Message::Text(m.to_string().into())).await.is_err() {
+                            break;
+                        }
+                    }
+                },
+                Some(Ok(ws::Message::Binary(_))) => eprintln!("serve: page {id}: ignored a binary message (commands are JSON text)"),
+                Some(Ok(ws::Message::Close(_))) | Some(Err(_)) | None => break,
+                Some(Ok(_)) => {}
+            },
+            _ = shutdown.changed() => {
+                let _ = socket.send(ws::Message::Close(None)).await;
+                break;
+            }
+        }
+    }
+    drop(commands);
+    app.clients.fetch_sub(1, Ordering::SeqCst);
+    eprintln!("serve: page {id} left");
+}
