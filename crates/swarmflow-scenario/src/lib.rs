@@ -411,6 +411,22 @@ impl Scenario {
         })
     }
 
+    /// A figure's caption: `[plot] title`, else the scenario's name and
+    /// the first sentence of its description (about 72 characters at
+    /// most: a title that fits over a drawing).
+    pub fn caption(&self) -> String {
+        if let Some(t) = &self.plot_title {
+            return t.clone();
+        }
+        let line = self.description.as_deref().unwrap_or("").lines().next().unwrap_or("").trim();
+        let first = first_sentence(line);
+        if first.is_empty() {
+            self.name.clone()
+        } else {
+            format!("{}: {first}", self.name)
+        }
+    }
+
     /// The goal line in code form.
     pub fn goal(&self) -> Option<Goal> {
         self.goal.map(|x| Goal {
@@ -504,4 +520,26 @@ impl Scenario {
     pub fn to_resolved_toml(&self, stuck_speed: Option<f64>) -> String {
         resolved::write(self, stuck_speed)
     }
+}
+
+/// The first sentence of `text`: up to the first ". " after a word of
+/// more than three letters ("Fig. 10" and "e.g. " do not end one), at
+/// most about 72 characters (cut at a word, with an ellipsis: a title
+/// that fits over the drawing).
+fn first_sentence(text: &str) -> String {
+    let mut end = text.len();
+    for (i, _) in text.match_indices(". ") {
+        let word = text[..i].rsplit(|c: char| !c.is_alphanumeric()).next().unwrap_or("");
+        if word.chars().count() > 3 {
+            end = i;
+            break;
+        }
+    }
+    let sentence = text[..end].trim_end_matches('.');
+    if sentence.chars().count() <= 72 {
+        return sentence.to_string();
+    }
+    let cut: String = sentence.chars().take(72).collect();
+    let cut = cut.rsplit_once(' ').map_or(cut.as_str(), |(a, _)| a);
+    format!("{cut}\u{2026}")
 }

@@ -291,26 +291,40 @@ impl Live {
         edges
     }
 
-    /// Takes `k` steps (fewer at the end); a failed step is reported.
-    fn advance(&mut self, k: u64) -> Option<String> {
-        let sim = self.built.sim.as_mut()?;
-        for _ in 0..k {
+    /// Takes up to `k` steps (fewer at the end, or when `budget` of wall
+    /// time has passed: a swarm too large to keep up is shown at the frame
+    /// rate, slower than asked); the steps taken, and a failure to report.
+    /// Only the last step measures its state (the charts' values).
+    fn advance(&mut self, k: u64, budget: Option<Duration>) -> (u64, Option<String>) {
+        let Some(sim) = self.built.sim.as_mut() else { return (0, None) };
+        let started = Instant::now();
+        let mut taken = 0;
+        while taken < k {
             if sim.is_finished() || sim.failure().is_some() {
-                self.playing = false;
                 break;
             }
-            match sim.step_summarized() {
-                Ok((_, s)) => self.built.summary = Some(s),
-                Err(e) => {
-                    self.playing = false;
-                    return Some(format!("the run failed at t = {}: {e}", sim.time()));
-                }
+            // The next step would end past the budget (judged by the
+            // steps so far): this one is the frame's last.
+            let per_step = started.elapsed().div_f64(taken.max(1) as f64);
+            let last = taken + 1 == k || budget.is_some_and(|b| taken > 0 && started.elapsed() + 2 * per_step >= b);
+            let stepped = if last {
+                sim.step_summarized().map(|(_, s)| self.built.summary = Some(s))
+            } else {
+                sim.step().map(|_| ())
+            };
+            if let Err(e) = stepped {
+                self.playing = false;
+                return (taken, Some(format!("the run failed at t = {}: {e}", sim.time())));
+            }
+            taken += 1;
+            if last {
+                break;
             }
         }
         if sim.is_finished() {
             self.playing = false;
         }
-        None
+        (taken, None)
     }
 
     /// Carries out a command; the messages to send back.
@@ -327,7 +341,7 @@ impl Live {
             Command::Step => {
                 self.playing = false;
                 let k = self.built.steps_per_frame.round().max(1.0) as u64;
-                if let Some(e) = self.advance(k) {
+                if let (_, Some(e)) = self.advance(k, None) {
                     out.push(err(e));
                 }
             }
@@ -459,8 +473,10 @@ impl Live {
             if k < 1.0 {
                 continue;
             }
-            self.owed -= k;
-            let failed = self.advance(k as u64);
+            let (taken, failed) = self.advance(k as u64, Some(period.mul_f64(0.8)));
+            // What could not be taken in time is dropped, not owed: the
+            // run goes as fast as it can, frames at their rate.
+            self.owed = (self.owed - taken as f64).min(1.0);
             if let Some(e) = failed
                 && !out.send(text(json!({"type": "error", "message": e})))
             {

@@ -52,14 +52,12 @@ pub fn scene(s: &Scenario, field: &Field, duration: f64) -> serde_json::Map<Stri
         .iter()
         .map(|k| json!({"at": point(k.at), "capture": r(k.capture)}))
         .collect();
-    let title = s.plot_title.clone().unwrap_or_else(|| match &s.description {
-        Some(d) => format!("{}: {}", s.name, d.lines().next().unwrap_or("")),
-        None => s.name.clone(),
-    });
+    let title = s.caption();
     let mut m = serde_json::Map::new();
     m.insert("type".into(), json!("scene"));
     m.insert("name".into(), json!(s.name));
     m.insert("title".into(), json!(title));
+    m.insert("description".into(), json!(s.description));
     m.insert("method".into(), json!(field.method().name()));
     m.insert("region".into(), json!({"min": point(region.min), "max": point(region.max)}));
     m.insert("obstacles".into(), Value::Array(obstacles));

@@ -162,38 +162,7 @@ fn timeseries_svg(dir: &Path, set: &[String]) -> std::result::Result<String, Fai
 /// A figure's caption: `[plot] title`, else the scenario's name and the
 /// first sentence of its description.
 pub fn caption(s: &Scenario) -> String {
-    if let Some(t) = &s.plot_title {
-        return t.clone();
-    }
-    let line = s.description.as_deref().unwrap_or("").lines().next().unwrap_or("").trim();
-    let first = first_sentence(line);
-    if first.is_empty() {
-        s.name.clone()
-    } else {
-        format!("{}: {first}", s.name)
-    }
-}
-
-/// The first sentence of `text`: up to the first ". " after a word of
-/// more than three letters ("Fig. 10" and "e.g. " do not end one), at
-/// most about 72 characters (cut at a word, with an ellipsis: a title
-/// that fits over the drawing).
-fn first_sentence(text: &str) -> String {
-    let mut end = text.len();
-    for (i, _) in text.match_indices(". ") {
-        let word = text[..i].rsplit(|c: char| !c.is_alphanumeric()).next().unwrap_or("");
-        if word.chars().count() > 3 {
-            end = i;
-            break;
-        }
-    }
-    let sentence = text[..end].trim_end_matches('.');
-    if sentence.chars().count() <= 72 {
-        return sentence.to_string();
-    }
-    let cut: String = sentence.chars().take(72).collect();
-    let cut = cut.rsplit_once(' ').map_or(cut.as_str(), |(a, _)| a);
-    format!("{cut}\u{2026}")
+    s.caption()
 }
 
 /// A figure's subtitle: the `--set` overrides it was drawn with.

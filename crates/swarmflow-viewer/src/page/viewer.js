@@ -82,6 +82,7 @@ function onScene(s) {
   document.body.classList.toggle("live", s.mode === "live");
   document.body.classList.toggle("replay", s.mode === "replay");
   $("title").textContent = s.title || s.name;
+  $("title").title = s.description || "";
   $("subtitle").textContent = `${s.method} flow · ${s.obstacles.length} obstacle${s.obstacles.length === 1 ? "" : "s"} · ` +
     (s.mode === "replay" ? `replay of ${s.frames} recorded frames` + (s.complete === false ? " (an interrupted run)" : "") : "live");
   if (s.mode === "replay") {
