@@ -1496,6 +1496,44 @@ fn paper_over_seeds_gives_rates_with_intervals() {
         "{inward}"
     );
     assert!(inward["thresholded_fixed"].as_f64().unwrap() > 0.01, "{inward}");
+    // What one run cannot settle, over the same seeds.
+    let comparisons = v["comparisons"].as_array().unwrap();
+    let names: Vec<&str> = comparisons.iter().map(|c| c["name"].as_str().unwrap()).collect();
+    assert_eq!(
+        names,
+        [
+            "fig09-vs-fig08",
+            "random-vs-line-of-sight",
+            "random-vs-line-of-sight-reach-1",
+            "gazi-passino-bound"
+        ]
+    );
+    for c in comparisons {
+        assert_eq!(c["seeds"], 2);
+        for side in c["sides"].as_array().unwrap() {
+            assert_eq!(side["values"].as_array().unwrap().len(), 2, "{side}");
+            let (lo, hi) = (&side["collision_free_interval"][0], &side["collision_free_interval"][1]);
+            assert!(lo.as_f64().unwrap() <= side["collision_free_fraction"].as_f64().unwrap());
+            assert!(hi.as_f64().unwrap() >= side["collision_free_fraction"].as_f64().unwrap());
+        }
+    }
+    // A side's seed-1 run is the built-in run (Fig. 10's own seed is 1).
+    let fig10 = v["figures"].as_array().unwrap().iter().find(|f| f["figure"] == "10").unwrap();
+    assert_eq!(comparisons[1]["sides"][0]["values"][1], fig10["metrics"]["min_clearance"]);
+    // Gazi and Passino's theorem: all-to-all, every seed ends within the bound.
+    let gp = &comparisons[3];
+    let bound = gp["bound"].as_f64().unwrap();
+    assert!((bound - 20.0 * 0.1f64.sqrt() * (-0.5f64).exp()).abs() < 1e-12);
+    assert_eq!(gp["sides"][0]["holds"], 2);
+    assert!(
+        gp["sides"][0]["values"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|r| r.as_f64().unwrap() <= bound)
+    );
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(md.contains("## Over seeds") && md.contains("gazi-passino-bound"), "{md}");
     let o = run(&["paper", "--out", out.to_str().unwrap(), "--seeds", "0"]);
     assert_eq!(o.status.code(), Some(2));
 }

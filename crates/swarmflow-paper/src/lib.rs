@@ -10,6 +10,8 @@
 //! files and figures as it goes; tests and Python call [`reproduce`] with
 //! [`Headless`], so the claims are checked without the binary.
 
+pub mod comparisons;
+
 use serde_json::{Value, json};
 use swarmflow::Complex64;
 use swarmflow::flow::stagnation;

@@ -174,11 +174,13 @@ pub fn paper(args: &PaperArgs) -> Result {
     };
     let mut rows = swarmflow_paper::reproduce(&mut ctx)?;
     let panels = ctx.panels()?;
+    let mut comparisons = Vec::new();
     if let Some(n) = args.seeds {
         swarmflow_paper::over_seeds(&mut rows, n).map_err(|e| Failure::Run(e.to_string()))?;
         swarmflow_paper::dense_release(&mut rows, DENSE_RELEASE).map_err(|e| Failure::Run(e.to_string()))?;
+        comparisons = swarmflow_paper::comparisons::comparisons(n).map_err(|e| Failure::Run(e.to_string()))?;
     }
-    write_summary(&args.out, &rows, &panels)?;
+    write_summary(&args.out, &rows, &panels, &comparisons)?;
     let held = rows.iter().filter(|r| r.holds).count();
     tell!(
         "paper: {held} of {} claims hold; wrote {}",
@@ -188,9 +190,14 @@ pub fn paper(args: &PaperArgs) -> Result {
     Ok(())
 }
 
-/// Writes `summary.json` and `summary.md`.
-fn write_summary(dir: &Path, rows: &[Figure], panels: &[String]) -> Result {
-    let text = serde_json::to_string_pretty(&swarmflow_paper::summary_json(rows)).unwrap_or_default() + "\n";
+/// Writes `summary.json` and `summary.md` (with `--seeds`, the
+/// comparisons over seeds in both).
+fn write_summary(dir: &Path, rows: &[Figure], panels: &[String], comparisons: &[serde_json::Value]) -> Result {
+    let mut json = swarmflow_paper::summary_json(rows);
+    if !comparisons.is_empty() {
+        json["comparisons"] = serde_json::Value::Array(comparisons.to_vec());
+    }
+    let text = serde_json::to_string_pretty(&json).unwrap_or_default() + "\n";
     let p = dir.join("summary.json");
     write_atomic(&p, text.as_bytes()).map_err(|e| io(&p, e))?;
     let p = dir.join("summary.md");
@@ -201,6 +208,9 @@ fn write_summary(dir: &Path, rows: &[Figure], panels: &[String]) -> Result {
             md.push_str(l);
             md.push('\n');
         }
+    }
+    if !comparisons.is_empty() {
+        md.push_str(&swarmflow_paper::comparisons::markdown(comparisons));
     }
     write_atomic(&p, md.as_bytes()).map_err(|e| io(&p, e))
 }

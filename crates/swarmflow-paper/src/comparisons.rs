@@ -1,0 +1,337 @@
+//! What one run cannot settle, over seeds (`paper --seeds N`): Fig. 9
+//! against Fig. 8 from random starts, line-of-sight against random
+//! connectivity (at the built-in repellent reach and at m = 1.0, inside the
+//! paper's 1 <= m <= 1.5), and whether Gazi and Passino's cohesion bound,
+//! proven for all-to-all interaction, holds under front view and a limited
+//! sensor range.
+
+use rayon::prelude::*;
+use serde_json::{Value, json};
+use swarmflow::Complex64;
+use swarmflow::sim::Metrics;
+use swarmflow_scenario::{Scenario, Starts};
+use swarmflow_study::stats::{mean_interval, wilson};
+
+use crate::{PaperError, simulate};
+
+/// One side of a comparison: a scenario (built in, or TOML text), its
+/// overrides, and the starts drawn from each seed.
+struct Side {
+    label: &'static str,
+    scenario: Source,
+    overrides: Vec<String>,
+    /// Random starts in place of the scenario's positions.
+    starts: Option<(usize, Complex64, Complex64)>,
+}
+
+enum Source {
+    Builtin(&'static str),
+    Text(&'static str, String),
+}
+
+impl Side {
+    fn load(&self, seed: u64) -> Result<Scenario, PaperError> {
+        let mut o = self.overrides.clone();
+        o.push(format!("sim.seed={seed}"));
+        let mut s = match &self.scenario {
+            Source::Builtin(name) => swarmflow_scenario::load(name, &o)?,
+            Source::Text(name, text) => swarmflow_scenario::parse(text, name, &o)?,
+        };
+        if let (Some((count, min, max)), Some(a)) = (self.starts, s.agents.as_mut()) {
+            a.starts = Starts::Random { count, min, max };
+        }
+        Ok(s)
+    }
+
+    fn name(&self) -> &str {
+        match &self.scenario {
+            Source::Builtin(n) | Source::Text(n, _) => n,
+        }
+    }
+
+    fn describe(&self) -> Value {
+        json!({
+            "label": self.label,
+            "scenario": self.name(),
+            "overrides": self.overrides,
+            "starts": self.starts.map(|(n, a, b)| json!({"count": n, "min": [a.re, a.im], "max": [b.re, b.im]})),
+        })
+    }
+}
+
+/// The measures of one side over the seeds, with 95% intervals.
+fn side_json(
+    side: &Side,
+    runs: &[Metrics],
+    metric: &str,
+    value: impl Fn(&Metrics) -> f64,
+    holds: Option<&dyn Fn(&Metrics) -> bool>,
+) -> Value {
+    let n = runs.len();
+    let values: Vec<f64> = runs.iter().map(&value).collect();
+    let finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
+    let free = runs.iter().filter(|m| m.agents_collided.is_empty()).count();
+    let mut v = side.describe();
+    v["collision_free"] = json!(free);
+    v["collision_free_fraction"] = json!(free as f64 / n.max(1) as f64);
+    v["collision_free_interval"] = interval(wilson(free, n));
+    v["metric"] = json!(metric);
+    match mean_interval(&finite) {
+        Some((mean, sd, lo, hi)) => {
+            v["mean"] = num(mean);
+            v["sd"] = num(sd);
+            v["interval"] = json!([num(lo), num(hi)]);
+        }
+        None => {
+            v["mean"] = Value::Null;
+            v["interval"] = Value::Null;
+        }
+    }
+    v["values"] = json!(values.iter().map(|&x| num(x)).collect::<Vec<_>>());
+    if let Some(h) = holds {
+        let k = runs.iter().filter(|m| h(m)).count();
+        v["holds"] = json!(k);
+        v["holds_fraction"] = json!(k as f64 / n.max(1) as f64);
+        v["holds_interval"] = interval(wilson(k, n));
+    }
+    v
+}
+
+fn num(v: f64) -> Value {
+    if v.is_finite() { json!(v) } else { Value::Null }
+}
+
+fn interval(w: Option<(f64, f64)>) -> Value {
+    w.map_or(Value::Null, |(a, b)| json!([a, b]))
+}
+
+/// Every side's run for seeds `0 .. n`, the seeds side by side.
+fn runs(sides: &[Side], n: usize) -> Result<Vec<Vec<Metrics>>, PaperError> {
+    sides
+        .iter()
+        .map(|side| {
+            (0..n as u64)
+                .into_par_iter()
+                .map(|seed| simulate(&side.load(seed)?))
+                .collect::<Result<Vec<_>, _>>()
+        })
+        .collect()
+}
+
+/// A comparison's summary: its name and question, the seeds, how often its
+/// claim held (95% Wilson), and each side.
+fn comparison(name: &str, question: &str, n: usize, held: Option<usize>, sides: Vec<Value>) -> Value {
+    let mut v = json!({"name": name, "question": question, "seeds": n, "sides": sides});
+    if let Some(k) = held {
+        v["held"] = json!(k);
+        v["holds_fraction"] = json!(k as f64 / n.max(1) as f64);
+        v["holds_interval"] = interval(wilson(k, n));
+    }
+    v
+}
+
+/// Fig. 8's five starts span x in [-3, -2] and y in [-6, 5]: the random
+/// starts are drawn from a box around them.
+const FIG8_BOX: (Complex64, Complex64) = (Complex64::new(-3.5, -6.0), Complex64::new(-1.5, 5.0));
+
+/// A swarm alone in a uniform flow (no obstacles): Fig. 8's gains, 20
+/// agents from random starts in a 12 x 12 box, 20 s.
+fn cohesion_toml() -> String {
+    r#"name = "cohesion"
+description = "Gazi-Passino cohesion in a uniform flow: Fig. 8's gains (k1 = 1, k2 = 20, k3 = 0.2), 20 agents from random starts in a 12 x 12 box, no obstacles"
+[flow]
+uniform = { speed = 1.0, angle = 0.0 }
+[swarm]
+attraction = 1.0
+repulsion = 20.0
+spread = 0.2
+view = "all"
+[agents]
+random = { count = 20, min = [-6.0, -6.0], max = [6.0, 6.0] }
+[sim]
+dt = 0.002
+duration = 20.0
+"#
+    .to_string()
+}
+
+/// The comparisons over seeds `0 .. n`, as `summary.json`'s
+/// `comparisons` has them.
+pub fn comparisons(n: usize) -> Result<Vec<Value>, PaperError> {
+    let mut out = Vec::new();
+
+    // Fig. 9 against Fig. 8: the same random starts for both.
+    let sides = [
+        Side {
+            label: "Fig. 8: switching",
+            scenario: Source::Builtin("paper/fig08"),
+            overrides: vec![],
+            starts: Some((5, FIG8_BOX.0, FIG8_BOX.1)),
+        },
+        Side {
+            label: "Fig. 9: repellents",
+            scenario: Source::Builtin("paper/fig09"),
+            overrides: vec![],
+            starts: Some((5, FIG8_BOX.0, FIG8_BOX.1)),
+        },
+    ];
+    let r = runs(&sides, n)?;
+    let held = (0..n)
+        .filter(|&k| r[1][k].agents_collided.is_empty() && r[1][k].mean_swarm_radius < r[0][k].mean_swarm_radius)
+        .count();
+    out.push(comparison(
+        "fig09-vs-fig08",
+        "Do repellents (Fig. 9) keep the swarm tighter than switching (Fig. 8), without a collision? Per seed: Fig. 9 collision-free and its mean swarm radius below Fig. 8's on the same starts",
+        n,
+        Some(held),
+        sides
+            .iter()
+            .zip(&r)
+            .map(|(s, m)| side_json(s, m, "mean_swarm_radius", |m| m.mean_swarm_radius, None))
+            .collect(),
+    ));
+
+    // Line-of-sight against random connectivity (and all-connected), on the
+    // same starts, at the built-in reach and at m = 1.0.
+    for (name, reach) in [("random-vs-line-of-sight", None), ("random-vs-line-of-sight-reach-1", Some(1.0))] {
+        let o: Vec<String> = reach.map_or(vec![], |m: f64| {
+            (0..5).map(|k| format!("obstacles[{k}].repel.reach={m:?}")).collect()
+        });
+        let sides = [
+            Side {
+                label: "Fig. 10: line-of-sight",
+                scenario: Source::Builtin("paper/fig10"),
+                overrides: o.clone(),
+                starts: None,
+            },
+            Side {
+                label: "Fig. 11: random",
+                scenario: Source::Builtin("paper/fig11"),
+                overrides: o.clone(),
+                starts: None,
+            },
+            Side {
+                label: "all connected",
+                scenario: Source::Builtin("paper/fig10all"),
+                overrides: o.clone(),
+                starts: None,
+            },
+        ];
+        let r = runs(&sides, n)?;
+        let held = (0..n)
+            .filter(|&k| r[0][k].agents_collided.is_empty() && r[1][k].agents_collided.is_empty())
+            .count();
+        let question = match reach {
+            None => "Do line-of-sight (Fig. 10) and random (Fig. 11) connectivity both avoid every collision on the same random starts? All-connected is the comparison".to_string(),
+            Some(m) => format!("The same at repellent reach m = {m} (inside the paper's 1 <= m <= 1.5)"),
+        };
+        out.push(comparison(
+            name,
+            &question,
+            n,
+            Some(held),
+            sides
+                .iter()
+                .zip(&r)
+                .map(|(s, m)| side_json(s, m, "min_clearance", |m| m.min_clearance.unwrap_or(f64::NAN), None))
+                .collect(),
+        ));
+    }
+
+    // Gazi-Passino's bound under front view and a limited range.
+    let text = cohesion_toml();
+    let law = swarmflow_scenario::parse(&text, "cohesion", &[])?
+        .swarm
+        .ok_or_else(|| PaperError::Run("cohesion: no swarm".into()))?;
+    let bound = law.interaction.swarm_radius_bound();
+    let sides = [
+        ("all-to-all (the proven case)", vec!["swarm.view=all"]),
+        ("front view", vec!["swarm.view=front"]),
+        ("sensor range 3", vec!["swarm.view=all", "swarm.sensor_range=3.0"]),
+        ("front view, sensor range 3", vec!["swarm.view=front", "swarm.sensor_range=3.0"]),
+    ]
+    .map(|(label, o)| Side {
+        label,
+        scenario: Source::Text("cohesion", text.clone()),
+        overrides: o.into_iter().map(String::from).collect(),
+        starts: None,
+    });
+    let r = runs(&sides, n)?;
+    let within = |m: &Metrics| m.final_swarm_radius <= bound;
+    let mut cohesion = comparison(
+        "gazi-passino-bound",
+        &format!(
+            "Does every agent end within Gazi and Passino's bound (k2/k1) sqrt(k3/2) exp(-1/2) = {bound:.4} of the swarm's centre? Proven for all-to-all interaction; per side, the seeds on which the final swarm radius is within it"
+        ),
+        n,
+        Some(r[0].iter().filter(|m| within(m)).count()),
+        sides
+            .iter()
+            .zip(&r)
+            .map(|(s, m)| {
+                let mut v = side_json(s, m, "final_swarm_radius", |m| m.final_swarm_radius, Some(&within));
+                let one = m.iter().filter(|m| m.final_components == 1).count();
+                v["one_component"] = json!(one);
+                v
+            })
+            .collect(),
+    );
+    cohesion["bound"] = json!(bound);
+    cohesion["scenario_toml"] = json!(text);
+    out.push(cohesion);
+    Ok(out)
+}
+
+/// The comparisons as a section of `summary.md`.
+pub fn markdown(comparisons: &[Value]) -> String {
+    let mut md = String::from("\n## Over seeds: what one run cannot settle\n\n");
+    for c in comparisons {
+        let f = |v: &Value| v.as_f64().map_or("-".to_string(), |x| format!("{x:.3}"));
+        let pair = |v: &Value| match v.as_array() {
+            Some(a) if a.len() == 2 => format!("[{}, {}]", f(&a[0]), f(&a[1])),
+            _ => "-".into(),
+        };
+        md.push_str(&format!(
+            "**{}** ({} seeds). {}\n\n",
+            c["name"].as_str().unwrap_or(""),
+            c["seeds"],
+            c["question"].as_str().unwrap_or("")
+        ));
+        if c.get("held").is_some() {
+            md.push_str(&format!(
+                "Held on {} of {} seeds (95% {}).\n\n",
+                c["held"],
+                c["seeds"],
+                pair(&c["holds_interval"])
+            ));
+        }
+        let cohesion = c.get("bound").is_some();
+        md.push_str(if cohesion {
+            "| Side | One component | Metric | Mean (95%) | Within bound (95%) |\n|---|---|---|---|---|\n"
+        } else {
+            "| Side | Collision-free (95%) | Metric | Mean (95%) | |\n|---|---|---|---|---|\n"
+        });
+        for s in c["sides"].as_array().into_iter().flatten() {
+            let within = match s.get("holds") {
+                Some(k) => format!("{k} ({})", pair(&s["holds_interval"])),
+                None => "-".into(),
+            };
+            let first = if cohesion {
+                format!("{} of {}", s["one_component"], c["seeds"])
+            } else {
+                format!("{} {}", s["collision_free"], pair(&s["collision_free_interval"]))
+            };
+            md.push_str(&format!(
+                "| {} | {} | {} | {} {} | {} |\n",
+                s["label"].as_str().unwrap_or(""),
+                first,
+                s["metric"].as_str().unwrap_or(""),
+                f(&s["mean"]),
+                pair(&s["interval"]),
+                within
+            ));
+        }
+        md.push('\n');
+    }
+    md
+}
