@@ -171,6 +171,16 @@ fn a_scenario_is_served_live() {
     assert_eq!(f.agents.len(), 16);
     assert_eq!((f.agents[15][0], f.agents[15][1]), (-20.0, 0.5));
 
+    // Not inside a body, nor far outside the drawing (where the flow
+    // would overflow): refused, and the run goes on.
+    for (x, y) in [(-6.0, 0.0), (1e308, 0.0)] {
+        send(&mut ws, &format!(r#"{{"type":"add_agent","x":{x:?},"y":{y:?}}}"#));
+        assert!(text_of(&mut ws, "error")["message"].as_str().unwrap().contains("no agent added"));
+    }
+    send(&mut ws, r#"{"type":"step"}"#);
+    let (f, _) = frame(&mut ws);
+    assert_eq!(f.agents.len(), 16);
+
     // A fixed body dragged: a new scene with it where it was dropped.
     let before = scene["obstacles"][0]["center"].clone();
     send(&mut ws, r#"{"type":"move_obstacle","index":0,"x":-9.0,"y":7.0}"#);
@@ -213,6 +223,46 @@ fn a_scenario_is_served_live() {
         .expect("a frame with its graph");
     assert!(!f.edges.is_empty() && f.edges.iter().all(|&(i, j)| i < j && (j as usize) < f.agents.len()));
 
+    // A flood of restarts is refused once a few are waiting; the page
+    // still answers.
+    for _ in 0..60 {
+        send(&mut ws, r#"{"type":"restart"}"#);
+    }
+    assert!(
+        text_of(&mut ws, "error")["message"]
+            .as_str()
+            .unwrap()
+            .starts_with("busy: restart dropped")
+    );
+    // (Asked again while the queue is still full.)
+    let mut asked = false;
+    loop {
+        if !asked {
+            send(&mut ws, r#"{"type":"speed","value":0.0}"#);
+            asked = true;
+        }
+        let m = text_of(&mut ws, "error")["message"].as_str().unwrap().to_string();
+        if m.starts_with("speed") {
+            break;
+        }
+        if m.starts_with("busy: speed dropped") {
+            asked = false;
+            std::thread::sleep(Duration::from_millis(100));
+            continue;
+        }
+        assert!(m.starts_with("busy: restart dropped"), "{m}");
+    }
+
+    // Another web site's page may not connect (a browser names it in Origin).
+    let mut request = tungstenite::client::IntoClientRequest::into_client_request(format!("ws://{}/ws", served.addr)).unwrap();
+    request.headers_mut().insert("Origin", "http://evil.example".parse().unwrap());
+    assert!(tungstenite::connect(request).is_err(), "a page of another site connected");
+    let mut request = tungstenite::client::IntoClientRequest::into_client_request(format!("ws://{}/ws", served.addr)).unwrap();
+    request
+        .headers_mut()
+        .insert("Origin", format!("http://{}", served.addr).parse().unwrap());
+    assert!(tungstenite::connect(request).is_ok(), "the viewer's own page could not connect");
+
     // Another page at once has a run of its own; this one leaving harms
     // neither the server nor the other.
     let mut other = served.connect();
@@ -231,11 +281,12 @@ fn a_scenario_is_served_live() {
     assert!(took < Duration::from_secs(5), "{took:?}");
     let closed = loop {
         match other.read() {
-            Ok(Message::Close(_)) | Err(_) => break true,
+            Ok(Message::Close(_)) => break true,
+            Err(_) => break false,
             Ok(_) => {}
         }
     };
-    assert!(closed);
+    assert!(closed, "the page was told with a WebSocket close");
 }
 
 #[test]
@@ -273,15 +324,65 @@ fn a_run_folder_is_replayed() {
     let (f, _) = frame(&mut ws);
     assert_eq!(f.index as usize, frames - 1);
     assert!(f.flags & swarmflow_viewer::protocol::FINISHED != 0);
+    // Arrived agents are marked at the end as the run counted them.
+    let metrics: Value = serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    let arrived = f.status.iter().filter(|s| *s & swarmflow_viewer::protocol::ARRIVED != 0).count();
+    assert_eq!(arrived as u64, metrics["arrived"].as_u64().unwrap());
     // What a replay cannot do is refused, and it goes on.
     send(&mut ws, r#"{"type":"add_agent","x":0,"y":0}"#);
     assert!(text_of(&mut ws, "error")["message"].as_str().unwrap().contains("not in a replay"));
+    send(&mut ws, r#"{"type":"speed","value":100}"#);
+    assert!(text_of(&mut ws, "error")["message"].as_str().unwrap().starts_with("speed 100"));
     send(&mut ws, r#"{"type":"restart"}"#);
     send(&mut ws, r#"{"type":"play"}"#);
     let mut f = frame(&mut ws).0;
     while f.index < 3 {
         f = frame(&mut ws).0;
     }
+    drop(ws);
+    drop(served);
+
+    // The pieces of a folder must be of one run.
+    let refused = |dir: &std::path::Path, says: &str| {
+        let o = Command::new(env!("CARGO_BIN_EXE_swarmflow"))
+            .args(["serve", dir.to_str().unwrap(), "--port", "0"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains(says), "{says}: {err}");
+        assert!(o.stdout.is_empty());
+    };
+    let copy = |name: &str| {
+        let d = tmp.path().join(name);
+        std::fs::create_dir_all(&d).unwrap();
+        for f in ["scenario.toml", "trajectory.csv", "timeseries.csv", "metrics.json"] {
+            std::fs::copy(out.join(f), d.join(f)).unwrap();
+        }
+        d
+    };
+    let traj = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let agents = metrics["agents"].as_u64().unwrap() as usize;
+    let d = copy("cut");
+    let kept: Vec<&str> = traj.lines().take(1 + agents * 10).collect();
+    std::fs::write(d.join("trajectory.csv"), kept.join("\n") + "\n").unwrap();
+    refused(&d, "rows, but");
+    let d = copy("cut-both");
+    std::fs::write(d.join("trajectory.csv"), kept.join("\n") + "\n").unwrap();
+    let series = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let rows: Vec<&str> = series.lines().take(11).collect();
+    std::fs::write(d.join("timeseries.csv"), rows.join("\n") + "\n").unwrap();
+    refused(&d, "was cut short");
+    let d = copy("garbage");
+    std::fs::write(d.join("metrics.json"), "{ not json").unwrap();
+    refused(&d, "not JSON");
+    let d = copy("other");
+    let o = Command::new(env!("CARGO_BIN_EXE_swarmflow"))
+        .args(["show", "paper/moving"])
+        .output()
+        .unwrap();
+    std::fs::write(d.join("scenario.toml"), o.stdout).unwrap();
+    refused(&d, "not this scenario's run");
 }
 
 #[test]
@@ -309,4 +410,24 @@ fn what_cannot_be_served_is_refused() {
     let o = run(&[tmp.path().to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("not a run directory"));
+}
+
+#[test]
+fn a_flow_without_agents_is_served_and_restarts() {
+    let served = Served::start(&["paper/fig01a"]);
+    let mut ws = served.connect();
+    let scene = text_of(&mut ws, "scene");
+    assert_eq!(scene["agents"], 0);
+    let (f, _) = frame(&mut ws);
+    assert!(f.agents.is_empty() && f.min_clearance.is_nan() && f.swarm_radius.is_nan());
+    // The page sends every control; those of a run it lacks are left out.
+    send(
+        &mut ws,
+        r#"{"type":"restart","controls":{"seed":3,"escape_gain":2.0,"repellents":true}}"#,
+    );
+    let again = text_of(&mut ws, "scene");
+    assert_eq!(again["controls"]["escape_gain"], 2.0);
+    assert_eq!(again["controls"]["repellents"], false, "fig01a has none");
+    send(&mut ws, r#"{"type":"add_agent","x":-4.0,"y":0.5}"#);
+    assert!(text_of(&mut ws, "error")["message"].as_str().unwrap().contains("no agents"));
 }

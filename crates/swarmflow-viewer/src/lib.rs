@@ -35,7 +35,7 @@ use std::time::Duration;
 use axum::Router;
 use axum::extract::State;
 use axum::extract::ws::{self, WebSocket, WebSocketUpgrade};
-use axum::http::header;
+use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::{Html, IntoResponse, Response};
 use axum::routing::get;
 
@@ -93,14 +93,26 @@ pub enum Message {
 }
 
 /// The queue from a session's thread to its page.
-pub struct Outgoing(tokio::sync::mpsc::Sender<Message>);
+pub struct Outgoing {
+    queue: tokio::sync::mpsc::Sender<Message>,
+    /// The page's number (for the log).
+    pub page: usize,
+}
 
 impl Outgoing {
     /// Sends, waiting while the queue is full; `false` once the page is gone.
     pub fn send(&self, m: Message) -> bool {
-        self.0.blocking_send(m).is_ok()
+        self.queue.blocking_send(m).is_ok()
     }
 }
+
+/// Commands a page may have waiting; more are refused (a flood of
+/// restarts would otherwise keep the page's run busy for minutes).
+const QUEUED_COMMANDS: usize = 8;
+
+/// The largest message a page may send (commands are small; larger ones
+/// are answered with an error rather than dropping the connection).
+const MAX_MESSAGE: usize = 16 << 20;
 
 struct App {
     source: Source,
@@ -164,6 +176,7 @@ impl Server {
             )
             .route("/ws", get(upgrade))
             .with_state(Arc::clone(&app));
+        let pages = Arc::clone(&app);
         let result = runtime.block_on(async move {
             let listener = tokio::net::TcpListener::from_std(listener).map_err(|e| e.to_string())?;
             let watcher = tokio::spawn(async move {
@@ -180,6 +193,12 @@ impl Server {
                 .await
                 .map_err(|e| e.to_string());
             watcher.abort();
+            // The pages' tasks close their connections; wait for them a
+            // little (a dropped task would leave its page without a close).
+            let deadline = tokio::time::Instant::now() + Duration::from_millis(700);
+            while pages.clients.load(Ordering::SeqCst) > 0 && tokio::time::Instant::now() < deadline {
+                tokio::time::sleep(Duration::from_millis(10)).await;
+            }
             served
         });
         // Pages still connected are closed by their tasks; give them a moment.
@@ -188,8 +207,35 @@ impl Server {
     }
 }
 
-async fn upgrade(socket: WebSocketUpgrade, State(app): State<Arc<App>>) -> Response {
-    socket.max_message_size(1 << 20).on_upgrade(move |s| client(s, app)).into_response()
+/// Whether a browser page asking for the WebSocket was served by this
+/// server: its `Origin` names the same host and port as its `Host`. Any
+/// other web page open in the same browser could otherwise drive the runs
+/// (a browser always sends `Origin`; other clients need not).
+fn same_origin(headers: &HeaderMap) -> bool {
+    let Some(origin) = headers.get(header::ORIGIN) else { return true };
+    let (Ok(origin), Some(Ok(host))) = (origin.to_str(), headers.get(header::HOST).map(|h| h.to_str())) else {
+        return false;
+    };
+    let origin = origin
+        .strip_prefix("http://")
+        .or_else(|| origin.strip_prefix("https://"))
+        .unwrap_or("");
+    origin.eq_ignore_ascii_case(host)
+}
+
+async fn upgrade(socket: WebSocketUpgrade, headers: HeaderMap, State(app): State<Arc<App>>) -> Response {
+    if !same_origin(&headers) {
+        eprintln!(
+            "serve: refused a WebSocket from another site ({})",
+            headers.get(header::ORIGIN).and_then(|o| o.to_str().ok()).unwrap_or("?")
+        );
+        return (StatusCode::FORBIDDEN, "this viewer serves its own page only\n").into_response();
+    }
+    socket
+        .max_message_size(MAX_MESSAGE)
+        .max_frame_size(MAX_MESSAGE)
+        .on_upgrade(move |s| client(s, app))
+        .into_response()
 }
 
 /// One page: its session's thread, and the messages both ways.
@@ -204,12 +250,12 @@ async fn client(mut socket: WebSocket, app: Arc<App>) {
         return;
     }
     eprintln!("serve: page {id} connected");
-    let (commands, inbox) = std::sync::mpsc::channel::<Command>();
+    let (commands, inbox) = std::sync::mpsc::sync_channel::<Command>(QUEUED_COMMANDS);
     let (outbox, mut from_session) = tokio::sync::mpsc::channel::<Message>(2);
     let stop = Arc::clone(&app.stop);
     let session = Arc::clone(&app);
     std::thread::spawn(move || {
-        let out = Outgoing(outbox);
+        let out = Outgoing { queue: outbox, page: id };
         match &session.source {
             Source::Scenario(s) => match live::Live::new(s.clone()) {
                 Ok(l) => l.run(inbox, out, stop),
@@ -233,31 +279,37 @@ async fn client(mut socket: WebSocket, app: Arc<App>) {
                     break;
                 }
             }
-            r = socket.recv() => match r {
-                Some(Ok(ws::Message::Text(t))) => match Command::parse(t.as_str()) {
-                    Ok(c) => {
-                        if commands.send(c).is_err() {
-                            break;
-                        }
+            r = socket.recv() => {
+                let refused = match r {
+                    Some(Ok(ws::Message::Text(t))) => match Command::parse(t.as_str()) {
+                        Ok(c) => match commands.try_send(c) {
+                            Ok(()) => None,
+                            Err(std::sync::mpsc::TrySendError::Full(c)) => Some(format!(
+                                "busy: {} dropped ({QUEUED_COMMANDS} commands are waiting; send the next when a frame arrives)",
+                                c.name()
+                            )),
+                            Err(std::sync::mpsc::TrySendError::Disconnected(_)) => break,
+                        },
+                        Err(e) => Some(format!("ignored a bad message: {e}")),
+                    },
+                    Some(Ok(ws::Message::Binary(_))) => Some("ignored a binary message (commands are JSON text)".into()),
+                    Some(Ok(ws::Message::Close(_))) | Some(Err(_)) | None => break,
+                    Some(Ok(_)) => None,
+                };
+                if let Some(why) = refused {
+                    eprintln!("serve: page {id}: {why}");
+                    let m = serde_json::json!({"type": "error", "message": why});
+                    if socket.send(ws::Message::Text(m.to_string().into())).await.is_err() {
+                        break;
                     }
-                    Err(e) => {
-                        eprintln!("serve: page {id}: ignored a bad message: {e}");
-                        let m = serde_json::json!({"type": "error", "message": format!("ignored a bad message: {e}")});
-                        if socket.send(ws::Message::Text(m.to_string().into())).await.is_err() {
-                            break;
-                        }
-                    }
-                },
-                Some(Ok(ws::Message::Binary(_))) => eprintln!("serve: page {id}: ignored a binary message (commands are JSON text)"),
-                Some(Ok(ws::Message::Close(_))) | Some(Err(_)) | None => break,
-                Some(Ok(_)) => {}
-            },
-            _ = shutdown.changed() => {
-                let _ = socket.send(ws::Message::Close(None)).await;
-                break;
+                }
             }
+            _ = shutdown.changed() => break,
         }
     }
+    // However it ended (the server stopping, the session's end), the page
+    // is told with a close.
+    let _ = socket.send(ws::Message::Close(None)).await;
     drop(commands);
     app.clients.fetch_sub(1, Ordering::SeqCst);
     eprintln!("serve: page {id} left");

@@ -87,7 +87,9 @@ fn overrides_for(source: &ScenarioSource, c: &Controls, moved: &[(usize, Complex
             o.push(format!("flow.escape={{ gain = {g:?}, omega = {omega:?} }}"));
         }
     }
-    if let Some(seed) = c.seed {
+    if let Some(seed) = c.seed
+        && s.sim.is_some()
+    {
         o.push(format!("sim.seed={seed}"));
     }
     for (k, z) in moved {
@@ -175,7 +177,7 @@ impl Live {
                 "connectivity": swarm.map(|w| w.connectivity.name()),
                 "view": swarm.map(|w| w.view.name()),
                 "switching": b.switching,
-                "repellents": b.repellents,
+                "repellents": b.repellents && s.obstacles.iter().any(|o| o.repel.is_some()),
                 "escape_gain": s.flow.escape.map_or(0.0, |e| e.gain),
                 "seed": s.sim.map_or(0, |x| x.seed),
             }),
@@ -187,7 +189,12 @@ impl Live {
     fn frame(&self) -> Frame {
         let b = &self.built;
         let Some(sim) = &b.sim else {
+            let nan = f64::NAN;
             return Frame {
+                swarm_radius: nan,
+                min_clearance: nan,
+                components: nan,
+                mean_speed: nan,
                 flags: FINISHED,
                 obstacles: b
                     .field
@@ -331,6 +338,10 @@ impl Live {
     fn handle(&mut self, cmd: Command) -> Vec<Value> {
         let mut out = Vec::new();
         let err = |m: String| json!({"type": "error", "message": m});
+        let placeable = match cmd {
+            Command::AddAgent { x, y } => self.placeable(Complex64::new(x, y)),
+            _ => false,
+        };
         match cmd {
             Command::Play => {
                 if self.built.sim.as_ref().is_some_and(|s| !s.is_finished() && s.failure().is_none()) {
@@ -347,6 +358,12 @@ impl Live {
             }
             Command::Restart { controls } => {
                 let controls = controls.unwrap_or_else(|| self.controls.clone());
+                if let Some(seed) = controls.seed
+                    && seed > i64::MAX as u64
+                {
+                    out.push(err(format!("not restarted: seed {seed}: at most {} (a TOML integer)", i64::MAX)));
+                    return out;
+                }
                 match build(&self.source, &controls, &self.moved) {
                     Ok(b) => {
                         self.built = b;
@@ -368,6 +385,9 @@ impl Live {
             Command::Graph { on } => self.graph = on,
             Command::AddAgent { x, y } => match &mut self.built.sim {
                 None => out.push(err("this scenario has no agents ([agents] and [sim])".into())),
+                Some(_) if !placeable => out.push(err(format!(
+                    "no agent added at ({x}, {y}): a new agent must start in the flow (outside every flow cylinder), within the drawn region's size of it"
+                ))),
                 Some(sim) => match sim.add_agent(Complex64::new(x, y)) {
                     Ok(_) => out.push(json!({"type": "agents", "agents": sim.len()})),
                     Err(e) => out.push(err(format!("no agent added: {e}"))),
@@ -380,9 +400,25 @@ impl Live {
                 }
                 Err(e) => out.push(err(format!("obstacle {index} not moved: {e}"))),
             },
-            Command::Seek { .. } => out.push(err("seek: a live run has no recorded frames (serve a run folder to replay)".into())),
+            Command::Seek { .. } => out.push(err("seek: a live run has no recorded frames (serve a run folder to replay it)".into())),
         }
         out
+    }
+
+    /// Whether a new agent may start at `z`: in the flow domain now, and
+    /// no farther from the drawn region than its own size (farther, the
+    /// flow is not what the page shows, and far enough it overflows).
+    fn placeable(&self, z: Complex64) -> bool {
+        let r = self.built.scenario.region();
+        let (w, h) = (r.width(), r.height());
+        let t = self.built.sim.as_ref().map_or(0.0, |s| s.time());
+        z.re.is_finite()
+            && z.im.is_finite()
+            && z.re >= r.min.re - w
+            && z.re <= r.max.re + w
+            && z.im >= r.min.im - h
+            && z.im <= r.max.im + h
+            && self.built.field.in_domain_at(z, t)
     }
 
     /// Moves a fixed obstacle and rebuilds the flow; the run goes on in it.
@@ -429,7 +465,13 @@ impl Live {
     /// Runs the session until the page goes, the channel closes or the
     /// server stops.
     pub fn run(mut self, commands: Receiver<Command>, out: Outgoing, stop: Arc<AtomicBool>) {
-        let text = |v: Value| crate::Message::Text(v.to_string());
+        let page = out.page;
+        let text = |v: Value| {
+            if v["type"] == "error" {
+                eprintln!("serve: page {page}: {}", v["message"].as_str().unwrap_or(""));
+            }
+            crate::Message::Text(v.to_string())
+        };
         if !out.send(text(self.scene())) || !out.send(text(self.field_now())) {
             return;
         }

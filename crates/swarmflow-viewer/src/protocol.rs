@@ -234,6 +234,21 @@ pub enum Command {
 }
 
 impl Command {
+    /// Its `type`, as the page writes it.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Command::Play => "play",
+            Command::Pause => "pause",
+            Command::Step => "step",
+            Command::Restart { .. } => "restart",
+            Command::Speed { .. } => "speed",
+            Command::Graph { .. } => "graph",
+            Command::AddAgent { .. } => "add_agent",
+            Command::MoveObstacle { .. } => "move_obstacle",
+            Command::Seek { .. } => "seek",
+        }
+    }
+
     /// Parses a text message; the error says what is wrong (for the log
     /// and the page).
     pub fn parse(text: &str) -> Result<Command, String> {

@@ -12,7 +12,7 @@ use swarmflow::Complex64;
 use swarmflow::flow::Field;
 use swarmflow_scenario::Scenario;
 
-use crate::protocol::{COLLIDED, Command, FINISHED, Frame, PLAYING};
+use crate::protocol::{ARRIVED, COLLIDED, Command, FINISHED, Frame, PLAYING};
 use crate::{Message, Outgoing, scene};
 
 /// The most agents of a frame kept for the replay.
@@ -29,6 +29,36 @@ pub struct Run {
     /// When each agent first touched a body (metrics.json).
     collided_at: Vec<(usize, f64)>,
     complete: Option<bool>,
+    /// The first frame at which each agent has arrived.
+    arrived_at: Vec<Option<usize>>,
+}
+
+/// How many agents a scenario places (`None`: it has no agents).
+fn s_agents(s: &Scenario) -> Option<usize> {
+    match s.agents.as_ref().map(|a| &a.starts) {
+        Some(swarmflow_scenario::Starts::Positions(p)) => Some(p.len()),
+        Some(swarmflow_scenario::Starts::Random { count, .. }) => Some(*count),
+        None => None,
+    }
+}
+
+/// The first frame at which each agent has arrived: across the goal line
+/// or inside a sink's capture circle (as the run judged it, at the
+/// recorded states).
+fn arrivals(s: &Scenario, field: &Field, frames: &[(f64, Vec<Complex64>)]) -> Vec<Option<usize>> {
+    let n = frames.first().map_or(0, |f| f.1.len());
+    let sinks = &field.free_stream().sinks;
+    let mut at = vec![None; n];
+    for (k, (_, z)) in frames.iter().enumerate() {
+        for (i, p) in z.iter().enumerate() {
+            if at[i].is_none()
+                && (s.goal.is_some_and(|g| p.re >= g) || sinks.iter().any(|c| c.capture > 0.0 && (p - c.at).norm() <= c.capture))
+            {
+                at[i] = Some(k);
+            }
+        }
+    }
+    at
 }
 
 fn read_error(path: &Path, e: swarmflow_io::ReadError) -> String {
@@ -67,7 +97,7 @@ impl Run {
         } else {
             None
         };
-        let series = table
+        let series: Vec<(String, Vec<Option<f64>>)> = table
             .map(|(names, rows)| {
                 names
                     .iter()
@@ -76,9 +106,48 @@ impl Run {
                     .collect()
             })
             .unwrap_or_default();
-        let metrics: Option<Value> = std::fs::read_to_string(dir.join("metrics.json"))
-            .ok()
-            .and_then(|t| serde_json::from_str(&t).ok());
+        // The pieces must be of one run: the scenario's agents, the time
+        // series' rows, the metrics' end.
+        let traj = if csv.is_file() { &csv } else { &arrow };
+        let expected = match s_agents(&scenario) {
+            Some(n) if n != agents => Some(n),
+            _ => None,
+        };
+        if let Some(n) = expected {
+            return Err(format!(
+                "{}: {agents} agent{} per frame, but {} places {n}: the trajectory is not this scenario's run",
+                traj.display(),
+                if agents == 1 { "" } else { "s" },
+                scen.display()
+            ));
+        }
+        if let Some((_, t)) = series.iter().find(|(n, _)| n == "t")
+            && t.len() != frames.len()
+        {
+            let ts = if ts_csv.is_file() { &ts_csv } else { &ts_arrow };
+            return Err(format!(
+                "{}: {} rows, but {} has {} frames: not the same run, or one of them was cut short",
+                ts.display(),
+                t.len(),
+                traj.display(),
+                frames.len()
+            ));
+        }
+        let mpath = dir.join("metrics.json");
+        let metrics: Option<Value> = match std::fs::read_to_string(&mpath) {
+            Err(_) => None,
+            Ok(t) => Some(serde_json::from_str(&t).map_err(|e| format!("{}: not JSON: {e}", mpath.display()))?),
+        };
+        if let Some(end) = metrics.as_ref().and_then(|m| m["time"].as_f64()) {
+            let last = frames.last().map_or(0.0, |f| f.0);
+            if (last - end).abs() > 1e-9 * end.abs().max(1.0) {
+                return Err(format!(
+                    "{}: the last frame is at t = {last}, but {} says the run ended at t = {end}: the trajectory was cut short",
+                    traj.display(),
+                    mpath.display()
+                ));
+            }
+        }
         let collided_at = metrics
             .as_ref()
             .and_then(|m| m["first_collisions"].as_array().cloned())
@@ -86,7 +155,9 @@ impl Run {
             .iter()
             .filter_map(|c| Some((c["agent"].as_u64()? as usize, c["t"].as_f64()?)))
             .collect();
+        let arrived_at = arrivals(&scenario, &field, &frames);
         Ok(Run {
+            arrived_at,
             complete: metrics.as_ref().and_then(|m| m["complete"].as_bool()),
             scenario,
             field,
@@ -144,7 +215,15 @@ impl Run {
             Some((t2, z2)) if *t2 != *t => (z2[i] - z[i]) / (t2 - t),
             _ => Complex64::new(0.0, 0.0),
         };
-        let mut status = vec![0u8; z.len()];
+        let mut status: Vec<u8> = (0..z.len())
+            .map(|i| {
+                if self.arrived_at.get(i).copied().flatten().is_some_and(|a| a <= k) {
+                    ARRIVED
+                } else {
+                    0
+                }
+            })
+            .collect();
         for &(a, at) in &self.collided_at {
             if a < z.len() && at <= *t {
                 status[a] |= COLLIDED;
@@ -188,6 +267,12 @@ impl Run {
     }
 }
 
+/// Tells the page (and the log) why a command was not carried out.
+fn refuse(out: &Outgoing, why: String) {
+    eprintln!("serve: page {}: {why}", out.page);
+    out.send(Message::Text(json!({"type": "error", "message": why}).to_string()));
+}
+
 /// Replays `run` to one page until it goes or the server stops.
 pub fn serve(run: Arc<Run>, commands: Receiver<Command>, out: Outgoing, stop: Arc<AtomicBool>) {
     let text = |v: Value| Message::Text(v.to_string());
@@ -229,24 +314,29 @@ pub fn serve(run: Arc<Run>, commands: Receiver<Command>, out: Outgoing, stop: Ar
                         playing = false;
                         k = (k + 1).min(run.len() - 1);
                     }
-                    Command::Restart { .. } => {
+                    Command::Restart { controls } => {
                         k = 0;
                         owed = 0.0;
+                        if controls.is_some() {
+                            refuse(&out, "restart: a replay restarts from its first frame; its controls were the run's (serve the run's scenario.toml to run it with others)".into());
+                        }
                     }
                     Command::Speed { value } if (1.0 / 16.0..=64.0).contains(&value) => speed = value,
+                    Command::Speed { value } => refuse(&out, format!("speed {value}: expected 1/16 to 64")),
                     Command::Seek { frame } => {
                         k = frame.min(run.len() - 1);
                     }
-                    Command::Graph { .. } => {}
-                    other => {
-                        let what = format!("{other:?}");
-                        let what = what.split([' ', '{']).next().unwrap_or("");
-                        if !out.send(text(
-                            json!({"type": "error", "message": format!("{what}: not in a replay (serve the scenario to change the run)")}),
-                        )) {
-                            return;
-                        }
-                    }
+                    Command::Graph { .. } => refuse(
+                        &out,
+                        "graph: a replay has no sensing graph (the run recorded positions only)".into(),
+                    ),
+                    other => refuse(
+                        &out,
+                        format!(
+                            "{}: not in a replay (serve the run's scenario.toml to change the run)",
+                            other.name()
+                        ),
+                    ),
                 }
                 true
             }
