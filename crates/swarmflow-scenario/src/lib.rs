@@ -427,6 +427,15 @@ impl Scenario {
         }
     }
 
+    /// How many agents it places (`None`: it has no `[agents]`).
+    pub fn agent_count(&self) -> Option<usize> {
+        match self.agents.as_ref().map(|a| &a.starts) {
+            Some(Starts::Positions(p)) => Some(p.len()),
+            Some(Starts::Random { count, .. }) => Some(*count),
+            None => None,
+        }
+    }
+
     /// The goal line in code form.
     pub fn goal(&self) -> Option<Goal> {
         self.goal.map(|x| Goal {

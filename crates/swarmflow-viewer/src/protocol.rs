@@ -255,7 +255,15 @@ impl Command {
         if text.len() > 64 * 1024 {
             return Err(format!("a command of {} bytes (at most 65536)", text.len()));
         }
-        serde_json::from_str(text).map_err(|e| e.to_string())
+        let c: Command = serde_json::from_str(text).map_err(|e| e.to_string())?;
+        // (serde lets a unit variant of a tagged enum carry any other key.)
+        if matches!(c, Command::Play | Command::Pause | Command::Step) {
+            let v: serde_json::Value = serde_json::from_str(text).map_err(|e| e.to_string())?;
+            if let Some(k) = v.as_object().and_then(|o| o.keys().find(|k| *k != "type")) {
+                return Err(format!("unknown field `{k}`: {} takes none", c.name()));
+            }
+        }
+        Ok(c)
     }
 }
 

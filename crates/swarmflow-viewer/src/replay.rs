@@ -33,15 +33,6 @@ pub struct Run {
     arrived_at: Vec<Option<usize>>,
 }
 
-/// How many agents a scenario places (`None`: it has no agents).
-fn s_agents(s: &Scenario) -> Option<usize> {
-    match s.agents.as_ref().map(|a| &a.starts) {
-        Some(swarmflow_scenario::Starts::Positions(p)) => Some(p.len()),
-        Some(swarmflow_scenario::Starts::Random { count, .. }) => Some(*count),
-        None => None,
-    }
-}
-
 /// The first frame at which each agent has arrived: across the goal line
 /// or inside a sink's capture circle (as the run judged it, at the
 /// recorded states).
@@ -109,7 +100,7 @@ impl Run {
         // The pieces must be of one run: the scenario's agents, the time
         // series' rows, the metrics' end.
         let traj = if csv.is_file() { &csv } else { &arrow };
-        let expected = match s_agents(&scenario) {
+        let expected = match scenario.agent_count() {
             Some(n) if n != agents => Some(n),
             _ => None,
         };

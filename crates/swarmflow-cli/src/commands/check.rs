@@ -3,7 +3,7 @@
 use crate::ScenarioArgs;
 use crate::failure::{Result, say};
 use swarmflow::swarm::Connectivity;
-use swarmflow_scenario::{Starts, builtin};
+use swarmflow_scenario::builtin;
 
 pub fn list() -> Result {
     for (name, what, _) in builtin::SCENARIOS {
@@ -37,11 +37,7 @@ pub fn check(args: &ScenarioArgs) -> Result {
     if s.flow.escape.is_some() {
         parts.push("escape vortex".into());
     }
-    if let Some(a) = &s.agents {
-        let n = match &a.starts {
-            Starts::Positions(p) => p.len(),
-            Starts::Random { count, .. } => *count,
-        };
+    if let Some(n) = s.agent_count() {
         parts.push(format!("{n} agent{}", if n == 1 { "" } else { "s" }));
     }
     match &s.swarm {

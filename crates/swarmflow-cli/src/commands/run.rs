@@ -618,11 +618,7 @@ pub fn plot_run_dir(dir: &Path, set: &[String], out: &Path, time: f64) -> Result
         (p, Err(e)) if e.line.is_some() => return Err(Failure::Input(format!("{}:{e}", p.display()))),
         (p, Err(e)) => return Err(Failure::Input(format!("{}: {e}", p.display()))),
     };
-    let expected = match s.agents.as_ref().map(|a| &a.starts) {
-        Some(swarmflow_scenario::Starts::Positions(p)) => Some(p.len()),
-        Some(swarmflow_scenario::Starts::Random { count, .. }) => Some(*count),
-        None => None,
-    };
+    let expected = s.agent_count();
     if let Some(n) = expected
         && n != agents
     {
