@@ -12,6 +12,7 @@
 use super::{Field, Method};
 use crate::geometry::Region;
 use num_complex::Complex64;
+use rayon::prelude::*;
 use std::f64::consts::TAU;
 
 /// A stagnation point.
@@ -111,48 +112,75 @@ pub fn find_numerical(field: &Field, t: f64, region: Region) -> Vec<StagnationPo
             }
         }
     }
-    for o in obstacles {
-        for &f in &[1.0 + 1e-6, 1.05, 1.3, 2.0] {
-            for j in 0..48 {
-                seeds.push(o.center + Complex64::from_polar(o.radius * f, TAU * j as f64 / 48.0));
+    // Each obstacle's seeds (on every core, in obstacle order).
+    let per_obstacle: Vec<Vec<Complex64>> = obstacles
+        .par_iter()
+        .map(|o| {
+            let mut seeds = Vec::new();
+            for &f in &[1.0 + 1e-6, 1.05, 1.3, 2.0] {
+                for j in 0..48 {
+                    seeds.push(o.center + Complex64::from_polar(o.radius * f, TAU * j as f64 / 48.0));
+                }
             }
-        }
-        // Local minima of |w'| along the boundary.
-        let m = 1440;
-        let at = |j: usize| {
-            let z = o.center + Complex64::from_polar(o.radius, TAU * j as f64 / m as f64);
-            (z, field.dw(z, t).norm())
-        };
-        let vals: Vec<(Complex64, f64)> = (0..m).map(at).collect();
-        for j in 0..m {
-            let (z, v) = vals[j];
-            let prev = vals[(j + m - 1) % m].1;
-            let next = vals[(j + 1) % m].1;
-            if v <= prev && v <= next {
-                seeds.push(z);
+            // Local minima of |w'| along the boundary.
+            let m = 1440;
+            let at = |j: usize| {
+                let z = o.center + Complex64::from_polar(o.radius, TAU * j as f64 / m as f64);
+                (z, field.dw(z, t).norm())
+            };
+            let vals: Vec<(Complex64, f64)> = (0..m).map(at).collect();
+            for j in 0..m {
+                let (z, v) = vals[j];
+                let prev = vals[(j + m - 1) % m].1;
+                let next = vals[(j + 1) % m].1;
+                if v <= prev && v <= next {
+                    seeds.push(z);
+                }
             }
-        }
-    }
+            seeds
+        })
+        .collect();
+    seeds.extend(per_obstacle.into_iter().flatten());
     for s in &free.sinks {
         for j in 0..16 {
             seeds.push(s.at + Complex64::from_polar(length * 0.01, TAU * j as f64 / 16.0));
         }
     }
     let max_step = length / 8.0;
+    let near = Nearest::of(field);
+    // Newton from every seed on every core; what it finds is then taken
+    // in seed order, so the answer does not depend on the thread count.
+    let roots: Vec<Option<Complex64>> = seeds
+        .par_iter()
+        .map(|&seed| newton(field, &near, seed, t, max_step).filter(|&z| region.contains(z) && is_zero(field, &near, z, t, scale, length)))
+        .collect();
+    // The bodies a point may lie in or on (a superset, in order).
+    let disks: Vec<(Complex64, f64)> = obstacles
+        .iter()
+        .map(|o| (o.center, o.radius * (1.0 + 4.0 * BOUNDARY_TOLERANCE)))
+        .collect();
+    let bodies = crate::geometry::DiskIndex::new(&disks);
+    // The points found so far by cell of the largest distance at which two
+    // are one (`1e-6` of `length`): a copy lies in one of nine cells.
+    let same = 1e-6 * length;
+    let cell_of = |z: Complex64| {
+        (
+            ((z.re - region.min.re) / same).floor() as i64,
+            ((z.im - region.min.im) / same).floor() as i64,
+        )
+    };
+    let mut cells: std::collections::HashMap<(i64, i64), Vec<usize>> = std::collections::HashMap::new();
     let mut found: Vec<StagnationPoint> = Vec::new();
-    for seed in seeds {
-        let Some(z) = newton(field, seed, t, max_step) else { continue };
-        if !region.contains(z) || !is_zero(field, z, t, scale, length) {
-            continue;
-        }
+    for z in roots.into_iter().flatten() {
         let mut on_boundary = None;
         let mut inside = false;
-        for (k, o) in obstacles.iter().enumerate() {
+        for &k in bodies.near(z) {
+            let o = &obstacles[k as usize];
             let d = (z - o.center).norm();
             if d < o.radius * (1.0 - BOUNDARY_TOLERANCE) {
                 inside = true;
             } else if (d - o.radius).abs() <= BOUNDARY_TOLERANCE * o.radius {
-                on_boundary = Some(k);
+                on_boundary = Some(k as usize);
             }
         }
         if inside {
@@ -163,14 +191,29 @@ pub fn find_numerical(field: &Field, t: f64, region: Region) -> Vec<StagnationPo
         // that the points on a small body, of two close ones, or the two
         // of a nearly double point stay apart, while Newton's spread
         // around a double root (about sqrt(eps) of that length) is one
-        // point. Of two copies, the one on a boundary is kept.
-        let feature = local_length(field, z, length);
-        if let Some(p) = found.iter_mut().find(|p| (p.z - z).norm() <= 1e-6 * feature) {
-            if p.on_boundary.is_none() && on_boundary.is_some() {
-                *p = StagnationPoint { z, on_boundary };
+        // point. Of two copies, the one on a boundary is kept (the first
+        // found that matches, as a pass over them in order would take).
+        let feature = local_length(&near, z, length);
+        let (ci, cj) = cell_of(z);
+        let first = (ci - 1..=ci + 1)
+            .flat_map(|i| (cj - 1..=cj + 1).map(move |j| (i, j)))
+            .filter_map(|c| cells.get(&c))
+            .flatten()
+            .copied()
+            .filter(|&p| (found[p].z - z).norm() <= 1e-6 * feature)
+            .min();
+        if let Some(p) = first {
+            if found[p].on_boundary.is_none() && on_boundary.is_some() {
+                let old = cell_of(found[p].z);
+                if let Some(v) = cells.get_mut(&old) {
+                    v.retain(|&q| q != p);
+                }
+                cells.entry(cell_of(z)).or_default().push(p);
+                found[p] = StagnationPoint { z, on_boundary };
             }
             continue;
         }
+        cells.entry((ci, cj)).or_default().push(found.len());
         found.push(StagnationPoint { z, on_boundary });
     }
     for (k, o) in obstacles.iter().enumerate() {
@@ -185,7 +228,7 @@ pub fn find_numerical(field: &Field, t: f64, region: Region) -> Vec<StagnationPo
             {
                 continue;
             }
-            let feature = local_length(field, z, length);
+            let feature = local_length(&near, z, length);
             if found.iter().any(|p| p.on_boundary == Some(k) && (p.z - z).norm() <= 1e-6 * feature) {
                 continue;
             }
@@ -247,10 +290,10 @@ fn riding_points(field: &Field, k: usize, t: f64) -> Vec<Complex64> {
 /// speed there, plus `|w''|` times the local length). The second test
 /// refuses the points far from everything where every speed is tiny (a
 /// sink's `C / |z|` at `|z| = 1e30`) but none is zero.
-fn is_zero(field: &Field, z: Complex64, t: f64, scale: f64, cap: f64) -> bool {
+fn is_zero(field: &Field, near: &Nearest, z: Complex64, t: f64, scale: f64, cap: f64) -> bool {
     let g = field.dw(z, t).norm();
     let curvature = field.d2w(z, t).map_or(0.0, |h| h.norm());
-    let local = field.free_stream().dw(z).norm() + curvature * local_length(field, z, cap);
+    let local = field.free_stream().dw(z).norm() + curvature * local_length(near, z, cap);
     g <= 1e-9 * scale && g <= 1e-6 * local
 }
 
@@ -258,7 +301,7 @@ fn sort(pts: &mut [StagnationPoint]) {
     pts.sort_by(|a, b| a.z.re.total_cmp(&b.z.re).then(a.z.im.total_cmp(&b.z.im)));
 }
 
-fn newton(field: &Field, mut z: Complex64, t: f64, max_step: f64) -> Option<Complex64> {
+fn newton(field: &Field, near: &Nearest, mut z: Complex64, t: f64, max_step: f64) -> Option<Complex64> {
     for _ in 0..100 {
         let g = field.dw(z, t);
         if !(g.re.is_finite() && g.im.is_finite()) {
@@ -269,7 +312,7 @@ fn newton(field: &Field, mut z: Complex64, t: f64, max_step: f64) -> Option<Comp
         }
         let mut dz = match field.d2w(z, t) {
             Some(h) => g / h,
-            None => fd_step(field, z, t, g)?,
+            None => fd_step(field, near, z, t, g)?,
         };
         if !(dz.re.is_finite() && dz.im.is_finite()) {
             return None;
@@ -289,21 +332,137 @@ fn newton(field: &Field, mut z: Complex64, t: f64, max_step: f64) -> Option<Comp
 
 /// The smallest length of the flow around `z`: its distance to the
 /// nearest obstacle centre or sink, and at most `cap`.
-fn local_length(field: &Field, z: Complex64, cap: f64) -> f64 {
-    field
-        .obstacles()
-        .iter()
-        .map(|o| (z - o.center).norm())
-        .chain(field.free_stream().sinks.iter().map(|s| (z - s.at).norm()))
-        .fold(cap, f64::min)
+fn local_length(near: &Nearest, z: Complex64, cap: f64) -> f64 {
+    near.distance(z, cap)
+}
+
+/// The obstacles' centres and the sinks, for the distance from a point to
+/// the nearest of them: a grid searched ring by ring outwards, so that the
+/// question the search asks at every Newton step costs about the same for
+/// any number of evenly spread bodies (it was a pass over all of them).
+/// The answer is the same minimum as that pass, bit for bit.
+struct Nearest {
+    points: Vec<Complex64>,
+    min: Complex64,
+    cell: f64,
+    nx: usize,
+    ny: usize,
+    /// The points of cell `c` are `items[start[c]..start[c + 1]]`.
+    start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl Nearest {
+    /// Below this many points a pass over them all is as fast.
+    const GRID_FROM: usize = 32;
+
+    fn of(field: &Field) -> Nearest {
+        let points: Vec<Complex64> = field
+            .obstacles()
+            .iter()
+            .map(|o| o.center)
+            .chain(field.free_stream().sinks.iter().map(|s| s.at))
+            .collect();
+        let plain = Nearest {
+            points: points.clone(),
+            min: Complex64::new(0.0, 0.0),
+            cell: 0.0,
+            nx: 0,
+            ny: 0,
+            start: Vec::new(),
+            items: Vec::new(),
+        };
+        if points.len() < Self::GRID_FROM || !points.iter().all(|z| z.re.is_finite() && z.im.is_finite()) {
+            return plain;
+        }
+        let (mut lo, mut hi) = (points[0], points[0]);
+        for z in &points {
+            lo = Complex64::new(lo.re.min(z.re), lo.im.min(z.im));
+            hi = Complex64::new(hi.re.max(z.re), hi.im.max(z.im));
+        }
+        let (w, h) = (hi.re - lo.re, hi.im - lo.im);
+        // About two points per cell where they are spread evenly.
+        let cell = ((w * h / points.len() as f64 * 2.0).sqrt()).max(w.max(h) / 4096.0);
+        if !(cell > 0.0 && cell.is_finite()) {
+            return plain;
+        }
+        let nx = (w / cell).floor() as usize + 1;
+        let ny = (h / cell).floor() as usize + 1;
+        let index = |z: Complex64| {
+            let i = (((z.re - lo.re) / cell).floor() as usize).min(nx - 1);
+            let j = (((z.im - lo.im) / cell).floor() as usize).min(ny - 1);
+            j * nx + i
+        };
+        let mut start = vec![0u32; nx * ny + 1];
+        for &z in &points {
+            start[index(z) + 1] += 1;
+        }
+        for c in 1..start.len() {
+            start[c] += start[c - 1];
+        }
+        let mut fill = start.clone();
+        let mut items = vec![0u32; points.len()];
+        for (k, &z) in points.iter().enumerate() {
+            let c = index(z);
+            items[fill[c] as usize] = k as u32;
+            fill[c] += 1;
+        }
+        Nearest {
+            points,
+            min: lo,
+            cell,
+            nx,
+            ny,
+            start,
+            items,
+        }
+    }
+
+    /// `min(cap, distance from z to the nearest point)`.
+    fn distance(&self, z: Complex64, cap: f64) -> f64 {
+        if self.nx == 0 || !(z.re.is_finite() && z.im.is_finite()) {
+            return self.points.iter().map(|p| (z - p).norm()).fold(cap, f64::min);
+        }
+        // The cell of z, or the grid's nearest cell when z is outside it.
+        let clamp = |v: f64, n: usize| (v.floor().max(0.0) as usize).min(n - 1);
+        let ci = clamp((z.re - self.min.re) / self.cell, self.nx) as i64;
+        let cj = clamp((z.im - self.min.im) / self.cell, self.ny) as i64;
+        let mut best = cap;
+        let (nx, ny) = (self.nx as i64, self.ny as i64);
+        for r in 0i64.. {
+            // Every point of a cell r + 1 or more cells away is at least
+            // r cells' width from z.
+            if best <= (r - 1).max(0) as f64 * self.cell && r > 0 {
+                break;
+            }
+            if ci - r < 0 && cj - r < 0 && ci + r >= nx && cj + r >= ny {
+                break;
+            }
+            for j in (cj - r).max(0)..=(cj + r).min(ny - 1) {
+                let edge = j == cj - r || j == cj + r;
+                let step = if edge { 1 } else { (2 * r).max(1) };
+                let mut i = ci - r;
+                while i <= ci + r {
+                    if (0..nx).contains(&i) {
+                        let c = (j * nx + i) as usize;
+                        for &k in &self.items[self.start[c] as usize..self.start[c + 1] as usize] {
+                            best = best.min((z - self.points[k as usize]).norm());
+                        }
+                    }
+                    i += step;
+                }
+            }
+        }
+        best
+    }
 }
 
 /// A Newton step for the non-analytic (thresholded) velocity, with a
 /// central-difference Jacobian of `(Re w', Im w')`.
-fn fd_step(field: &Field, z: Complex64, t: f64, g: Complex64) -> Option<Complex64> {
+fn fd_step(field: &Field, near: &Nearest, z: Complex64, t: f64, g: Complex64) -> Option<Complex64> {
     // A step small against the flow's features there, so that a small
     // body's Jacobian is resolved too.
-    let h = 1e-6 * local_length(field, z, 1.0 + z.norm());
+    let h = 1e-6 * local_length(near, z, 1.0 + z.norm());
     if !(h > 0.0) {
         return None;
     }
@@ -316,4 +475,107 @@ fn fd_step(field: &Field, z: Complex64, t: f64, g: Complex64) -> Option<Complex6
     let dx = (g.re * gy.im - gy.re * g.im) / det;
     let dy = (gx.re * g.im - g.re * gx.im) / det;
     Some(Complex64::new(dx, dy))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::flow::{FieldSpec, FreeStream, Obstacle, Sink, Uniform};
+
+    /// The grid's nearest distance is the pass over every point's, bit for
+    /// bit: inside the grid, outside it, far away, and capped.
+    #[test]
+    fn the_nearest_distance_is_that_of_a_pass_over_all() {
+        let rng = crate::sim::CounterRng::new(3);
+        let obstacles: Vec<Obstacle> = (0..300)
+            .map(|k| {
+                let (u, v) = rng.uniform_pair(7, k);
+                // Clustered at one corner, sparse elsewhere.
+                let (x, y) = if k % 3 == 0 { (u * 5.0, v * 5.0) } else { (u * 200.0, v * 80.0) };
+                Obstacle::new(Complex64::new(x, y), 1e-4)
+            })
+            .collect();
+        let field = Field::build(FieldSpec {
+            free: FreeStream {
+                uniform: Some(Uniform { speed: 1.0, angle: 0.0 }),
+                sinks: vec![Sink {
+                    at: Complex64::new(-50.0, 10.0),
+                    strength: 1.0,
+                    capture: 0.0,
+                }],
+            },
+            obstacles,
+            method: Method::Superposed,
+            escape: None,
+        })
+        .unwrap();
+        let near = Nearest::of(&field);
+        assert!(near.nx > 1 && near.ny > 1, "a grid");
+        let pass = |z: Complex64, cap: f64| {
+            field
+                .obstacles()
+                .iter()
+                .map(|o| (z - o.center).norm())
+                .chain(field.free_stream().sinks.iter().map(|s| (z - s.at).norm()))
+                .fold(cap, f64::min)
+        };
+        for k in 0..4000 {
+            let (u, v) = rng.uniform_pair(11, k);
+            let z = Complex64::new(-400.0 + 800.0 * u, -300.0 + 600.0 * v);
+            for cap in [f64::INFINITY, 1e9, 3.0, 0.01] {
+                assert_eq!(near.distance(z, cap).to_bits(), pass(z, cap).to_bits(), "{z} {cap}");
+            }
+        }
+        for z in [
+            Complex64::new(1e300, -1e300),
+            Complex64::new(f64::NAN, 0.0),
+            Complex64::new(2.5, 2.5),
+        ] {
+            assert_eq!(near.distance(z, 1e9).to_bits(), pass(z, 1e9).to_bits(), "{z}");
+        }
+    }
+
+    /// Many bodies: the same points on one thread as on several, each a
+    /// zero of w' in the flow domain, the front and rear point of every
+    /// well-separated cylinder among them.
+    #[test]
+    fn a_field_of_many_bodies_gives_every_point_for_any_thread_count() {
+        let rng = crate::sim::CounterRng::new(5);
+        let spacing = 7.0;
+        let obstacles: Vec<Obstacle> = (0..100)
+            .map(|k| {
+                let (u, v) = rng.uniform_pair(1, k);
+                let (i, j) = ((k % 10) as f64, (k / 10) as f64);
+                Obstacle::new(Complex64::new(i * spacing + u * 2.0, j * spacing + v * 2.0), 0.3 + 0.2 * u)
+            })
+            .collect();
+        let field = Field::build(FieldSpec {
+            free: FreeStream {
+                uniform: Some(Uniform { speed: 1.0, angle: 0.3 }),
+                sinks: vec![],
+            },
+            obstacles,
+            method: Method::Thresholded { influence: 3.0 },
+            escape: None,
+        })
+        .unwrap();
+        let region = Region::new(Complex64::new(-5.0, -5.0), Complex64::new(75.0, 75.0));
+        let on = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| find_numerical(&field, 0.0, region))
+        };
+        let one = on(1);
+        assert_eq!(one, on(3));
+        for p in &one {
+            assert!(field.dw(p.z, 0.0).norm() <= 1e-9, "{:?}", p);
+            assert!(field.in_domain(p.z) || p.on_boundary.is_some());
+        }
+        for k in 0..field.obstacles().len() {
+            let on_k = one.iter().filter(|p| p.on_boundary == Some(k)).count();
+            assert!(on_k >= 2, "obstacle {k}: {on_k} points on its circle");
+        }
+    }
 }
