@@ -427,12 +427,16 @@ impl Nearest {
         let clamp = |v: f64, n: usize| (v.floor().max(0.0) as usize).min(n - 1);
         let ci = clamp((z.re - self.min.re) / self.cell, self.nx) as i64;
         let cj = clamp((z.im - self.min.im) / self.cell, self.ny) as i64;
-        let mut best = cap;
+        // Squared distances find the nearest few; the answer is `norm`
+        // (hypot) of those within rounding of the least, as the pass has it.
+        let mut best2 = f64::INFINITY;
+        let mut close: Vec<u32> = Vec::new();
         let (nx, ny) = (self.nx as i64, self.ny as i64);
         for r in 0i64.. {
             // Every point of a cell r + 1 or more cells away is at least
             // r cells' width from z.
-            if best <= (r - 1).max(0) as f64 * self.cell && r > 0 {
+            let reach = (r - 1).max(0) as f64 * self.cell;
+            if r > 0 && (best2.sqrt() * (1.0 + 1e-12) <= reach || cap <= reach) {
                 break;
             }
             if ci - r < 0 && cj - r < 0 && ci + r >= nx && cj + r >= ny {
@@ -446,14 +450,24 @@ impl Nearest {
                     if (0..nx).contains(&i) {
                         let c = (j * nx + i) as usize;
                         for &k in &self.items[self.start[c] as usize..self.start[c + 1] as usize] {
-                            best = best.min((z - self.points[k as usize]).norm());
+                            let d2 = (z - self.points[k as usize]).norm_sqr();
+                            if d2 <= best2 * (1.0 + 1e-9) {
+                                if d2 < best2 {
+                                    best2 = d2;
+                                }
+                                close.push(k);
+                            }
                         }
                     }
                     i += step;
                 }
             }
         }
-        best
+        close
+            .iter()
+            .filter(|&&k| (z - self.points[k as usize]).norm_sqr() <= best2 * (1.0 + 1e-9))
+            .map(|&k| (z - self.points[k as usize]).norm())
+            .fold(cap, f64::min)
     }
 }
 
