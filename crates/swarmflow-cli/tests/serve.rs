@@ -431,3 +431,27 @@ fn a_flow_without_agents_is_served_and_restarts() {
     send(&mut ws, r#"{"type":"add_agent","x":-4.0,"y":0.5}"#);
     assert!(text_of(&mut ws, "error")["message"].as_str().unwrap().contains("no agents"));
 }
+
+#[test]
+fn pages_past_the_limit_are_told_to_come_back() {
+    let served = Served::start(&["paper/fig01a"]);
+    let mut open: Vec<Socket> = (0..swarmflow_viewer::MAX_CLIENTS).map(|_| served.connect()).collect();
+    for ws in &mut open {
+        assert_eq!(text_of(ws, "scene")["mode"], "live");
+    }
+    let mut extra = served.connect();
+    let e = text_of(&mut extra, "error");
+    assert!(e["message"].as_str().unwrap().contains("pages open"), "{e}");
+    // One closed, there is room again.
+    drop(open.pop());
+    drop(extra);
+    let start = Instant::now();
+    loop {
+        let mut again = served.connect();
+        match next(&mut again) {
+            Got::Text(v) if v["type"] == "scene" => break,
+            _ => assert!(start.elapsed() < Duration::from_secs(20), "no room after a page closed"),
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}

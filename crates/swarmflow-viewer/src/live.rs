@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use serde_json::{Value, json};
 use swarmflow::Complex64;
 use swarmflow::flow::Field;
-use swarmflow::sim::{Simulation, StateSummary, World};
+use swarmflow::sim::{Simulation, StateSummary};
 use swarmflow_scenario::Scenario;
 
 use crate::Outgoing;
@@ -19,7 +19,7 @@ use crate::scene;
 /// Frames per second the session aims at.
 pub const FPS: f64 = 30.0;
 /// Wall-clock seconds a whole run takes at speed 1 (at least a step a frame).
-const PLAY_SECONDS: f64 = 30.0;
+pub(crate) const PLAY_SECONDS: f64 = 30.0;
 /// Wall-clock seconds between redrawn streamlines of a flow that varies.
 const FIELD_EVERY: Duration = Duration::from_millis(1000);
 /// The most sensing-graph edges sent with a frame.
@@ -40,8 +40,6 @@ struct Built {
     scenario: Scenario,
     field: Arc<Field>,
     sim: Option<Simulation<Field>>,
-    /// The world as the controls made it (the toggles applied).
-    world: Option<World<Field>>,
     overrides: Vec<String>,
     /// Steps per frame at speed 1 (fractional: accumulated).
     steps_per_frame: f64,
@@ -79,13 +77,10 @@ fn overrides_for(source: &ScenarioSource, c: &Controls, moved: &[(usize, Complex
             o.push(format!("swarm.switching={{ distance = {d:?} }}"));
         }
     }
-    if let Some(g) = c.escape_gain {
-        if g == 0.0 {
-            // Off: not a key of the file; dropped below.
-        } else {
-            let omega = s.flow.escape.map_or(1.0, |e| e.omega);
-            o.push(format!("flow.escape={{ gain = {g:?}, omega = {omega:?} }}"));
-        }
+    // Gain 0 (no vortex) has no `--set`: `controlled` takes it out.
+    if let Some(g) = c.escape_gain.filter(|&g| g != 0.0) {
+        let omega = s.flow.escape.map_or(1.0, |e| e.omega);
+        o.push(format!("flow.escape={{ gain = {g:?}, omega = {omega:?} }}"));
     }
     if let Some(seed) = c.seed
         && s.sim.is_some()
@@ -98,17 +93,30 @@ fn overrides_for(source: &ScenarioSource, c: &Controls, moved: &[(usize, Complex
     o
 }
 
-fn build(source: &ScenarioSource, controls: &Controls, moved: &[(usize, Complex64)]) -> Result<Built, String> {
-    let plain = swarmflow_scenario::load(&source.path, &source.overrides).map_err(|e| e.to_string())?;
-    let overrides = overrides_for(source, controls, moved, &plain);
+/// The scenario with the controls and drags applied, and the overrides
+/// that stand for them (`base`: the scenario they are judged against).
+/// Escape gain 0 has no `--set`: the vortex is taken out here.
+fn controlled(
+    source: &ScenarioSource,
+    controls: &Controls,
+    moved: &[(usize, Complex64)],
+    base: &Scenario,
+) -> Result<(Scenario, Vec<String>), String> {
+    let overrides = overrides_for(source, controls, moved, base);
     let mut s = swarmflow_scenario::load(&source.path, &overrides).map_err(|e| e.to_string())?;
     if controls.escape_gain == Some(0.0) {
         s.flow.escape = None;
     }
+    Ok((s, overrides))
+}
+
+fn build(source: &ScenarioSource, controls: &Controls, moved: &[(usize, Complex64)]) -> Result<Built, String> {
+    let plain = swarmflow_scenario::load(&source.path, &source.overrides).map_err(|e| e.to_string())?;
+    let (s, overrides) = controlled(source, controls, moved, &plain)?;
     let field = Arc::new(s.field().map_err(|e| e.to_string())?);
     let repellents = controls.repellents.unwrap_or(true);
     let switching = controls.switching.unwrap_or_else(|| s.swarm.is_some_and(|w| w.switching.is_some()));
-    let (sim, world, steps_per_frame) = if s.agents.is_some() && s.sim.is_some() {
+    let (sim, steps_per_frame) = if s.agents.is_some() && s.sim.is_some() {
         let prepared = s.prepare(Some(Arc::clone(&field))).map_err(|e| e.to_string())?;
         let mut world = prepared.world();
         if !repellents {
@@ -117,17 +125,16 @@ fn build(source: &ScenarioSource, controls: &Controls, moved: &[(usize, Complex6
         if !switching && let Some(w) = &mut world.swarm {
             w.switching = None;
         }
-        let sim = Simulation::new(world.clone(), prepared.config, &prepared.starts).map_err(|e| format!("{}: {e}", s.source))?;
+        let sim = Simulation::new(world, prepared.config, &prepared.starts).map_err(|e| format!("{}: {e}", s.source))?;
         let steps = prepared.config.steps as f64;
-        (Some(sim), Some(world), (steps / (PLAY_SECONDS * FPS)).max(1.0))
+        (Some(sim), (steps / (PLAY_SECONDS * FPS)).max(1.0))
     } else {
-        (None, None, 1.0)
+        (None, 1.0)
     };
     Ok(Built {
         scenario: s,
         field,
         sim,
-        world,
         overrides,
         steps_per_frame,
         summary: None,
@@ -168,8 +175,9 @@ impl Live {
         m.insert("steps".into(), json!(b.sim.as_ref().map_or(0, |s| s.config().steps)));
         m.insert("dt".into(), json!(b.sim.as_ref().map(|s| s.config().dt)));
         m.insert("duration".into(), json!(self.duration()));
+        let has_repellents = s.obstacles.iter().any(|o| o.repel.is_some());
         m.insert("has_swarm".into(), json!(s.swarm.is_some()));
-        m.insert("has_repellents".into(), json!(s.obstacles.iter().any(|o| o.repel.is_some())));
+        m.insert("has_repellents".into(), json!(has_repellents));
         let swarm = s.swarm;
         m.insert(
             "controls".into(),
@@ -177,7 +185,7 @@ impl Live {
                 "connectivity": swarm.map(|w| w.connectivity.name()),
                 "view": swarm.map(|w| w.view.name()),
                 "switching": b.switching,
-                "repellents": b.repellents && s.obstacles.iter().any(|o| o.repel.is_some()),
+                "repellents": b.repellents && has_repellents,
                 "escape_gain": s.flow.escape.map_or(0.0, |e| e.gain),
                 "seed": s.sim.map_or(0, |x| x.seed),
             }),
@@ -260,7 +268,7 @@ impl Live {
     }
 
     /// Pairs of agents within the sensor range (the sensing graph whose
-    /// components the charts count), through a grid of cells of that size.
+    /// components the charts count), through the core's neighbour grid.
     fn edges(&self) -> Vec<(u32, u32)> {
         let Some(sim) = &self.built.sim else { return Vec::new() };
         let Some(range) = self
@@ -273,26 +281,17 @@ impl Live {
             return Vec::new();
         };
         let (x, y) = sim.positions();
-        let mut cells: std::collections::HashMap<(i64, i64), Vec<u32>> = std::collections::HashMap::new();
-        let key = |i: usize| ((x[i] / range).floor() as i64, (y[i] / range).floor() as i64);
-        for i in 0..x.len() {
-            cells.entry(key(i)).or_default().push(i as u32);
-        }
+        let mut grid = swarmflow::sim::grid::NeighborGrid::default();
+        grid.build(x, y, range);
         let mut edges = Vec::new();
         for i in 0..x.len() {
-            let (cx, cy) = key(i);
-            for dx in -1..=1 {
-                for dy in -1..=1 {
-                    for &j in cells.get(&(cx + dx, cy + dy)).map_or(&[][..], |v| &v[..]) {
-                        let j_ = j as usize;
-                        if j_ > i && (x[i] - x[j_]).hypot(y[i] - y[j_]) <= range {
-                            edges.push((i as u32, j));
-                            if edges.len() >= MAX_EDGES {
-                                return edges;
-                            }
-                        }
-                    }
+            grid.for_each_candidate(x[i], y[i], |j, xj, yj| {
+                if j as usize > i && edges.len() < MAX_EDGES && (x[i] - xj).hypot(y[i] - yj) <= range {
+                    edges.push((i as u32, j));
                 }
+            });
+            if edges.len() >= MAX_EDGES {
+                break;
             }
         }
         edges
@@ -338,10 +337,6 @@ impl Live {
     fn handle(&mut self, cmd: Command) -> Vec<Value> {
         let mut out = Vec::new();
         let err = |m: String| json!({"type": "error", "message": m});
-        let placeable = match cmd {
-            Command::AddAgent { x, y } => self.placeable(Complex64::new(x, y)),
-            _ => false,
-        };
         match cmd {
             Command::Play => {
                 if self.built.sim.as_ref().is_some_and(|s| !s.is_finished() && s.failure().is_none()) {
@@ -383,16 +378,19 @@ impl Live {
                 }
             }
             Command::Graph { on } => self.graph = on,
-            Command::AddAgent { x, y } => match &mut self.built.sim {
-                None => out.push(err("this scenario has no agents ([agents] and [sim])".into())),
-                Some(_) if !placeable => out.push(err(format!(
-                    "no agent added at ({x}, {y}): a new agent must start in the flow (outside every flow cylinder), within the drawn region's size of it"
-                ))),
-                Some(sim) => match sim.add_agent(Complex64::new(x, y)) {
-                    Ok(_) => out.push(json!({"type": "agents", "agents": sim.len()})),
-                    Err(e) => out.push(err(format!("no agent added: {e}"))),
-                },
-            },
+            Command::AddAgent { x, y } => {
+                let fits = self.placeable(Complex64::new(x, y));
+                match &mut self.built.sim {
+                    None => out.push(err("this scenario has no agents ([agents] and [sim])".into())),
+                    Some(_) if !fits => out.push(err(format!(
+                        "no agent added at ({x}, {y}): a new agent must start in the flow (outside every flow cylinder), within the drawn region's size of it"
+                    ))),
+                    Some(sim) => match sim.add_agent(Complex64::new(x, y)) {
+                        Ok(_) => out.push(json!({"type": "agents", "agents": sim.len()})),
+                        Err(e) => out.push(err(format!("no agent added: {e}"))),
+                    },
+                }
+            }
             Command::MoveObstacle { index, x, y } => match self.move_obstacle(index, Complex64::new(x, y)) {
                 Ok(()) => {
                     out.push(self.scene());
@@ -400,7 +398,9 @@ impl Live {
                 }
                 Err(e) => out.push(err(format!("obstacle {index} not moved: {e}"))),
             },
-            Command::Seek { .. } => out.push(err("seek: a live run has no recorded frames (serve a run folder to replay it)".into())),
+            Command::Seek { .. } => out.push(err(
+                "seek: a live run has no recorded frames (serve a run folder to replay it)".into()
+            )),
         }
         out
     }
@@ -436,18 +436,14 @@ impl Live {
         let mut moved = self.moved.clone();
         moved.retain(|(k, _)| *k != index);
         moved.push((index, to));
-        let overrides = overrides_for(&self.source, &self.controls, &moved, &self.built.scenario);
-        let mut s = swarmflow_scenario::load(&self.source.path, &overrides).map_err(|e| e.to_string())?;
-        if self.controls.escape_gain == Some(0.0) {
-            s.flow.escape = None;
-        }
+        let (s, overrides) = controlled(&self.source, &self.controls, &moved, &self.built.scenario)?;
         let field = Arc::new(s.field().map_err(|e| e.to_string())?);
-        if let (Some(sim), Some(old)) = (&mut self.built.sim, &self.built.world) {
-            let mut world = old.clone();
+        if let Some(sim) = &mut self.built.sim {
+            // The world as the controls made it, with the new flow and bodies.
+            let mut world = sim.world().clone();
             world.flow = Arc::clone(&field);
             world.obstacles = s.obstacle_list();
-            sim.set_world(world.clone()).map_err(|e| e.to_string())?;
-            self.built.world = Some(world);
+            sim.set_world(world).map_err(|e| e.to_string())?;
         }
         self.moved = moved;
         self.built.scenario = s;

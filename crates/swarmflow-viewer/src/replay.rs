@@ -190,13 +190,14 @@ impl Run {
         Value::Object(m)
     }
 
-    /// The value of a time-series column at a time (the row at `t`).
-    fn at(&self, name: &str, t: f64) -> Option<f64> {
-        let (_, times) = self.series.iter().find(|(n, _)| n == "t")?;
-        let row = times
+    /// The value of a time-series column at frame `k` (its row: `open`
+    /// checked that the series has a row per frame); NaN without one.
+    fn at(&self, name: &str, k: usize) -> f64 {
+        self.series
             .iter()
-            .position(|v| v.is_some_and(|v| (v - t).abs() <= 1e-9 * t.abs().max(1.0)))?;
-        self.series.iter().find(|(n, _)| n == name)?.1[row]
+            .find(|(n, _)| n == name)
+            .and_then(|(_, column)| column.get(k).copied().flatten())
+            .unwrap_or(f64::NAN)
     }
 
     fn frame(&self, k: usize, playing: bool) -> Frame {
@@ -220,7 +221,7 @@ impl Run {
                 status[a] |= COLLIDED;
             }
         }
-        let get = |n: &str| self.at(n, *t).unwrap_or(f64::NAN);
+        let get = |n: &str| self.at(n, k);
         let mut flags = if playing { PLAYING } else { 0 };
         if k + 1 == self.frames.len() {
             flags |= FINISHED;
@@ -273,7 +274,7 @@ pub fn serve(run: Arc<Run>, commands: Receiver<Command>, out: Outgoing, stop: Ar
     let mut owed = 0.0;
     let mut field_time = f64::NAN;
     // Frames per wall-clock second at speed 1: the whole run in about 30 s.
-    let per_frame = (run.len() as f64 / (30.0 * crate::live::FPS)).max(1.0 / crate::live::FPS);
+    let per_frame = (run.len() as f64 / (crate::live::PLAY_SECONDS * crate::live::FPS)).max(1.0 / crate::live::FPS);
     let period = Duration::from_secs_f64(1.0 / crate::live::FPS);
     let mut next = Instant::now();
     let send_field = |t: f64, field_time: &mut f64| -> bool {

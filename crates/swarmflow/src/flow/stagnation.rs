@@ -363,8 +363,8 @@ impl Nearest {
             .map(|o| o.center)
             .chain(field.free_stream().sinks.iter().map(|s| s.at))
             .collect();
-        let plain = Nearest {
-            points: points.clone(),
+        let plain = |points| Nearest {
+            points,
             min: Complex64::new(0.0, 0.0),
             cell: 0.0,
             nx: 0,
@@ -373,7 +373,7 @@ impl Nearest {
             items: Vec::new(),
         };
         if points.len() < Self::GRID_FROM || !points.iter().all(|z| z.re.is_finite() && z.im.is_finite()) {
-            return plain;
+            return plain(points);
         }
         let (mut lo, mut hi) = (points[0], points[0]);
         for z in &points {
@@ -384,7 +384,7 @@ impl Nearest {
         // About two points per cell where they are spread evenly.
         let cell = ((w * h / points.len() as f64 * 2.0).sqrt()).max(w.max(h) / 4096.0);
         if !(cell > 0.0 && cell.is_finite()) {
-            return plain;
+            return plain(points);
         }
         let nx = (w / cell).floor() as usize + 1;
         let ny = (h / cell).floor() as usize + 1;

@@ -668,12 +668,8 @@ impl<F: FlowField + ?Sized> Simulation<F> {
     /// One step, as [`Simulation::step`], with the measures of the state it
     /// started from (a row of the time series; a viewer's charts).
     pub fn step_summarized(&mut self) -> Result<(StepEvents, StateSummary), SimError> {
-        self.check_open()?;
-        let events = self.evaluate(true).inspect_err(|e| self.failed = Some(e.clone()))?;
-        self.settle();
-        let summary = self.summary(&events);
-        self.advance().inspect_err(|e| self.failed = Some(e.clone()))?;
-        Ok((events, summary))
+        let (events, summary) = self.step_measured(true)?;
+        Ok((events, summary.unwrap_or_default()))
     }
 
     /// The extra velocity in force, if any.
@@ -706,11 +702,17 @@ impl<F: FlowField + ?Sized> Simulation<F> {
     /// and on a non-finite velocity, after which the simulation takes no
     /// more steps.
     pub fn step(&mut self) -> Result<StepEvents, SimError> {
+        self.step_measured(false).map(|(events, _)| events)
+    }
+
+    /// One step; with `measure`, the measures of the state it starts from.
+    fn step_measured(&mut self, measure: bool) -> Result<(StepEvents, Option<StateSummary>), SimError> {
         self.check_open()?;
         let events = self.evaluate(true).inspect_err(|e| self.failed = Some(e.clone()))?;
         self.settle();
+        let summary = measure.then(|| self.summary(&events));
         self.advance().inspect_err(|e| self.failed = Some(e.clone()))?;
-        Ok(events)
+        Ok((events, summary))
     }
 
     /// Runs from the current state to the end, or until an observer stops
