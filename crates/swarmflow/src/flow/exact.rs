@@ -22,11 +22,13 @@
 //! unit amplitude, scaled by `sin(omega t)` at evaluation.
 
 use super::circle_theorem::image_dw;
+use super::fmm::Tree;
 use super::{Field, FreeStream, Obstacle, Sink};
 use crate::error::{ExactCulprit, FlowError};
 use num_complex::Complex64;
 use rayon::prelude::*;
 use std::f64::consts::TAU;
+use std::sync::Arc;
 
 /// The tolerance on boundary normal velocity, relative to the speed scale.
 pub const TOLERANCE: f64 = 1e-10;
@@ -93,54 +95,129 @@ impl Corrections {
     pub(super) fn dw(&self, obstacles: &[Obstacle], z: Complex64, s: f64) -> Complex64 {
         let mut d = Complex64::new(0.0, 0.0);
         for (k, o) in obstacles.iter().enumerate() {
-            let (c, esc) = self.series(k, s);
-            let r = z - o.center;
-            let rn = r.norm_sqr().sqrt();
-            let q = o.radius / r;
-            let qa = o.radius / rn;
-            let mut m = c.len();
-            if qa < 1.0 && self.bound[k] > 0.0 {
-                // Smallest m with bound * qa^(m+1) / (1 - qa) <= tail * |r|.
-                let target = self.tail * rn * (1.0 - qa) / self.bound[k];
-                let mut p = qa;
-                let mut n = 0;
-                while n < m && p > target {
-                    p *= qa;
-                    n += 1;
-                }
-                m = n;
-            }
-            let mut h = horner_dw(&c[..m], q);
-            if let Some((e, s)) = esc {
-                h += s * horner_dw(&e[..m], q);
-            }
-            d -= h / r;
+            d += self.dw_one(k, o, z, s);
         }
         d
+    }
+
+    /// The terms of obstacle `k`'s series that matter at `r = z - b_k`.
+    #[inline]
+    fn cut(&self, k: usize, o: &Obstacle, r: Complex64, len: usize) -> usize {
+        let rn = r.norm_sqr().sqrt();
+        let qa = o.radius / rn;
+        let mut m = len;
+        if qa < 1.0 && self.bound[k] > 0.0 {
+            // Smallest m with bound * qa^(m+1) / (1 - qa) <= tail * |r|.
+            let target = self.tail * rn * (1.0 - qa) / self.bound[k];
+            let mut p = qa;
+            let mut n = 0;
+            while n < m && p > target {
+                p *= qa;
+                n += 1;
+            }
+            m = n;
+        }
+        m
+    }
+
+    /// `W_k'(z)` of obstacle `k`, cut as in [`Corrections::dw`].
+    #[inline]
+    pub(super) fn dw_one(&self, k: usize, o: &Obstacle, z: Complex64, s: f64) -> Complex64 {
+        let (c, esc) = self.series(k, s);
+        let r = z - o.center;
+        let q = o.radius / r;
+        let m = self.cut(k, o, r, c.len());
+        let mut h = horner_dw(&c[..m], q);
+        if let Some((e, s)) = esc {
+            h += s * horner_dw(&e[..m], q);
+        }
+        -h / r
+    }
+
+    /// `W_k'(z)` of obstacle `k` with its first `m` terms.
+    #[inline]
+    pub(super) fn dw_terms(&self, k: usize, o: &Obstacle, z: Complex64, s: f64, m: usize) -> Complex64 {
+        let (c, esc) = self.series(k, s);
+        let r = z - o.center;
+        let q = o.radius / r;
+        let mut h = horner_dw(&c[..m], q);
+        if let Some((e, s)) = esc {
+            h += s * horner_dw(&e[..m], q);
+        }
+        -h / r
+    }
+
+    /// The terms of obstacle `k`'s series that keep `W_k'` within the
+    /// tolerance everywhere at least `r_min` from its centre: the first `m`
+    /// with `q^(m+1) sum_{n>m} n (|c0_n| + |cesc_n|) <= tail r_min`,
+    /// `q = a_k / r_min` (all of them where `r_min <= a_k`). Tighter than
+    /// [`Corrections::dw`]'s cut, which bounds every coefficient by the
+    /// largest: the coefficients themselves decay.
+    pub(super) fn terms_beyond(&self, k: usize, o: &Obstacle, r_min: f64) -> usize {
+        let r = self.offsets[k]..self.offsets[k + 1];
+        let len = r.len();
+        if !(r_min > o.radius) {
+            return len;
+        }
+        let q = o.radius / r_min;
+        let weight = |i: usize| {
+            let n = (i + 1) as f64;
+            n * (self.c0[r.start + i].norm() + self.cesc.get(r.start + i).map_or(0.0, |v| v.norm()))
+        };
+        // Suffix sums from the last term down; the first m that passes.
+        let mut suffix = vec![0.0; len + 1];
+        for i in (0..len).rev() {
+            suffix[i] = suffix[i + 1] + weight(i);
+        }
+        let mut p = q;
+        for (m, &rest) in suffix.iter().enumerate() {
+            if p * rest <= self.tail * r_min {
+                return m;
+            }
+            p *= q;
+        }
+        len
+    }
+
+    /// The escape part of `W_k'(z)` at unit `sin(omega t)` (0 without escape).
+    #[inline]
+    pub(super) fn dw_escape_one(&self, k: usize, o: &Obstacle, z: Complex64) -> Complex64 {
+        if self.cesc.is_empty() {
+            return Complex64::new(0.0, 0.0);
+        }
+        let e = &self.cesc[self.offsets[k]..self.offsets[k + 1]];
+        let r = z - o.center;
+        let m = self.cut(k, o, r, e.len());
+        -horner_dw(&e[..m], o.radius / r) / r
     }
 
     /// `sum_k W_k''(z)`.
     pub(super) fn d2w(&self, obstacles: &[Obstacle], z: Complex64, s: f64) -> Complex64 {
         let mut d = Complex64::new(0.0, 0.0);
         for (k, o) in obstacles.iter().enumerate() {
-            let (c, esc) = self.series(k, s);
-            let r = z - o.center;
-            let q = o.radius / r;
-            let weighted = |c: &[Complex64]| {
-                let mut acc = Complex64::new(0.0, 0.0);
-                for (i, cn) in c.iter().enumerate().rev() {
-                    let n = (i + 1) as f64;
-                    acc = (acc + n * (n + 1.0) * cn) * q;
-                }
-                acc
-            };
-            let mut h = weighted(c);
-            if let Some((e, s)) = esc {
-                h += s * weighted(e);
-            }
-            d += h / (r * r);
+            d += self.d2w_one(k, o, z, s);
         }
         d
+    }
+
+    /// `W_k''(z)` of obstacle `k`.
+    pub(super) fn d2w_one(&self, k: usize, o: &Obstacle, z: Complex64, s: f64) -> Complex64 {
+        let (c, esc) = self.series(k, s);
+        let r = z - o.center;
+        let q = o.radius / r;
+        let weighted = |c: &[Complex64]| {
+            let mut acc = Complex64::new(0.0, 0.0);
+            for (i, cn) in c.iter().enumerate().rev() {
+                let n = (i + 1) as f64;
+                acc = (acc + n * (n + 1.0) * cn) * q;
+            }
+            acc
+        };
+        let mut h = weighted(c);
+        if let Some((e, s)) = esc {
+            h += s * weighted(e);
+        }
+        h / (r * r)
     }
 
     /// `sum_k W_k(z)`.
@@ -359,6 +436,236 @@ fn gauss_seidel(p: &Problem, terms: &[usize], truncation: f64) -> Result<(Vec<us
     Err(FlowError::ExactDiverged { sweeps: MAX_SWEEPS })
 }
 
+/// The coefficients at given term counts: Gauss-Seidel sweeps over the
+/// obstacles for small fields, GMRES through the tree for large ones.
+fn coefficients(p: &Problem, terms: &[usize], tree: Option<&Arc<Tree>>) -> Result<(Vec<usize>, Vec<Complex64>, usize), FlowError> {
+    match tree {
+        Some(tree) => reflections_by_tree(p, terms, tree),
+        None => gauss_seidel(p, terms, TRUNCATION),
+    }
+}
+
+/// Matrix-vector products of GMRES at most before the solve gives up.
+const MAX_PRODUCTS: usize = 600;
+/// Krylov vectors kept before a restart.
+const RESTART: usize = 30;
+/// GMRES's target: the residual of the fixed-point equation against its
+/// right-hand side (the tree's sums hold to about 1e-15).
+const GMRES_TOLERANCE: f64 = 1e-14;
+
+/// One circle's collocation: `2 P + 8` equally spaced points.
+struct Collocation {
+    points: Vec<Complex64>,
+    /// `a_k e^{i theta_m}`.
+    radial: Vec<Complex64>,
+    /// `e^{-2 pi i j / M}`.
+    roots: Vec<Complex64>,
+}
+
+impl Collocation {
+    fn new(o: &Obstacle, terms: usize) -> Collocation {
+        let m = 2 * terms + 8;
+        let radial: Vec<Complex64> = (0..m).map(|j| Complex64::from_polar(o.radius, TAU * j as f64 / m as f64)).collect();
+        Collocation {
+            points: radial.iter().map(|r| o.center + r).collect(),
+            roots: (0..m).map(|j| Complex64::from_polar(1.0, -TAU * j as f64 / m as f64)).collect(),
+            radial,
+        }
+    }
+
+    /// The coefficients that cancel the radial velocity `h` (already
+    /// times `a_k e^{i theta}`) on the circle: `c_n = conj(e_n) / n`.
+    fn cancel(&self, h: &[Complex64], terms: usize, out: &mut Vec<Complex64>) {
+        let m = self.points.len();
+        let inv_m = 1.0 / m as f64;
+        out.extend((1..=terms).map(|n| {
+            let mut e = Complex64::new(0.0, 0.0);
+            for (idx, hv) in h.iter().enumerate() {
+                e += hv * self.roots[(n * idx) % m];
+            }
+            (e * inv_m).conj() / n as f64
+        }));
+    }
+}
+
+/// The reflection method's fixed point `c = F(c)` (what each Gauss-Seidel
+/// sweep iterates) as the linear system `(I - T) c = F(0)`, `T` the
+/// reflection of every other circle's corrections, solved by restarted
+/// GMRES over the reals (`T` is only real-linear: it conjugates). Every
+/// product with `T` is one pass of the tree: the corrections' expansions,
+/// then at each collocation point its leaf's local expansion plus the near
+/// circles' series. The self-block is inverted exactly by the reflection
+/// itself, so the system is already block-preconditioned.
+fn reflections_by_tree(p: &Problem, terms: &[usize], tree: &Tree) -> Result<(Vec<usize>, Vec<Complex64>, usize), FlowError> {
+    let obstacles = p.obstacles;
+    let mut offsets = Vec::with_capacity(obstacles.len() + 1);
+    offsets.push(0);
+    for &t in terms {
+        offsets.push(offsets.last().unwrap() + t);
+    }
+    let circles: Vec<Collocation> = obstacles.par_iter().zip(terms).map(|(o, &t)| Collocation::new(o, t)).collect();
+    // The known terms of every other obstacle at each collocation point.
+    let known_expansions = tree.expand(|j, z| known_dw(p.free, &obstacles[j], p.circ[j], z));
+    let known: Vec<Vec<Complex64>> = circles
+        .par_iter()
+        .enumerate()
+        .map(|(k, circle)| {
+            let leaf = tree.leaf_of(k);
+            circle
+                .points
+                .iter()
+                .zip(&circle.radial)
+                .map(|(&z, &rad)| {
+                    let (mut d, _) = tree.local(&known_expansions, leaf, z, false);
+                    for j in tree.near(leaf).filter(|&j| j != k) {
+                        d += known_dw(p.free, &obstacles[j], p.circ[j], z);
+                    }
+                    d * rad
+                })
+                .collect()
+        })
+        .collect();
+    // F(c), with or without the known terms.
+    let reflect = |c: &[Complex64], with_known: bool| -> Vec<Complex64> {
+        let series = |j: usize| &c[offsets[j]..offsets[j + 1]];
+        let corrections = tree.expand(|j, z| {
+            let r = z - obstacles[j].center;
+            -horner_dw(series(j), obstacles[j].radius / r) / r
+        });
+        let parts: Vec<Vec<Complex64>> = circles
+            .par_iter()
+            .enumerate()
+            .map(|(k, circle)| {
+                let leaf = tree.leaf_of(k);
+                let h: Vec<Complex64> = circle
+                    .points
+                    .iter()
+                    .zip(&circle.radial)
+                    .enumerate()
+                    .map(|(i, (&z, &rad))| {
+                        let (mut d, _) = tree.local(&corrections, leaf, z, false);
+                        for j in tree.near(leaf).filter(|&j| j != k) {
+                            let r = z - obstacles[j].center;
+                            d -= horner_dw(series(j), obstacles[j].radius / r) / r;
+                        }
+                        let own = d * rad;
+                        if with_known { known[k][i] + own } else { own }
+                    })
+                    .collect();
+                let mut out = Vec::with_capacity(terms[k]);
+                circle.cancel(&h, terms[k], &mut out);
+                out
+            })
+            .collect();
+        parts.concat()
+    };
+    let zero = vec![Complex64::new(0.0, 0.0); *offsets.last().unwrap()];
+    let rhs = reflect(&zero, true);
+    let (c, products) = gmres(
+        |x| {
+            let t = reflect(x, false);
+            x.iter().zip(&t).map(|(a, b)| a - b).collect()
+        },
+        &rhs,
+    )
+    .ok_or(FlowError::ExactDiverged { sweeps: MAX_PRODUCTS })?;
+    Ok((offsets, c, products))
+}
+
+/// The inner product of `C^n` as `R^{2n}`.
+fn dot(a: &[Complex64], b: &[Complex64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x.re * y.re + x.im * y.im).sum()
+}
+
+/// Restarted GMRES for the real-linear `a(x) = b`, from `x = b`: the
+/// solution and the products with `a` it took; `None` when it did not
+/// reach [`GMRES_TOLERANCE`] (or met a non-finite number) within
+/// [`MAX_PRODUCTS`]. Every sum runs in one order: the same bits on any
+/// number of threads.
+fn gmres(a: impl Fn(&[Complex64]) -> Vec<Complex64>, b: &[Complex64]) -> Option<(Vec<Complex64>, usize)> {
+    let b_norm = dot(b, b).sqrt();
+    if b_norm == 0.0 {
+        return Some((b.to_vec(), 0));
+    }
+    let goal = GMRES_TOLERANCE * b_norm;
+    let mut x = b.to_vec();
+    let mut products = 0;
+    while products < MAX_PRODUCTS {
+        let ax = a(&x);
+        products += 1;
+        let r: Vec<Complex64> = b.iter().zip(&ax).map(|(p, q)| p - q).collect();
+        let beta = dot(&r, &r).sqrt();
+        if !beta.is_finite() {
+            return None;
+        }
+        if beta <= goal {
+            return Some((x, products));
+        }
+        let mut basis = vec![r.iter().map(|v| v / beta).collect::<Vec<_>>()];
+        // Hessenberg columns, Givens rotations and the rotated right-hand side.
+        let mut h: Vec<Vec<f64>> = Vec::new();
+        let mut rotations: Vec<(f64, f64)> = Vec::new();
+        let mut g = vec![beta];
+        for j in 0..RESTART {
+            let mut w = a(&basis[j]);
+            products += 1;
+            let mut column = Vec::with_capacity(j + 2);
+            for v in &basis {
+                let hij = dot(&w, v);
+                for (wi, vi) in w.iter_mut().zip(v) {
+                    *wi -= hij * vi;
+                }
+                column.push(hij);
+            }
+            let next = dot(&w, &w).sqrt();
+            column.push(next);
+            for (i, &(cs, sn)) in rotations.iter().enumerate() {
+                let (p, q) = (column[i], column[i + 1]);
+                column[i] = cs * p + sn * q;
+                column[i + 1] = -sn * p + cs * q;
+            }
+            let (p, q) = (column[j], column[j + 1]);
+            let norm = p.hypot(q);
+            if !(norm.is_finite()) {
+                return None;
+            }
+            let (cs, sn) = if norm == 0.0 { (1.0, 0.0) } else { (p / norm, q / norm) };
+            column[j] = norm;
+            column[j + 1] = 0.0;
+            rotations.push((cs, sn));
+            g.push(-sn * g[j]);
+            g[j] *= cs;
+            h.push(column);
+            let done = g[j + 1].abs() <= goal || products >= MAX_PRODUCTS || next == 0.0;
+            if !done {
+                basis.push(w.iter().map(|v| v / next).collect());
+            }
+            if done || j + 1 == RESTART {
+                // Back substitution: y from the triangle, x += V y.
+                let n = h.len();
+                let mut y = vec![0.0; n];
+                for i in (0..n).rev() {
+                    let mut s = g[i];
+                    for (k, yk) in y.iter().enumerate().take(n).skip(i + 1) {
+                        s -= h[k][i] * yk;
+                    }
+                    y[i] = if h[i][i] == 0.0 { 0.0 } else { s / h[i][i] };
+                }
+                for (v, yi) in basis.iter().zip(&y) {
+                    for (xi, vi) in x.iter_mut().zip(v) {
+                        *xi += yi * vi;
+                    }
+                }
+                break;
+            }
+        }
+    }
+    // The last restart's update is in x; one more residual says if it is there.
+    let ax = a(&x);
+    let r: Vec<Complex64> = b.iter().zip(&ax).map(|(p, q)| p - q).collect();
+    (dot(&r, &r).sqrt() <= goal).then_some((x, products + 1))
+}
+
 /// The largest normal velocity on any circle, between the collocation
 /// points, relative to `speed`.
 fn residual(field: &Field, terms: &[usize], speed: f64) -> f64 {
@@ -571,7 +878,10 @@ pub fn feasible(obstacles: &[Obstacle], sinks: &[Sink]) -> Result<(), FlowError>
     Ok(())
 }
 
-pub(super) fn solve(field: &Field) -> Result<Corrections, FlowError> {
+/// Solves for the exact corrections; with `tree` (fields of
+/// [`super::FAST_MIN`] obstacles or more) through it, and returns the
+/// field's expansions with them.
+pub(super) fn solve(field: &Field, tree: Option<&Arc<Tree>>) -> Result<(Corrections, Option<Arc<super::Fast>>), FlowError> {
     let obstacles = field.obstacles();
     let speed = field.speed_scale().filter(|s| *s > 0.0).unwrap_or_else(|| {
         obstacles
@@ -617,8 +927,7 @@ pub(super) fn solve(field: &Field) -> Result<Corrections, FlowError> {
             circ: obstacles.iter().map(|o| o.circulation).collect(),
             scale: speed,
         };
-        let (offsets, c0, sweeps) =
-            gauss_seidel(&base, &terms, TRUNCATION).map_err(|e| round_off_cause(field, obstacles, speed).unwrap_or(e))?;
+        let (offsets, c0, sweeps) = coefficients(&base, &terms, tree).map_err(|e| round_off_cause(field, obstacles, speed).unwrap_or(e))?;
         let cesc = if field.escape_amplitude.is_empty() {
             Vec::new()
         } else {
@@ -628,7 +937,7 @@ pub(super) fn solve(field: &Field) -> Result<Corrections, FlowError> {
                 circ: field.escape_amplitude.clone(),
                 scale: speed,
             };
-            gauss_seidel(&esc, &terms, TRUNCATION)?.1
+            coefficients(&esc, &terms, tree)?.1
         };
         let max_terms = *terms.iter().max().unwrap_or(&0);
         let bound = (0..obstacles.len())
@@ -652,10 +961,13 @@ pub(super) fn solve(field: &Field) -> Result<Corrections, FlowError> {
         };
         let mut probe = field.clone();
         probe.exact = Some(corr.clone());
+        if let Some(tree) = tree {
+            probe.attach_fast(Arc::clone(tree));
+        }
         let res = residual(&probe, &terms, speed);
         corr.report.residual = res;
         if res < TARGET {
-            return Ok(corr);
+            return Ok((corr, probe.fast));
         }
         if max_terms >= MAX_TERMS {
             if let Some(e) = round_off_cause(field, obstacles, speed) {
@@ -772,6 +1084,132 @@ mod tests {
             })
             .unwrap();
             assert!(field.exact_report().unwrap().residual < TARGET);
+        }
+    }
+
+    /// A jittered 12 x 12 lattice of unequal circles (past FAST_MIN):
+    /// the tree's fields are used.
+    fn lattice() -> Vec<Obstacle> {
+        (0..144)
+            .map(|k| {
+                let (i, j) = ((k % 12) as f64, (k / 12) as f64);
+                let jitter = Complex64::new((1.7 * i + 2.3 * j).sin(), (2.9 * i - 1.1 * j).cos());
+                let mut o = Obstacle::new(
+                    Complex64::new(7.0 * i, 7.0 * j) + 1.2 * jitter,
+                    0.6 + 0.5 * ((i * j).sin() + 1.0) * 0.5,
+                );
+                o.circulation = 0.3 * (k as f64).cos();
+                o
+            })
+            .collect()
+    }
+
+    fn lattice_field(escape: Option<crate::flow::Escape>) -> Field {
+        Field::build(FieldSpec {
+            free: FreeStream {
+                uniform: Some(Uniform { speed: 1.5, angle: 0.4 }),
+                sinks: vec![Sink {
+                    at: Complex64::new(80.0, 40.5),
+                    strength: 2.0,
+                    capture: 0.0,
+                }],
+            },
+            obstacles: lattice(),
+            method: Method::Exact,
+            escape,
+        })
+        .unwrap()
+    }
+
+    /// GMRES through the tree finds the coefficients that Gauss-Seidel
+    /// with every term of every series does.
+    #[test]
+    fn the_tree_solve_finds_the_gauss_seidel_coefficients() {
+        let obstacles = lattice();
+        assert!(obstacles.len() >= crate::flow::FAST_MIN);
+        let free = FreeStream {
+            uniform: Some(Uniform { speed: 1.5, angle: 0.4 }),
+            sinks: vec![],
+        };
+        let p = Problem {
+            obstacles: &obstacles,
+            free: Some(&free),
+            circ: obstacles.iter().map(|o| o.circulation).collect(),
+            scale: 1.5,
+        };
+        let terms: Vec<usize> = decay(&obstacles, &[]).0.iter().map(|&r| terms_for(r, 37.0)).collect();
+        let tree = Tree::new(&obstacles);
+        let (offsets, fast, products) = reflections_by_tree(&p, &terms, &tree).unwrap();
+        let (_, slow, _) = gauss_seidel(&p, &terms, 0.0).unwrap();
+        assert!(products > 1 && products < MAX_PRODUCTS);
+        for k in 0..obstacles.len() {
+            for n in offsets[k]..offsets[k + 1] {
+                let d = (fast[n] - slow[n]).norm();
+                assert!(
+                    d <= 1e-13 * p.scale,
+                    "obstacle {k}, term {}: {} against {}",
+                    n - offsets[k],
+                    fast[n],
+                    slow[n]
+                );
+            }
+        }
+    }
+
+    /// The field of 144 circles through the tree: every circle a
+    /// streamline (sampled between the collocation points, with the
+    /// escape vortex turning), the direct sum's velocity and curvature,
+    /// the free stream far away, and the same bits on any thread count.
+    #[test]
+    fn a_field_through_the_tree_is_exact_and_is_the_direct_sum() {
+        let escape = Some(crate::flow::Escape { gain: 1.5, omega: 1.0 });
+        let field = lattice_field(escape);
+        assert!(field.fast.is_some());
+        assert!(field.exact_report().unwrap().residual < TARGET);
+        let mut slow = field.clone();
+        slow.fast = None;
+        for t in [0.0, 0.7, 2.0] {
+            let mut worst: f64 = 0.0;
+            for o in field.obstacles() {
+                for j in 0..97 {
+                    let n = Complex64::from_polar(1.0, TAU * (j as f64 + 0.37) / 97.0);
+                    worst = worst.max((n * field.dw(o.center + o.radius * n, t)).re.abs());
+                }
+            }
+            assert!(worst < 1e-9 * 1.5, "t = {t}: normal velocity {worst:e}");
+            let mut far: f64 = 0.0;
+            let mut curve: f64 = 0.0;
+            for k in 0..400 {
+                let z = Complex64::new(-20.0 + 0.31 * k as f64, -15.0 + 0.23 * (k as f64 * 1.7).rem_euclid(500.0));
+                if !field.in_domain(z) {
+                    continue;
+                }
+                far = far.max((field.dw(z, t) - slow.dw(z, t)).norm());
+                curve = curve.max((field.d2w(z, t).unwrap() - slow.d2w(z, t).unwrap()).norm());
+            }
+            assert!(far < 1e-12 * 1.5, "t = {t}: velocity differs by {far:e}");
+            assert!(curve < 1e-11 * 1.5, "t = {t}: w'' differs by {curve:e}");
+        }
+        // Far away, the free stream (the sink's and the obstacles' terms fall off).
+        let z = Complex64::new(3e7, -4e7);
+        let free = field.free_stream().dw(z);
+        assert!((field.dw(z, 0.0) - free).norm() < 1e-6, "{} against {free}", field.dw(z, 0.0));
+        // One thread and three: the same bits.
+        let build = |threads| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| lattice_field(escape))
+        };
+        let (a, b) = (build(1), build(3));
+        for k in 0..200 {
+            let z = Complex64::new(0.37 * k as f64, 0.41 * k as f64 - 3.0);
+            let (x, y) = (a.dw(z, 0.3), b.dw(z, 0.3));
+            assert!(
+                x.re.to_bits() == y.re.to_bits() && x.im.to_bits() == y.im.to_bits(),
+                "at {z}: {x} and {y}"
+            );
         }
     }
 }

@@ -12,6 +12,7 @@
 pub mod circle_theorem;
 pub mod elements;
 mod exact;
+mod fmm;
 pub mod motion;
 pub mod obstacle;
 pub mod stagnation;
@@ -135,6 +136,62 @@ pub struct Field {
     translating: bool,
     /// The last field frozen at a time, for evaluations of a moving field.
     snapshot: Snapshot,
+    /// For `superposed` and `exact` with [`FAST_MIN`] obstacles or more:
+    /// the obstacles' terms through the multipole tree.
+    fast: Option<Arc<Fast>>,
+}
+
+/// Obstacles from which `superposed` and `exact` fields sum the obstacles'
+/// terms through a multipole tree ([`fmm`]): O(1) work per evaluation in
+/// the number of obstacles, within about 1e-15 of the direct sum (which
+/// smaller fields keep, bit for bit).
+pub const FAST_MIN: usize = 128;
+
+/// The obstacles' terms of `w'` as multipole and local expansions.
+#[derive(Debug)]
+struct Fast {
+    tree: Arc<fmm::Tree>,
+    /// Every obstacle's term at `sin(omega t) = 0`.
+    steady: fmm::Expansions,
+    /// The escape vortices' part at unit `sin(omega t)`, if any.
+    escape: Option<fmm::Expansions>,
+    /// Per leaf (by cell index), the exact corrections' terms that each
+    /// near obstacle needs anywhere in the leaf (empty without them).
+    near_terms: Vec<Vec<u16>>,
+}
+
+impl Fast {
+    /// The far obstacles' terms (and their derivative) at `z` for the
+    /// escape factor `e`; `direct(k)` is called for each near obstacle.
+    #[inline]
+    fn far(&self, z: Complex64, e: f64, derivative: bool, mut direct: impl FnMut(usize, Option<usize>)) -> (Complex64, Complex64) {
+        let tree = &self.tree;
+        let escape = self.escape.as_ref().filter(|_| e != 0.0);
+        match tree.leaf_at(z) {
+            Some(leaf) => {
+                let (mut v, mut d) = tree.local(&self.steady, leaf, z, derivative);
+                if let Some(x) = escape {
+                    let (v1, d1) = tree.local(x, leaf, z, derivative);
+                    v += e * v1;
+                    d += e * d1;
+                }
+                match self.near_terms.get(leaf as usize).filter(|t| !t.is_empty()) {
+                    Some(terms) => tree.near(leaf).zip(terms).for_each(|(k, &m)| direct(k, Some(m as usize))),
+                    None => tree.near(leaf).for_each(|k| direct(k, None)),
+                }
+                (v, d)
+            }
+            None => {
+                let (mut v, mut d) = tree.outside(&self.steady, z, derivative, &mut |k| direct(k, None));
+                if let Some(x) = escape {
+                    let (v1, d1) = tree.outside(x, z, derivative, &mut |_| {});
+                    v += e * v1;
+                    d += e * d1;
+                }
+                (v, d)
+            }
+        }
+    }
 }
 
 /// The last frozen field of a moving one, keyed by the time's bits.
@@ -227,11 +284,105 @@ impl Field {
             moving,
             translating,
             snapshot: Snapshot::default(),
+            fast: None,
         };
+        let analytic = matches!(field.spec.method, Method::Exact | Method::Superposed);
+        let tree = (!moving && analytic && field.spec.obstacles.len() >= FAST_MIN).then(|| Arc::new(fmm::Tree::new(&field.spec.obstacles)));
         if !moving && matches!(field.spec.method, Method::Exact) && field.spec.obstacles.len() > 1 {
-            field.exact = Some(exact::solve(&field)?);
+            let (corrections, fast) = exact::solve(&field, tree.as_ref())?;
+            field.exact = Some(corrections);
+            field.fast = fast;
+        }
+        if let (Some(tree), None) = (tree, &field.fast) {
+            field.attach_fast(tree);
         }
         Ok(field)
+    }
+
+    /// Expands every obstacle's terms through `tree` (built on this
+    /// field's obstacles); from then on `dw` and `d2w` go through it.
+    fn attach_fast(&mut self, tree: Arc<fmm::Tree>) {
+        let steady = tree.expand(|k, z| self.obstacle_dw(k, z, Some(0.0)));
+        let escape = self.spec.escape.map(|_| {
+            tree.expand(|k, z| {
+                let o = &self.spec.obstacles[k];
+                let mut d = I * self.escape_amplitude[k] / (z - o.center);
+                if let Some(c) = &self.exact {
+                    d += c.dw_escape_one(k, o, z);
+                }
+                d
+            })
+        });
+        let near_terms = match &self.exact {
+            None => Vec::new(),
+            Some(c) => {
+                let mut terms = vec![Vec::new(); tree.cell_count()];
+                for (leaf, center, radius, near) in tree.near_lists() {
+                    terms[leaf as usize] = near
+                        .iter()
+                        .map(|&k| {
+                            let o = &self.spec.obstacles[k as usize];
+                            let m = c.terms_beyond(k as usize, o, (o.center - center).norm() - radius);
+                            u16::try_from(m).unwrap_or(u16::MAX)
+                        })
+                        .collect();
+                }
+                terms
+            }
+        };
+        self.fast = Some(Arc::new(Fast {
+            tree,
+            steady,
+            escape,
+            near_terms,
+        }));
+    }
+
+    /// Obstacle `k`'s whole term of `w'` at `z` for the escape factor
+    /// `spin` (`None`: no vortex anywhere): its image of the free stream,
+    /// its body motion, its vortex and its exact corrections.
+    #[inline]
+    fn obstacle_dw(&self, k: usize, z: Complex64, spin: Option<f64>) -> Complex64 {
+        self.obstacle_dw_terms(k, z, spin, None)
+    }
+
+    /// [`Field::obstacle_dw`] with the corrections cut at `terms` (`None`:
+    /// cut for the point).
+    #[inline]
+    fn obstacle_dw_terms(&self, k: usize, z: Complex64, spin: Option<f64>, terms: Option<usize>) -> Complex64 {
+        let o = &self.spec.obstacles[k];
+        let mut d = self.image_dw(z, o.center, self.a2[k]);
+        if self.translating {
+            d += translating_dw(o, self.a2[k], z);
+        }
+        if let Some(e) = spin {
+            let c = self.circulation_at(k, e);
+            if c != 0.0 {
+                d += I * c / (z - o.center);
+            }
+        }
+        if let Some(c) = &self.exact {
+            d += match terms {
+                Some(m) => c.dw_terms(k, o, z, spin.unwrap_or(0.0), m),
+                None => c.dw_one(k, o, z, spin.unwrap_or(0.0)),
+            };
+        }
+        d
+    }
+
+    /// Obstacle `k`'s whole term of `w''` at `z` for the escape factor `e`.
+    #[inline]
+    fn obstacle_d2w(&self, k: usize, z: Complex64, e: f64) -> Complex64 {
+        let o = &self.spec.obstacles[k];
+        let r = z - o.center;
+        let mut d = image_d2w(&self.spec.free, z, o.center, self.a2[k]) - I * self.circulation_at(k, e) / (r * r);
+        if self.translating {
+            d -= 2.0 * o.velocity * self.a2[k] / (r * r * r);
+        }
+        if let Some(c) = &self.exact {
+            d += c.d2w_one(k, o, z, e);
+        }
+        d
     }
 
     /// Whether any obstacle moves.
@@ -392,6 +543,12 @@ impl Field {
                     }
                 }
             }
+            Method::Superposed | Method::Exact if self.fast.is_some() => {
+                let fast = self.fast.as_deref().expect("checked");
+                let mut near = Complex64::new(0.0, 0.0);
+                let (far, _) = fast.far(z, spin.unwrap_or(0.0), false, |k, m| near += self.obstacle_dw_terms(k, z, spin, m));
+                d += far + near;
+            }
             Method::Superposed | Method::Exact => {
                 for (k, o) in self.spec.obstacles.iter().enumerate() {
                     d += self.image_dw(z, o.center, self.a2[k]);
@@ -440,6 +597,12 @@ impl Field {
         }
         let f = &self.spec.free;
         let mut d = f.d2w(z);
+        if let Some(fast) = &self.fast {
+            let e = self.escape_factor(t);
+            let mut near = Complex64::new(0.0, 0.0);
+            let (_, far) = fast.far(z, e, true, |k, _| near += self.obstacle_d2w(k, z, e));
+            return Some(d + far + near);
+        }
         for (k, o) in self.spec.obstacles.iter().enumerate() {
             let r = z - o.center;
             d += image_d2w(f, z, o.center, self.a2[k]) - I * self.circulation(k, t) / (r * r);

@@ -1,0 +1,741 @@
+//! A fast multipole method for the fields of many circles (Greengard and
+//! Rokhlin's, in the form of a dual-tree traversal).
+//!
+//! Each obstacle `j` adds to `w'` a function `g_j(z)` analytic outside its
+//! disk and zero at infinity (its image of the free stream, its vortex, its
+//! translating-cylinder term, its Laurent corrections). [`Tree`] sorts the
+//! obstacles into a quadtree and [`Tree::expand`] turns the `g_j` into
+//!
+//! - a multipole expansion per cell, `sum_{m>=1} M_m (rho / (z - c))^m`,
+//!   valid outside the disk of radius `source_radius` about the centre `c`
+//!   that holds every obstacle of the cell (`rho = 1.5 source_radius`, so
+//!   that the coefficients are of one size);
+//! - a local expansion per cell, `sum_{l>=0} L_l ((z - c) / tau)^l` with
+//!   `tau = target_radius`, of every obstacle far enough from the cell.
+//!
+//! A leaf's multipole comes from sampling its obstacles' `g_j` on a circle
+//! and a discrete Fourier transform (so any `g_j` will do, sinks' images
+//! included); parents' multipoles from their children's (M2M), locals from
+//! multipoles of well-separated cells (M2L: `target_radius + source_radius
+//! < THETA` times the distance of the centres) and from the parent's local
+//! (L2L). At a point, `sum_j g_j(z)` is the local expansion of the leaf that
+//! holds it plus the obstacles of the leaves too near it, which the caller
+//! sums directly: O(1) work in the number of obstacles.
+//!
+//! With `THETA = 0.5` every expansion's ratio is at most 1/2, and `ORDER`
+//! terms leave `2^-ORDER` of the far field: about 1e-15 of it.
+//!
+//! Every coefficient is computed by one thread from inputs fixed before it
+//! (cells of one level in parallel, each from its own list in a fixed
+//! order), so the expansions are the same bits for any number of threads.
+
+use super::Obstacle;
+use num_complex::Complex64;
+use rayon::prelude::*;
+use std::f64::consts::TAU;
+
+/// Terms of every expansion.
+pub(super) const ORDER: usize = 48;
+/// The separation at which two cells interact through expansions.
+const THETA: f64 = 0.5;
+/// Obstacles per leaf at most (unless the tree is at its depth limit).
+const LEAF: usize = 2;
+const MAX_DEPTH: u32 = 40;
+/// Points on the circle a leaf's multipole is sampled on: the coefficient
+/// `m` picks up `(1/1.5)^SAMPLES` of coefficient `m + SAMPLES` (aliasing).
+const SAMPLES: usize = 128;
+const NONE: u32 = u32::MAX;
+/// The tree's square over the obstacles' bounding square.
+const MARGIN: f64 = 1.25;
+
+#[derive(Debug, Clone)]
+struct Cell {
+    center: Complex64,
+    half: f64,
+    /// Every obstacle disk of the cell lies within this of its centre.
+    source_radius: f64,
+    /// The local expansion holds within this of the centre: the box and
+    /// the cell's obstacle disks (and every child's such disk).
+    target_radius: f64,
+    children: [u32; 4],
+    parent: u32,
+    /// The cell's obstacles are `order[first..first + count]`.
+    first: u32,
+    count: u32,
+}
+
+impl Cell {
+    fn is_leaf(&self) -> bool {
+        self.children[0] == NONE
+    }
+
+    /// The multipole scale.
+    fn rho(&self) -> f64 {
+        1.5 * self.source_radius
+    }
+
+    fn source_frame(&self) -> Frame {
+        Frame {
+            center: self.center,
+            scale: self.rho(),
+        }
+    }
+
+    fn target_frame(&self) -> Frame {
+        Frame {
+            center: self.center,
+            scale: self.target_radius,
+        }
+    }
+}
+
+/// A quadtree over obstacle centres with the lists of the dual traversal.
+#[derive(Debug, Clone)]
+pub(super) struct Tree {
+    cells: Vec<Cell>,
+    /// Obstacles, leaf by leaf.
+    order: Vec<u32>,
+    /// The leaf of each obstacle.
+    leaf_of: Vec<u32>,
+    /// Cells by depth, the root first.
+    levels: Vec<Vec<u32>>,
+    /// Per cell, the cells whose multipoles enter its local expansion.
+    m2l: Vec<Vec<u32>>,
+    /// Per leaf, the obstacles of the leaves too near it that are far
+    /// enough on their own: each one's own multipole enters the local.
+    p2l: Vec<Vec<u32>>,
+    /// Per leaf, the obstacles summed directly at its points.
+    near: Vec<Vec<u32>>,
+    /// Centre and radius of each obstacle.
+    disks: Vec<(Complex64, f64)>,
+    /// `binom[n * WIDTH + k] = C(n, k)` for `n < WIDTH`.
+    binom: Vec<f64>,
+    /// `e^{i 2 pi q / SAMPLES}`.
+    roots: Vec<Complex64>,
+}
+
+const WIDTH: usize = 2 * ORDER + 1;
+
+/// A set of expansions of one family of `g_j`.
+#[derive(Debug, Clone)]
+pub(super) struct Expansions {
+    multipole: Vec<Complex64>,
+    local: Vec<Complex64>,
+}
+
+/// Where an expansion is centred and its scale.
+#[derive(Clone, Copy)]
+struct Frame {
+    center: Complex64,
+    scale: f64,
+}
+
+impl Tree {
+    /// The tree of the obstacles' centres (at least one obstacle).
+    pub(super) fn new(obstacles: &[Obstacle]) -> Tree {
+        let (mut lo, mut hi) = (
+            Complex64::new(f64::INFINITY, f64::INFINITY),
+            Complex64::new(f64::NEG_INFINITY, f64::NEG_INFINITY),
+        );
+        for o in obstacles {
+            lo.re = lo.re.min(o.center.re - o.radius);
+            lo.im = lo.im.min(o.center.im - o.radius);
+            hi.re = hi.re.max(o.center.re + o.radius);
+            hi.im = hi.im.max(o.center.im + o.radius);
+        }
+        let center = (lo + hi) * 0.5;
+        // A margin around the obstacles, so that the points just beyond
+        // them (agents on their way in or out) are inside the square.
+        let half = 0.5 * (hi.re - lo.re).max(hi.im - lo.im) * MARGIN + f64::MIN_POSITIVE;
+        let mut tree = Tree {
+            cells: Vec::new(),
+            order: Vec::with_capacity(obstacles.len()),
+            leaf_of: vec![0; obstacles.len()],
+            levels: Vec::new(),
+            m2l: Vec::new(),
+            p2l: Vec::new(),
+            near: Vec::new(),
+            disks: obstacles.iter().map(|o| (o.center, o.radius)).collect(),
+            binom: binomials(),
+            roots: (0..SAMPLES)
+                .map(|q| Complex64::from_polar(1.0, TAU * q as f64 / SAMPLES as f64))
+                .collect(),
+        };
+        let all: Vec<u32> = (0..obstacles.len() as u32).collect();
+        tree.split(obstacles, center, half, all, NONE, 0);
+        tree.m2l = vec![Vec::new(); tree.cells.len()];
+        tree.p2l = vec![Vec::new(); tree.cells.len()];
+        tree.near = vec![Vec::new(); tree.cells.len()];
+        tree.interact(0, 0);
+        tree
+    }
+
+    /// Builds the cell of `members` and its subtree; returns its index.
+    fn split(&mut self, obstacles: &[Obstacle], center: Complex64, half: f64, members: Vec<u32>, parent: u32, depth: u32) -> u32 {
+        let index = self.cells.len() as u32;
+        if self.levels.len() <= depth as usize {
+            self.levels.push(Vec::new());
+        }
+        self.levels[depth as usize].push(index);
+        self.cells.push(Cell {
+            center,
+            half,
+            source_radius: 0.0,
+            target_radius: half * std::f64::consts::SQRT_2,
+            children: [NONE; 4],
+            parent,
+            first: self.order.len() as u32,
+            count: members.len() as u32,
+        });
+        let extent = |k: u32| {
+            let o = &obstacles[k as usize];
+            (o.center - center).norm() + o.radius
+        };
+        if members.len() <= LEAF || depth >= MAX_DEPTH {
+            let reach = members.iter().map(|&k| extent(k)).fold(0.0, f64::max);
+            for &k in &members {
+                self.leaf_of[k as usize] = index;
+            }
+            self.order.extend_from_slice(&members);
+            let cell = &mut self.cells[index as usize];
+            cell.source_radius = reach;
+            cell.target_radius = cell.target_radius.max(reach);
+            return index;
+        }
+        let mut quarters: [Vec<u32>; 4] = Default::default();
+        for &k in &members {
+            let z = obstacles[k as usize].center;
+            quarters[usize::from(z.re >= center.re) + 2 * usize::from(z.im >= center.im)].push(k);
+        }
+        let h = 0.5 * half;
+        let mut children = [NONE; 4];
+        for (q, part) in quarters.into_iter().enumerate() {
+            let offset = Complex64::new(if q & 1 == 1 { h } else { -h }, if q & 2 == 2 { h } else { -h });
+            children[q] = self.split(obstacles, center + offset, h, part, index, depth + 1);
+        }
+        let (mut source, mut target) = (0.0f64, self.cells[index as usize].target_radius);
+        for &c in &children {
+            let child = &self.cells[c as usize];
+            let d = (child.center - center).norm();
+            if child.count > 0 {
+                source = source.max(d + child.source_radius);
+            }
+            target = target.max(d + child.target_radius);
+        }
+        let cell = &mut self.cells[index as usize];
+        cell.children = children;
+        cell.source_radius = source;
+        cell.target_radius = target;
+        index
+    }
+
+    /// The dual traversal: how target cell `t` sees source cell `s`.
+    fn interact(&mut self, t: u32, s: u32) {
+        let (ct, cs) = (&self.cells[t as usize], &self.cells[s as usize]);
+        if cs.count == 0 {
+            return;
+        }
+        if ct.target_radius + cs.source_radius < THETA * (ct.center - cs.center).norm() {
+            self.m2l[t as usize].push(s);
+            return;
+        }
+        match (ct.is_leaf(), cs.is_leaf()) {
+            (true, true) => {
+                // Obstacle by obstacle: a leaf's radius counts its box.
+                let (center, reach) = (ct.center, ct.target_radius);
+                let range = cs.first as usize..(cs.first + cs.count) as usize;
+                for i in range {
+                    let j = self.order[i];
+                    let (b, a) = self.disks[j as usize];
+                    if reach + a < THETA * (b - center).norm() {
+                        self.p2l[t as usize].push(j);
+                    } else {
+                        self.near[t as usize].push(j);
+                    }
+                }
+            }
+            (false, true) => self.split_target(t, s),
+            (true, false) => self.split_source(t, s),
+            (false, false) => {
+                if ct.target_radius >= cs.source_radius {
+                    self.split_target(t, s)
+                } else {
+                    self.split_source(t, s)
+                }
+            }
+        }
+    }
+
+    fn split_target(&mut self, t: u32, s: u32) {
+        for c in self.cells[t as usize].children {
+            self.interact(c, s);
+        }
+    }
+
+    fn split_source(&mut self, t: u32, s: u32) {
+        for c in self.cells[s as usize].children {
+            self.interact(t, c);
+        }
+    }
+
+    fn c(&self, n: usize, k: usize) -> f64 {
+        self.binom[n * WIDTH + k]
+    }
+
+    /// The expansions of `sum_j g(j, z)`.
+    pub(super) fn expand(&self, g: impl Fn(usize, Complex64) -> Complex64 + Sync) -> Expansions {
+        let cells = self.cells.len();
+        // Each obstacle's own multipole (about its centre, scale `1.5 a_j`),
+        // from its field on a circle.
+        let own: Vec<Complex64> = (0..self.disks.len())
+            .into_par_iter()
+            .flat_map_iter(|j| self.sample(j, &g))
+            .collect();
+        let own_of = |j: usize| &own[j * ORDER..][..ORDER];
+        let mut multipole = vec![Complex64::new(0.0, 0.0); cells * ORDER];
+        // Upward: leaves from their obstacles, parents from children, the
+        // deepest level first.
+        for level in self.levels.iter().rev() {
+            let done: Vec<(u32, Vec<Complex64>)> = level
+                .par_iter()
+                .filter(|&&c| self.cells[c as usize].count > 0)
+                .map(|&c| {
+                    let cell = &self.cells[c as usize];
+                    let mut m = vec![Complex64::new(0.0, 0.0); ORDER];
+                    if cell.is_leaf() {
+                        for &j in &self.order[cell.first as usize..(cell.first + cell.count) as usize] {
+                            self.m2m(self.obstacle_frame(j as usize), own_of(j as usize), cell.source_frame(), &mut m);
+                        }
+                    } else {
+                        for &k in &cell.children {
+                            let child = &self.cells[k as usize];
+                            if child.count > 0 {
+                                self.m2m(
+                                    child.source_frame(),
+                                    &multipole[k as usize * ORDER..][..ORDER],
+                                    cell.source_frame(),
+                                    &mut m,
+                                );
+                            }
+                        }
+                    }
+                    (c, m)
+                })
+                .collect();
+            for (c, m) in done {
+                multipole[c as usize * ORDER..][..ORDER].copy_from_slice(&m);
+            }
+        }
+        // Downward: each cell's own interactions plus its parent's local.
+        let mut local = vec![Complex64::new(0.0, 0.0); cells * ORDER];
+        for level in &self.levels {
+            let done: Vec<(u32, Vec<Complex64>)> = level
+                .par_iter()
+                .map(|&c| {
+                    let cell = &self.cells[c as usize];
+                    let target = cell.target_frame();
+                    let mut l = vec![Complex64::new(0.0, 0.0); ORDER];
+                    if cell.parent != NONE {
+                        let parent = &self.cells[cell.parent as usize];
+                        self.l2l(
+                            parent.target_frame(),
+                            &local[cell.parent as usize * ORDER..][..ORDER],
+                            target,
+                            &mut l,
+                        );
+                    }
+                    for &s in &self.m2l[c as usize] {
+                        self.m2l(
+                            self.cells[s as usize].source_frame(),
+                            &multipole[s as usize * ORDER..][..ORDER],
+                            target,
+                            &mut l,
+                        );
+                    }
+                    for &j in &self.p2l[c as usize] {
+                        self.m2l(self.obstacle_frame(j as usize), own_of(j as usize), target, &mut l);
+                    }
+                    (c, l)
+                })
+                .collect();
+            for (c, l) in done {
+                local[c as usize * ORDER..][..ORDER].copy_from_slice(&l);
+            }
+        }
+        Expansions { multipole, local }
+    }
+
+    /// Obstacle `j`'s own multipole frame: its centre, scale `1.5 a_j`.
+    fn obstacle_frame(&self, j: usize) -> Frame {
+        let (center, a) = self.disks[j];
+        Frame { center, scale: 1.5 * a }
+    }
+
+    /// Obstacle `j`'s multipole from its field on the circle of radius
+    /// `1.5 a_j` about its centre.
+    fn sample(&self, j: usize, g: &(impl Fn(usize, Complex64) -> Complex64 + Sync)) -> Vec<Complex64> {
+        let frame = self.obstacle_frame(j);
+        let values: Vec<Complex64> = self.roots.iter().map(|&e| g(j, frame.center + frame.scale * e)).collect();
+        // g(b + rho e^{i t}) = sum_m M_m e^{-i m t}, so M_m = mean of g e^{i m t}.
+        let inv = 1.0 / SAMPLES as f64;
+        (1..=ORDER)
+            .map(|m| {
+                let mut acc = Complex64::new(0.0, 0.0);
+                for (q, v) in values.iter().enumerate() {
+                    acc += v * self.roots[(m * q) % SAMPLES];
+                }
+                acc * inv
+            })
+            .collect()
+    }
+
+    /// Child multipole `a` (centre `c1`, scale `r1`) into the parent's
+    /// (`c`, `r`): `B_l = sum_{k<=l} a_k (r1/r)^k (z0/r)^{l-k} C(l-1, k-1)`,
+    /// `z0 = c1 - c`.
+    fn m2m(&self, child: Frame, a: &[Complex64], parent: Frame, out: &mut [Complex64]) {
+        let (r1, r) = (child.scale, parent.scale);
+        let z0 = (child.center - parent.center) / r;
+        let powers = powers(z0, ORDER);
+        let ratio = r1 / r;
+        let mut scaled = [Complex64::new(0.0, 0.0); ORDER];
+        let mut f = 1.0;
+        for k in 1..=ORDER {
+            f *= ratio;
+            scaled[k - 1] = a[k - 1] * f;
+        }
+        for l in 1..=ORDER {
+            let mut acc = Complex64::new(0.0, 0.0);
+            for k in 1..=l {
+                acc += scaled[k - 1] * powers[l - k] * self.c(l - 1, k - 1);
+            }
+            out[l - 1] += acc;
+        }
+    }
+
+    /// Source multipole `a` (`c_s`, `r_s`) into the target's local
+    /// (`c_t`, `tau`): with `u = c_s - c_t`,
+    /// `L_l = (tau/u)^l sum_k a_k (r_s/u)^k (-1)^k C(l+k-1, k-1)`.
+    fn m2l(&self, source: Frame, a: &[Complex64], target: Frame, out: &mut [Complex64]) {
+        let u = source.center - target.center;
+        let qs = source.scale / u;
+        let qt = target.scale / u;
+        let mut v = [Complex64::new(0.0, 0.0); ORDER];
+        let mut p = Complex64::new(1.0, 0.0);
+        for k in 1..=ORDER {
+            p *= -qs;
+            v[k - 1] = a[k - 1] * p;
+        }
+        let mut t = Complex64::new(1.0, 0.0);
+        for (l, slot) in out.iter_mut().enumerate() {
+            let mut acc = Complex64::new(0.0, 0.0);
+            for k in 1..=ORDER {
+                acc += v[k - 1] * self.c(l + k - 1, k - 1);
+            }
+            *slot += acc * t;
+            t *= qt;
+        }
+    }
+
+    /// Parent local `a` (`c`, `tau`) into the child's (`c1`, `tau1`):
+    /// `L1_l = (tau1/tau)^l sum_{k>=l} a_k C(k, l) (z0/tau)^{k-l}`.
+    fn l2l(&self, parent: Frame, a: &[Complex64], child: Frame, out: &mut [Complex64]) {
+        let tau = parent.scale;
+        let z0 = (child.center - parent.center) / tau;
+        let powers = powers(z0, ORDER);
+        let ratio = child.scale / tau;
+        let mut f = 1.0;
+        for (l, slot) in out.iter_mut().enumerate() {
+            let mut acc = Complex64::new(0.0, 0.0);
+            for k in l..ORDER {
+                acc += a[k] * powers[k - l] * self.c(k, l);
+            }
+            *slot += acc * f;
+            f *= ratio;
+        }
+    }
+
+    /// The leaf whose local expansion holds at `z`: the one whose box
+    /// holds it, or for a point outside the tree's square, the one whose
+    /// box holds the nearest point of the square if `z` is within that
+    /// leaf's target radius. `None` otherwise (or where `z` is not finite).
+    fn locate(&self, z: Complex64) -> Option<u32> {
+        if !(z.re.is_finite() && z.im.is_finite()) {
+            return None;
+        }
+        let root = &self.cells[0];
+        let d = z - root.center;
+        let inside = d.re.abs() <= root.half && d.im.abs() <= root.half;
+        let p = if inside {
+            z
+        } else {
+            root.center + Complex64::new(d.re.clamp(-root.half, root.half), d.im.clamp(-root.half, root.half))
+        };
+        let mut c = 0u32;
+        loop {
+            let cell = &self.cells[c as usize];
+            if cell.is_leaf() {
+                return (inside || (z - cell.center).norm() <= cell.target_radius).then_some(c);
+            }
+            let q = usize::from(p.re >= cell.center.re) + 2 * usize::from(p.im >= cell.center.im);
+            c = cell.children[q];
+        }
+    }
+
+    /// The leaf of obstacle `k` (its local expansion holds on the disk).
+    pub(super) fn leaf_of(&self, k: usize) -> u32 {
+        self.leaf_of[k]
+    }
+
+    /// The leaf for `z`: where its local expansion holds, or `None`.
+    pub(super) fn leaf_at(&self, z: Complex64) -> Option<u32> {
+        self.locate(z)
+    }
+
+    /// Every leaf's near obstacles with the centre and target radius of
+    /// the leaf: `(leaf, centre, radius, near obstacles)`.
+    pub(super) fn near_lists(&self) -> impl Iterator<Item = (u32, Complex64, f64, &[u32])> + '_ {
+        (0..self.cells.len() as u32).filter_map(|c| {
+            let cell = &self.cells[c as usize];
+            cell.is_leaf()
+                .then(|| (c, cell.center, cell.target_radius, &self.near[c as usize][..]))
+        })
+    }
+
+    /// The number of cells (leaves are indexed among them).
+    pub(super) fn cell_count(&self) -> usize {
+        self.cells.len()
+    }
+
+    /// The obstacles summed directly at a point of `leaf`.
+    pub(super) fn near(&self, leaf: u32) -> impl Iterator<Item = usize> + '_ {
+        self.near[leaf as usize].iter().map(|&j| j as usize)
+    }
+
+    /// `(sum, d/dz sum)` of the far obstacles' `g_j` at `z` in `leaf`, by
+    /// its local expansion.
+    pub(super) fn local(&self, e: &Expansions, leaf: u32, z: Complex64, derivative: bool) -> (Complex64, Complex64) {
+        let cell = &self.cells[leaf as usize];
+        let tau = cell.target_radius;
+        let w = (z - cell.center) / tau;
+        let l = &e.local[leaf as usize * ORDER..][..ORDER];
+        let mut v = Complex64::new(0.0, 0.0);
+        for a in l.iter().rev() {
+            v = v * w + a;
+        }
+        let mut d = Complex64::new(0.0, 0.0);
+        if derivative {
+            for (k, a) in l.iter().enumerate().skip(1).rev() {
+                d = d * w + a * k as f64;
+            }
+            d /= tau;
+        }
+        (v, d)
+    }
+
+    /// For a point outside the tree's square: `(sum, derivative)` of the
+    /// cells far enough from `z` by their multipoles, and the obstacles of
+    /// the rest passed to `direct`.
+    pub(super) fn outside(&self, e: &Expansions, z: Complex64, derivative: bool, direct: &mut impl FnMut(usize)) -> (Complex64, Complex64) {
+        let mut v = Complex64::new(0.0, 0.0);
+        let mut d = Complex64::new(0.0, 0.0);
+        if !(z.re.is_finite() && z.im.is_finite()) {
+            let nan = Complex64::new(f64::NAN, f64::NAN);
+            return (nan, nan);
+        }
+        let mut stack = vec![0u32];
+        while let Some(c) = stack.pop() {
+            let cell = &self.cells[c as usize];
+            if cell.count == 0 {
+                continue;
+            }
+            let r = z - cell.center;
+            if cell.source_radius < THETA * r.norm() {
+                let q = cell.rho() / r;
+                let m = &e.multipole[c as usize * ORDER..][..ORDER];
+                let (mut s, mut sd) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
+                for (k, a) in m.iter().enumerate().rev() {
+                    s = (s + a) * q;
+                    sd = (sd + a * (k + 1) as f64) * q;
+                }
+                v += s;
+                if derivative {
+                    d -= sd / r;
+                }
+            } else if cell.is_leaf() {
+                for &j in &self.order[cell.first as usize..(cell.first + cell.count) as usize] {
+                    direct(j as usize);
+                }
+            } else {
+                stack.extend(cell.children.iter().rev());
+            }
+        }
+        (v, d)
+    }
+}
+
+/// `1, z, z^2, ..., z^(n-1)`.
+fn powers(z: Complex64, n: usize) -> Vec<Complex64> {
+    let mut p = Vec::with_capacity(n);
+    let mut x = Complex64::new(1.0, 0.0);
+    for _ in 0..n {
+        p.push(x);
+        x *= z;
+    }
+    p
+}
+
+fn binomials() -> Vec<f64> {
+    let mut b = vec![0.0; WIDTH * WIDTH];
+    for n in 0..WIDTH {
+        b[n * WIDTH] = 1.0;
+        for k in 1..=n {
+            b[n * WIDTH + k] = b[(n - 1) * WIDTH + k - 1] + if k < n { b[(n - 1) * WIDTH + k] } else { 0.0 };
+        }
+    }
+    b
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    /// Random well-separated circles, each with a random series
+    /// `sum_n c_n (a / (z - b))^n`: the tree's sum at points on the
+    /// circles, between them and outside the tree against the direct one.
+    fn field(n: usize, seed: u64) -> (Vec<Obstacle>, Vec<Vec<Complex64>>) {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let side = (n as f64 * 50.0).sqrt();
+        let mut obstacles: Vec<Obstacle> = Vec::new();
+        while obstacles.len() < n {
+            let z = Complex64::new(rng.random_range(0.0..side), rng.random_range(0.0..side));
+            let a = rng.random_range(0.3..1.5);
+            if obstacles.iter().all(|o| (o.center - z).norm() > o.radius + a + 0.2) {
+                obstacles.push(Obstacle::new(z, a));
+            }
+        }
+        let series = obstacles
+            .iter()
+            .map(|_| {
+                (0..20)
+                    .map(|k| Complex64::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)) * 0.5f64.powi(k))
+                    .collect()
+            })
+            .collect();
+        (obstacles, series)
+    }
+
+    fn one(o: &Obstacle, c: &[Complex64], z: Complex64) -> Complex64 {
+        let q = o.radius / (z - o.center);
+        let mut acc = Complex64::new(0.0, 0.0);
+        for cn in c.iter().rev() {
+            acc = (acc + cn) * q;
+        }
+        acc + Complex64::new(0.0, 0.7) / (z - o.center)
+    }
+
+    fn one_d(o: &Obstacle, c: &[Complex64], z: Complex64) -> Complex64 {
+        let r = z - o.center;
+        let q = o.radius / r;
+        let mut acc = Complex64::new(0.0, 0.0);
+        for (i, cn) in c.iter().enumerate().rev() {
+            acc = (acc + cn * (i + 1) as f64) * q;
+        }
+        -acc / r - Complex64::new(0.0, 0.7) / (r * r)
+    }
+
+    fn tree_sum(tree: &Tree, e: &Expansions, obstacles: &[Obstacle], series: &[Vec<Complex64>], z: Complex64) -> (Complex64, Complex64) {
+        let (mut v, mut d);
+        let mut near = Vec::new();
+        match tree.leaf_at(z) {
+            Some(leaf) => {
+                (v, d) = tree.local(e, leaf, z, true);
+                near.extend(tree.near(leaf));
+            }
+            None => (v, d) = tree.outside(e, z, true, &mut |j| near.push(j)),
+        }
+        for j in near {
+            v += one(&obstacles[j], &series[j], z);
+            d += one_d(&obstacles[j], &series[j], z);
+        }
+        (v, d)
+    }
+
+    #[test]
+    fn the_tree_sums_what_the_direct_sum_does() {
+        for (n, seed) in [(1, 1), (7, 2), (300, 3), (1000, 4)] {
+            let (obstacles, series) = field(n, seed);
+            let tree = Tree::new(&obstacles);
+            let e = tree.expand(|j, z| one(&obstacles[j], &series[j], z));
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed + 100);
+            let side = (n as f64 * 50.0).sqrt();
+            let mut points: Vec<Complex64> = (0..400)
+                .map(|_| Complex64::new(rng.random_range(-0.5 * side..1.5 * side), rng.random_range(-0.5 * side..1.5 * side)))
+                .collect();
+            for o in obstacles.iter().take(50) {
+                points.push(o.center + o.radius * Complex64::from_polar(1.0, rng.random_range(0.0..TAU)));
+            }
+            points.push(Complex64::new(1e6, -3e6));
+            let mut worst: f64 = 0.0;
+            for z in points {
+                if obstacles.iter().any(|o| (z - o.center).norm() < o.radius) {
+                    continue;
+                }
+                let (v, d) = tree_sum(&tree, &e, &obstacles, &series, z);
+                let (mut dv, mut dd) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
+                for (o, c) in obstacles.iter().zip(&series) {
+                    dv += one(o, c, z);
+                    dd += one_d(o, c, z);
+                }
+                // Against the sum of magnitudes: the scale of round-off in the direct sum.
+                let scale: f64 = obstacles
+                    .iter()
+                    .zip(&series)
+                    .map(|(o, c)| one(o, c, z).norm())
+                    .sum::<f64>()
+                    .max(1e-300);
+                let dscale: f64 = obstacles
+                    .iter()
+                    .zip(&series)
+                    .map(|(o, c)| one_d(o, c, z).norm())
+                    .sum::<f64>()
+                    .max(1e-300);
+                worst = worst.max((v - dv).norm() / scale).max((d - dd).norm() / dscale);
+            }
+            assert!(worst < 1e-14, "{n} circles: relative error {worst:e}");
+        }
+    }
+
+    #[test]
+    fn the_expansions_are_the_same_on_any_number_of_threads() {
+        let (obstacles, series) = field(400, 9);
+        let tree = Tree::new(&obstacles);
+        let run = |threads| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| tree.expand(|j, z| one(&obstacles[j], &series[j], z)))
+        };
+        let (a, b) = (run(1), run(3));
+        assert!(
+            a.multipole
+                .iter()
+                .zip(&b.multipole)
+                .all(|(x, y)| x.re.to_bits() == y.re.to_bits() && x.im.to_bits() == y.im.to_bits())
+        );
+        assert!(
+            a.local
+                .iter()
+                .zip(&b.local)
+                .all(|(x, y)| x.re.to_bits() == y.re.to_bits() && x.im.to_bits() == y.im.to_bits())
+        );
+    }
+
+    #[test]
+    fn binomials_are_pascals() {
+        let t = Tree::new(&[Obstacle::new(Complex64::new(0.0, 0.0), 1.0)]);
+        assert_eq!(t.c(10, 3), 120.0);
+        assert_eq!(t.c(2 * ORDER, ORDER), t.c(2 * ORDER - 1, ORDER - 1) * 2.0);
+    }
+}
