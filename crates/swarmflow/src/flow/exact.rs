@@ -202,7 +202,14 @@ impl Corrections {
 
     /// `W_k''(z)` of obstacle `k`.
     pub(super) fn d2w_one(&self, k: usize, o: &Obstacle, z: Complex64, s: f64) -> Complex64 {
+        self.d2w_terms(k, o, z, s, usize::MAX)
+    }
+
+    /// `W_k''(z)` of obstacle `k` with its first `m` terms at most.
+    pub(super) fn d2w_terms(&self, k: usize, o: &Obstacle, z: Complex64, s: f64, m: usize) -> Complex64 {
         let (c, esc) = self.series(k, s);
+        let m = m.min(c.len());
+        let (c, esc) = (&c[..m], esc.map(|(e, s)| (&e[..m], s)));
         let r = z - o.center;
         let q = o.radius / r;
         let weighted = |c: &[Complex64]| {

@@ -46,7 +46,7 @@ const MAX_DEPTH: u32 = 40;
 const SAMPLES: usize = 128;
 const NONE: u32 = u32::MAX;
 /// The tree's square over the obstacles' bounding square.
-const MARGIN: f64 = 1.25;
+const MARGIN: f64 = 1.5;
 
 #[derive(Debug, Clone)]
 struct Cell {
@@ -110,6 +110,9 @@ pub(super) struct Tree {
     disks: Vec<(Complex64, f64)>,
     /// `binom[n * WIDTH + k] = C(n, k)` for `n < WIDTH`.
     binom: Vec<f64>,
+    /// `C(l + k - 1, k - 1)` at `l * ORDER + k - 1`: the M2L weights, in
+    /// the order they are read.
+    m2l_binom: Vec<f64>,
     /// `e^{i 2 pi q / SAMPLES}`.
     roots: Vec<Complex64>,
 }
@@ -157,10 +160,15 @@ impl Tree {
             near: Vec::new(),
             disks: obstacles.iter().map(|o| (o.center, o.radius)).collect(),
             binom: binomials(),
+            m2l_binom: Vec::new(),
             roots: (0..SAMPLES)
                 .map(|q| Complex64::from_polar(1.0, TAU * q as f64 / SAMPLES as f64))
                 .collect(),
         };
+        tree.m2l_binom = (0..ORDER)
+            .flat_map(|l| (1..=ORDER).map(move |k| (l, k)))
+            .map(|(l, k)| tree.c(l + k - 1, k - 1))
+            .collect();
         let all: Vec<u32> = (0..obstacles.len() as u32).collect();
         tree.split(obstacles, center, half, all, NONE, 0);
         tree.m2l = vec![Vec::new(); tree.cells.len()];
@@ -426,12 +434,13 @@ impl Tree {
             v[k - 1] = a[k - 1] * p;
         }
         let mut t = Complex64::new(1.0, 0.0);
-        for (l, slot) in out.iter_mut().enumerate() {
-            let mut acc = Complex64::new(0.0, 0.0);
-            for k in 1..=ORDER {
-                acc += v[k - 1] * self.c(l + k - 1, k - 1);
+        for (slot, weights) in out.iter_mut().zip(self.m2l_binom.chunks_exact(ORDER)) {
+            let (mut re, mut im) = (0.0, 0.0);
+            for (x, w) in v.iter().zip(weights) {
+                re += x.re * w;
+                im += x.im * w;
             }
-            *slot += acc * t;
+            *slot += Complex64::new(re, im) * t;
             t *= qt;
         }
     }

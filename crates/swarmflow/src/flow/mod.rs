@@ -370,9 +370,12 @@ impl Field {
         d
     }
 
-    /// Obstacle `k`'s whole term of `w''` at `z` for the escape factor `e`.
+    /// Obstacle `k`'s whole term of `w''` at `z` for the escape factor
+    /// `e`, the corrections cut at `terms` if given (the cut that holds
+    /// `w'` to the tolerance: `w''` serves Newton steps and curvature
+    /// estimates, which need less).
     #[inline]
-    fn obstacle_d2w(&self, k: usize, z: Complex64, e: f64) -> Complex64 {
+    fn obstacle_d2w(&self, k: usize, z: Complex64, e: f64, terms: Option<usize>) -> Complex64 {
         let o = &self.spec.obstacles[k];
         let r = z - o.center;
         let mut d = image_d2w(&self.spec.free, z, o.center, self.a2[k]) - I * self.circulation_at(k, e) / (r * r);
@@ -380,7 +383,7 @@ impl Field {
             d -= 2.0 * o.velocity * self.a2[k] / (r * r * r);
         }
         if let Some(c) = &self.exact {
-            d += c.d2w_one(k, o, z, e);
+            d += c.d2w_terms(k, o, z, e, terms.unwrap_or(usize::MAX));
         }
         d
     }
@@ -600,7 +603,7 @@ impl Field {
         if let Some(fast) = &self.fast {
             let e = self.escape_factor(t);
             let mut near = Complex64::new(0.0, 0.0);
-            let (_, far) = fast.far(z, e, true, |k, _| near += self.obstacle_d2w(k, z, e));
+            let (_, far) = fast.far(z, e, true, |k, m| near += self.obstacle_d2w(k, z, e, m));
             return Some(d + far + near);
         }
         for (k, o) in self.spec.obstacles.iter().enumerate() {
