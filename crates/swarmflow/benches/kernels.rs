@@ -52,7 +52,9 @@ fn points(n: usize, side: f64) -> Vec<Complex64> {
 
 fn flow(c: &mut Criterion) {
     let mut g = c.benchmark_group("velocity");
-    for &k in &[1usize, 10, 100] {
+    // 1,000 and 4,000: past `FAST_MIN`, superposed and exact go through
+    // the multipole tree.
+    for &k in &[1usize, 10, 100, 1000, 4000] {
         let side = 7.0 * (k as f64).sqrt().ceil();
         let pts = points(1024, side);
         for (name, m) in [
@@ -76,7 +78,7 @@ fn flow(c: &mut Criterion) {
     g.finish();
     let mut g = c.benchmark_group("exact_build");
     g.sample_size(10);
-    for &k in &[2usize, 10, 50, 100] {
+    for &k in &[2usize, 10, 50, 100, 127, 128, 1000] {
         g.bench_function(BenchmarkId::from_parameter(k), |b| b.iter(|| black_box(field(k, Method::Exact))));
     }
     g.finish();
