@@ -142,7 +142,7 @@ pub struct Field {
 }
 
 /// Obstacles from which `superposed` and `exact` fields sum the obstacles'
-/// terms through a multipole tree ([`fmm`]): O(1) work per evaluation in
+/// terms through a fast multipole tree: O(1) work per evaluation in
 /// the number of obstacles, within about 1e-15 of the direct sum (which
 /// smaller fields keep, bit for bit).
 pub const FAST_MIN: usize = 128;
