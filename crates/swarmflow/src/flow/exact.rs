@@ -134,17 +134,17 @@ impl Corrections {
         -h / r
     }
 
-    /// `W_k'(z)` of obstacle `k` with its first `m` terms.
+    /// `W_k'(z)` of obstacle `k` with its first `m` terms, from
+    /// `q = a_k / (z - b_k)` and `inv = 1 / (z - b_k)`, computed by the
+    /// caller.
     #[inline]
-    pub(super) fn dw_terms(&self, k: usize, o: &Obstacle, z: Complex64, s: f64, m: usize) -> Complex64 {
+    pub(super) fn dw_scaled(&self, k: usize, q: Complex64, inv: Complex64, s: f64, m: usize) -> Complex64 {
         let (c, esc) = self.series(k, s);
-        let r = z - o.center;
-        let q = o.radius / r;
         let mut h = horner_dw(&c[..m], q);
         if let Some((e, s)) = esc {
             h += s * horner_dw(&e[..m], q);
         }
-        -h / r
+        -h * inv
     }
 
     /// The terms of obstacle `k`'s series that keep `W_k'` within the

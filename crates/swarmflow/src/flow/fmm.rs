@@ -45,6 +45,35 @@ const MAX_DEPTH: u32 = 40;
 /// `m` picks up `(1/1.5)^SAMPLES` of coefficient `m + SAMPLES` (aliasing).
 const SAMPLES: usize = 128;
 const NONE: u32 = u32::MAX;
+/// Bins of `|w|^2` for the local expansion's terms.
+const LOCAL_BINS: usize = 64;
+/// The terms of a local expansion needed at `|w|^2 <= (bin + 1) / LOCAL_BINS`:
+/// `(|w| / 2)^m <= 2^-ORDER`.
+const LOCAL_TERMS: [u8; LOCAL_BINS + 1] = local_terms();
+
+const fn local_terms() -> [u8; LOCAL_BINS + 1] {
+    // In squares: (|w|^2 / 4)^m <= 4^-ORDER.
+    let mut goal = 1.0f64;
+    let mut i = 0;
+    while i < ORDER {
+        goal *= 0.25;
+        i += 1;
+    }
+    let mut t = [ORDER as u8; LOCAL_BINS + 1];
+    let mut bin = 0;
+    while bin < LOCAL_BINS {
+        let step = (bin + 1) as f64 / (4 * LOCAL_BINS) as f64;
+        let (mut m, mut p) = (1, step);
+        while m < ORDER && p > goal {
+            p *= step;
+            m += 1;
+        }
+        t[bin] = m as u8;
+        bin += 1;
+    }
+    t
+}
+
 /// The tree's square over the obstacles' bounding square.
 const MARGIN: f64 = 1.5;
 
@@ -526,7 +555,11 @@ impl Tree {
         let cell = &self.cells[leaf as usize];
         let tau = cell.target_radius;
         let w = (z - cell.center) / tau;
-        let l = &e.local[leaf as usize * ORDER..][..ORDER];
+        // Every M2L keeps the local coefficients shrinking at least as
+        // 2^-l, so at |w| the terms fall as (|w| / 2)^l: the ones past
+        // those that reach 2^-ORDER add nothing the full sum would keep.
+        let bin = ((w.norm_sqr() * LOCAL_BINS as f64) as usize).min(LOCAL_BINS);
+        let l = &e.local[leaf as usize * ORDER..][..LOCAL_TERMS[bin] as usize];
         let mut v = Complex64::new(0.0, 0.0);
         for a in l.iter().rev() {
             v = v * w + a;

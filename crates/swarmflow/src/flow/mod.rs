@@ -343,13 +343,6 @@ impl Field {
     /// its body motion, its vortex and its exact corrections.
     #[inline]
     fn obstacle_dw(&self, k: usize, z: Complex64, spin: Option<f64>) -> Complex64 {
-        self.obstacle_dw_terms(k, z, spin, None)
-    }
-
-    /// [`Field::obstacle_dw`] with the corrections cut at `terms` (`None`:
-    /// cut for the point).
-    #[inline]
-    fn obstacle_dw_terms(&self, k: usize, z: Complex64, spin: Option<f64>, terms: Option<usize>) -> Complex64 {
         let o = &self.spec.obstacles[k];
         let mut d = self.image_dw(z, o.center, self.a2[k]);
         if self.translating {
@@ -362,9 +355,39 @@ impl Field {
             }
         }
         if let Some(c) = &self.exact {
+            d += c.dw_one(k, o, z, spin.unwrap_or(0.0));
+        }
+        d
+    }
+
+    /// [`Field::obstacle_dw`] for the tree's near obstacles, the
+    /// corrections cut at `terms` (`None`: cut for the point), with one
+    /// real division (`1 / |z - b|^2`) in place of the complex ones.
+    #[inline]
+    fn near_dw(&self, k: usize, z: Complex64, spin: Option<f64>, terms: Option<usize>) -> Complex64 {
+        let o = &self.spec.obstacles[k];
+        let r = z - o.center;
+        let inv = r.conj() * (1.0 / r.norm_sqr());
+        let a2 = self.a2[k];
+        let mut d = if self.spec.free.sinks.is_empty() {
+            -a2 * self.uniform_coef.conj() * inv * inv
+        } else {
+            image_dw(&self.spec.free, z, o.center, a2)
+        };
+        if self.translating {
+            d += o.velocity * a2 * inv * inv;
+        }
+        if let Some(e) = spin {
+            let c = self.circulation_at(k, e);
+            if c != 0.0 {
+                d += I * c * inv;
+            }
+        }
+        if let Some(c) = &self.exact {
+            let s = spin.unwrap_or(0.0);
             d += match terms {
-                Some(m) => c.dw_terms(k, o, z, spin.unwrap_or(0.0), m),
-                None => c.dw_one(k, o, z, spin.unwrap_or(0.0)),
+                Some(m) => c.dw_scaled(k, inv * o.radius, inv, s, m),
+                None => c.dw_one(k, o, z, s),
             };
         }
         d
@@ -549,7 +572,7 @@ impl Field {
             Method::Superposed | Method::Exact if self.fast.is_some() => {
                 let fast = self.fast.as_deref().expect("checked");
                 let mut near = Complex64::new(0.0, 0.0);
-                let (far, _) = fast.far(z, spin.unwrap_or(0.0), false, |k, m| near += self.obstacle_dw_terms(k, z, spin, m));
+                let (far, _) = fast.far(z, spin.unwrap_or(0.0), false, |k, m| near += self.near_dw(k, z, spin, m));
                 d += far + near;
             }
             Method::Superposed | Method::Exact => {
