@@ -307,7 +307,7 @@ fn newton(field: &Field, near: &Nearest, mut z: Complex64, t: f64, max_step: f64
         if !(g.re.is_finite() && g.im.is_finite()) {
             return None;
         }
-        if g.norm() == 0.0 {
+        if g.re == 0.0 && g.im == 0.0 {
             return Some(z);
         }
         let mut dz = match field.d2w(z, t) {
@@ -317,13 +317,26 @@ fn newton(field: &Field, near: &Nearest, mut z: Complex64, t: f64, max_step: f64
         if !(dz.re.is_finite() && dz.im.is_finite()) {
             return None;
         }
-        let len = dz.norm();
-        if len > max_step {
-            dz *= max_step / len;
+        // `|dz|` (a hypot) only where a comparison is close: the squares
+        // decide the rest, with a margin far above their rounding, so the
+        // steps are the same bits as with `|dz|` everywhere.
+        let n2 = dz.norm_sqr();
+        let step2 = max_step * max_step;
+        let mut len = None;
+        if !(n2 < step2 * (1.0 - 1e-9)) {
+            let l = dz.norm();
+            if l > max_step {
+                dz *= max_step / l;
+            }
+            len = Some(l);
         }
         z -= dz;
-        if len <= 4.0 * f64::EPSILON * (1.0 + z.norm()) {
-            return Some(z);
+        let done = 4.0 * f64::EPSILON * (1.0 + z.norm_sqr().sqrt());
+        if !(n2 > done * done * (1.0 + 1e-6)) {
+            let l = len.unwrap_or_else(|| dz.norm());
+            if l <= 4.0 * f64::EPSILON * (1.0 + z.norm()) {
+                return Some(z);
+            }
         }
     }
     // Double roots converge linearly; accept if the residual is tiny.
@@ -430,7 +443,7 @@ impl Nearest {
         // Squared distances find the nearest few; the answer is `norm`
         // (hypot) of those within rounding of the least, as the pass has it.
         let mut best2 = f64::INFINITY;
-        let mut close: Vec<u32> = Vec::new();
+        let mut close = Few::default();
         let (nx, ny) = (self.nx as i64, self.ny as i64);
         for r in 0i64.. {
             // Every point of a cell r + 1 or more cells away is at least
@@ -464,10 +477,43 @@ impl Nearest {
             }
         }
         close
+            .as_slice()
             .iter()
             .filter(|&&k| (z - self.points[k as usize]).norm_sqr() <= best2 * (1.0 + 1e-9))
             .map(|&k| (z - self.points[k as usize]).norm())
             .fold(cap, f64::min)
+    }
+}
+
+/// The candidates of [`Nearest::distance`]: a few in place, more on the
+/// heap (the search runs at every Newton step, where an allocation each
+/// time cost more than the search).
+#[derive(Default)]
+struct Few {
+    inline: [u32; 16],
+    len: usize,
+    spill: Vec<u32>,
+}
+
+impl Few {
+    fn push(&mut self, k: u32) {
+        if self.len < self.inline.len() {
+            self.inline[self.len] = k;
+            self.len += 1;
+        } else {
+            if self.spill.is_empty() {
+                self.spill.extend_from_slice(&self.inline);
+            }
+            self.spill.push(k);
+        }
+    }
+
+    fn as_slice(&self) -> &[u32] {
+        if self.spill.is_empty() {
+            &self.inline[..self.len]
+        } else {
+            &self.spill
+        }
     }
 }
 
