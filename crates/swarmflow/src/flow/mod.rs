@@ -139,6 +139,9 @@ pub struct Field {
     /// For `superposed` and `exact` with [`FAST_MIN`] obstacles or more:
     /// the obstacles' terms through the multipole tree.
     fast: Option<Arc<Fast>>,
+    /// The obstacles' disks (where they are at `t = 0`) for
+    /// [`Field::in_domain`], built at its first use.
+    domain: std::sync::OnceLock<DiskIndex>,
 }
 
 /// Obstacles from which `superposed` and `exact` fields sum the obstacles'
@@ -285,6 +288,7 @@ impl Field {
             translating,
             snapshot: Snapshot::default(),
             fast: None,
+            domain: std::sync::OnceLock::new(),
         };
         let analytic = matches!(field.spec.method, Method::Exact | Method::Superposed);
         let tree = (!moving && analytic && field.spec.obstacles.len() >= FAST_MIN).then(|| Arc::new(fmm::Tree::new(&field.spec.obstacles)));
@@ -674,7 +678,13 @@ impl Field {
     /// Whether `z` is in the flow domain: on or outside every flow cylinder
     /// (moving ones where they are at `t = 0`; see [`Field::in_domain_at`]).
     pub fn in_domain(&self, z: Complex64) -> bool {
-        !self.spec.obstacles.iter().any(|o| o.contains(z))
+        // Through a grid of the disks: the same answer as a pass over
+        // every obstacle (the index lists a superset of the disks that
+        // may hold `z`), at the cost of the few near it.
+        let index = self
+            .domain
+            .get_or_init(|| DiskIndex::new(&self.spec.obstacles.iter().map(|o| (o.center, o.radius)).collect::<Vec<_>>()));
+        !index.near(z).iter().any(|&k| self.spec.obstacles[k as usize].contains(z))
     }
 
     /// Whether `z` is in the flow domain at time `t`, every body where it
