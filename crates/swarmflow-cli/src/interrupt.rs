@@ -3,8 +3,10 @@
 //! While a run steps ([`watch`]), the first Ctrl-C asks it to stop at the
 //! end of the step under way: the state reached is observed, and the
 //! outputs are written, marked incomplete (`complete: false`); a step that
-//! has not ended a second later (a huge swarm) is abandoned as below. Anywhere
-//! else (loading, the exact solve, drawing, writing, `paper`, `bench`, or
+//! has not ended a second later (a huge swarm) is abandoned as below. While
+//! a whole run draws its plot.svg (watched too), the first Ctrl-C gives the
+//! drawing up: the run is written without it, marked incomplete. Anywhere
+//! else (loading, the exact solve, writing, `paper`, `bench`, or
 //! a second Ctrl-C) the process ends at once with exit code 130, after
 //! removing the temporary `.NAME.partial` files it was writing: what was
 //! already written whole stays, and a run folder without `metrics.json`

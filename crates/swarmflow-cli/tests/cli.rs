@@ -634,6 +634,67 @@ fn an_interrupted_run_writes_what_it_has() {
     assert!((last_t - time).abs() <= 1e-12 * time, "{last_t} vs {m}");
 }
 
+/// Ctrl-C while a run draws its plot.svg (the stepping whole): the drawing
+/// is given up at once, plot.svg is left out (an earlier one removed), the
+/// rest is written whole, metrics.json says `"complete": false`, exit 1.
+/// The drawing is long here: the stagnation search of 400 bodies in the
+/// exact flow.
+#[test]
+fn ctrl_c_while_a_run_draws_leaves_the_drawing_out() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("o");
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("plot.svg"), "<svg>an earlier run's</svg>").unwrap();
+    let mut text = String::from("name = \"slow-drawing\"\n[flow]\nuniform = { speed = 1.0 }\nmethod = \"exact\"\n");
+    for k in 0..400 {
+        let (x, y) = ((k % 20) as f64 * 7.0 + (k * 7 % 13) as f64 / 10.0, (k / 20) as f64 * 7.0);
+        text.push_str(&format!("[[obstacles]]\ncenter = [{x}, {y}]\nradius = 1.0\n"));
+    }
+    text.push_str("[agents]\npositions = [[-3.0, 5.0]]\n[sim]\ndt = 0.01\nduration = 0.02\n");
+    let scenario = tmp.path().join("slow.toml");
+    std::fs::write(&scenario, text).unwrap();
+    let mut child = bin()
+        .args(["run", scenario.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The trajectory takes its name when the stepping has ended; the
+    // drawing comes next.
+    let began = std::time::Instant::now();
+    while !out.join("trajectory.csv").is_file() {
+        assert!(began.elapsed().as_secs() < 120, "no trajectory after two minutes");
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the run ended before its drawing: {status:?}");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(200));
+    let sent = std::time::Instant::now();
+    assert!(
+        Command::new("kill")
+            .args(["-INT", &child.id().to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let mut seen = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut seen).unwrap();
+    let code = child.wait().unwrap().code();
+    if code == Some(0) {
+        return; // the drawing was done before the signal (a fast machine)
+    }
+    assert!(sent.elapsed().as_secs_f64() < 5.0, "took {:?}", sent.elapsed());
+    assert_eq!(code, Some(1), "{seen}");
+    assert!(seen.contains("interrupted while drawing plot.svg"), "{seen}");
+    assert!(!out.join("plot.svg").exists(), "the earlier run's plot.svg stayed");
+    let m: Value = serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(m["complete"], false, "{m}");
+    assert_eq!(m["steps"].as_u64(), Some(2), "{m}");
+    assert!(out.join("scenario.toml").is_file() && out.join("timeseries.csv").is_file());
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    assert!(csv.starts_with("t,agent,x,y,vx,vy\n") && csv.ends_with('\n'));
+}
+
 /// A run into a folder of an earlier run: a failure leaves no
 /// `metrics.json` (the mark of a whole run) to pass for its own, and never
 /// touches the scenario it was given; a CSV run's trajectory does not stay

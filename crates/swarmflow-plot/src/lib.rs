@@ -12,7 +12,7 @@ mod streamlines;
 mod svg;
 
 pub use chart::{Panel, Series, compose, panels_svg};
-pub use streamlines::{Streamline, trace_streamlines};
+pub use streamlines::{Streamline, trace_streamlines, trace_streamlines_until};
 pub use svg::{Colouring, RunLayer, Scene, svg};
 
 /// Why a plot could not be made.

@@ -3,6 +3,7 @@
 //! density", 1997). Tracing, not contouring, so the branch cuts of `psi`
 //! (sinks, vortices) never show.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use swarmflow::Complex64;
 use swarmflow::flow::Field;
 use swarmflow::geometry::Region;
@@ -61,6 +62,13 @@ impl Occupancy {
 /// Traces evenly spaced streamlines of `field` at time `t` over `region`,
 /// about `density` lines across the region's larger side.
 pub fn trace_streamlines(field: &Field, t: f64, region: Region, density: usize) -> Vec<Streamline> {
+    trace_streamlines_until(field, t, region, density, &AtomicBool::new(false)).unwrap_or_default()
+}
+
+/// [`trace_streamlines`], given up (`None`) once `stop` is set: it is
+/// looked at before each line (for a caller that must end within about a
+/// second of Ctrl-C). Otherwise the same lines, bit for bit.
+pub fn trace_streamlines_until(field: &Field, t: f64, region: Region, density: usize, stop: &AtomicBool) -> Option<Vec<Streamline>> {
     let side = region.width().max(region.height());
     let sep = side / density.max(4) as f64;
     let cell = sep / 3.0;
@@ -127,6 +135,9 @@ pub fn trace_streamlines(field: &Field, t: f64, region: Region, density: usize) 
     let mut offered: std::collections::VecDeque<Complex64> = std::collections::VecDeque::new();
     let mut fixed = seeds.into_iter();
     while let Some(seed) = offered.pop_front().or_else(|| fixed.next()) {
+        if stop.load(Ordering::Relaxed) {
+            return None;
+        }
         if !region.contains(seed) || !field.in_domain(seed) || occ.taken_within(seed, u32::MAX, 2) {
             continue;
         }
@@ -155,7 +166,7 @@ pub fn trace_streamlines(field: &Field, t: f64, region: Region, density: usize) 
         lines.push(Streamline { points });
         id += 1;
     }
-    lines
+    Some(lines)
 }
 
 fn direction(field: &Field, z: Complex64, t: f64) -> Option<Complex64> {

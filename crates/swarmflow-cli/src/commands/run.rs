@@ -495,7 +495,11 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>) -> Result {
             std::fs::remove_file(&other).map_err(|e| io(&other, e))?;
         }
     }
-    write_outputs(s, field, &result, &args.out, Some(Path::new(&args.scenario.scenario))).inspect_err(|_| {
+    // Ctrl-C while plot.svg is drawn (after whole stepping) leaves it out
+    // and marks the run incomplete; after an interrupted stepping the
+    // drawing is not watched (a second Ctrl-C ends the command at once).
+    let stop = (!result.interrupted).then_some(&**crate::interrupt::STOP);
+    let drawn = write_outputs_until(s, field, &result, &args.out, Some(Path::new(&args.scenario.scenario)), stop).inspect_err(|_| {
         // This run's trajectory is whole and stays; an earlier animation
         // would pass for this run's.
         if let Some(a) = args
@@ -506,6 +510,12 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>) -> Result {
             std::fs::remove_file(a).ok();
         }
     })?;
+    if !drawn {
+        return Err(Failure::Run(format!(
+            "interrupted while drawing plot.svg: wrote the rest of the run to {} without it (metrics.json says \"complete\": false)",
+            args.out.display()
+        )));
+    }
     // An interrupted run is not drawn frame by frame: Ctrl-C ends it now.
     if let Some(a) = &args.animate
         && !result.interrupted
@@ -578,19 +588,49 @@ fn remove_earlier_outputs(args: &RunArgs) {
 /// folder's own `scenario.toml`, that file stays as it is (it reproduces
 /// the run already).
 pub fn write_outputs(s: &Scenario, field: &Field, r: &RunResult, dir: &Path, input: Option<&Path>) -> Result {
+    write_outputs_until(s, field, r, dir, input, None).map(|_| ())
+}
+
+/// [`write_outputs`]; with `stop`, Ctrl-C while plot.svg is drawn gives
+/// the drawing up: plot.svg is left out (an earlier one removed), the rest
+/// is written whole and `metrics.json` says `"complete": false`. Whether
+/// plot.svg was drawn.
+pub fn write_outputs_until(
+    s: &Scenario,
+    field: &Field,
+    r: &RunResult,
+    dir: &Path,
+    input: Option<&Path>,
+    stop: Option<&std::sync::atomic::AtomicBool>,
+) -> Result<bool> {
     let resolved = s.to_resolved_toml(Some(r.stuck_speed));
     let p = dir.join("scenario.toml");
     if !input.is_some_and(|i| same_file(&p, i)) {
         write_atomic(&p, resolved.as_bytes()).map_err(|e| io(&p, e))?;
     }
-    let svg = super::plot::flow_svg(s, field, 0.0, Some(r.layer.clone()));
+    let svg = match stop {
+        Some(flag) => {
+            let _watch = crate::interrupt::watch();
+            super::plot::flow_svg_until(s, field, 0.0, Some(r.layer.clone()), flag)
+        }
+        None => Some(super::plot::flow_svg(s, field, 0.0, Some(r.layer.clone()))),
+    };
     let p = dir.join("plot.svg");
-    write_atomic(&p, svg.as_bytes()).map_err(|e| io(&p, e))?;
+    let drawn = svg.is_some();
+    match svg {
+        Some(svg) => write_atomic(&p, svg.as_bytes()).map_err(|e| io(&p, e))?,
+        // An earlier run's drawing would pass for this one's.
+        None if p.is_file() && !input.is_some_and(|i| same_file(&p, i)) => std::fs::remove_file(&p).map_err(|e| io(&p, e))?,
+        None => {}
+    }
     let dt = s.sim.map_or(1.0, |x| x.dt);
-    let json = metrics_json(&s.name, &r.metrics, dt, r.wall_seconds);
+    let mut metrics = r.metrics.clone();
+    metrics.complete &= drawn;
+    let json = metrics_json(&s.name, &metrics, dt, r.wall_seconds);
     let p = dir.join("metrics.json");
     let text = serde_json::to_string_pretty(&json).unwrap_or_default() + "\n";
-    write_atomic(&p, text.as_bytes()).map_err(|e| io(&p, e))
+    write_atomic(&p, text.as_bytes()).map_err(|e| io(&p, e))?;
+    Ok(drawn)
 }
 
 /// `swarmflow plot RUN_DIR`: the flow and the recorded trajectories.

@@ -14,6 +14,7 @@ use crate::geometry::Region;
 use num_complex::Complex64;
 use rayon::prelude::*;
 use std::f64::consts::TAU;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// A stagnation point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -65,10 +66,18 @@ pub fn single_cylinder(u: f64, alpha: f64, b: Complex64, a: f64, c: f64) -> Vec<
 /// are added, `on_boundary` set. None where the field cannot be built at
 /// `t` (obstacles that overlap then).
 pub fn find(field: &Field, t: f64, region: Region) -> Vec<StagnationPoint> {
+    find_until(field, t, region, &AtomicBool::new(false)).unwrap_or_default()
+}
+
+/// [`find`], given up (`None`) once `stop` is set: it is looked at
+/// between seeds and bodies, so the search ends within one seed's Newton
+/// iteration of it (for a caller that must end within about a second of
+/// Ctrl-C). Otherwise the same points as [`find`], bit for bit.
+pub fn find_until(field: &Field, t: f64, region: Region, stop: &AtomicBool) -> Option<Vec<StagnationPoint>> {
     if field.is_moving() {
         return match field.frozen_at(t) {
-            Ok(f) => find(&f, t, region),
-            Err(_) => Vec::new(),
+            Ok(f) => find_until(&f, t, region, stop),
+            Err(_) => Some(Vec::new()),
         };
     }
     let obstacles = field.obstacles();
@@ -84,13 +93,19 @@ pub fn find(field: &Field, t: f64, region: Region) -> Vec<StagnationPoint> {
         let mut pts = single_cylinder(u.speed, u.angle, o.center, o.radius, field.circulation(0, t));
         pts.retain(|p| region.contains(p.z));
         sort(&mut pts);
-        return pts;
+        return Some(pts);
     }
-    find_numerical(field, t, region)
+    search(field, t, region, stop)
 }
 
 /// The numerical search of [`find`], without the closed-form shortcut.
 pub fn find_numerical(field: &Field, t: f64, region: Region) -> Vec<StagnationPoint> {
+    search(field, t, region, &AtomicBool::new(false)).unwrap_or_default()
+}
+
+/// [`find_numerical`], given up once `stop` is set.
+fn search(field: &Field, t: f64, region: Region, stop: &AtomicBool) -> Option<Vec<StagnationPoint>> {
+    let stopped = || stop.load(Ordering::Relaxed);
     let obstacles = field.obstacles();
     let free = field.free_stream();
     let scale = field
@@ -117,6 +132,9 @@ pub fn find_numerical(field: &Field, t: f64, region: Region) -> Vec<StagnationPo
         .par_iter()
         .map(|o| {
             let mut seeds = Vec::new();
+            if stopped() {
+                return seeds;
+            }
             for &f in &[1.0 + 1e-6, 1.05, 1.3, 2.0] {
                 for j in 0..48 {
                     seeds.push(o.center + Complex64::from_polar(o.radius * f, TAU * j as f64 / 48.0));
@@ -140,6 +158,9 @@ pub fn find_numerical(field: &Field, t: f64, region: Region) -> Vec<StagnationPo
             seeds
         })
         .collect();
+    if stopped() {
+        return None;
+    }
     seeds.extend(per_obstacle.into_iter().flatten());
     for s in &free.sinks {
         for j in 0..16 {
@@ -152,8 +173,16 @@ pub fn find_numerical(field: &Field, t: f64, region: Region) -> Vec<StagnationPo
     // in seed order, so the answer does not depend on the thread count.
     let roots: Vec<Option<Complex64>> = seeds
         .par_iter()
-        .map(|&seed| newton(field, &near, seed, t, max_step).filter(|&z| region.contains(z) && is_zero(field, &near, z, t, scale, length)))
+        .map(|&seed| {
+            if stopped() {
+                return None;
+            }
+            newton(field, &near, seed, t, max_step).filter(|&z| region.contains(z) && is_zero(field, &near, z, t, scale, length))
+        })
         .collect();
+    if stopped() {
+        return None;
+    }
     // The bodies a point may lie in or on (a superset, in order).
     let disks: Vec<(Complex64, f64)> = obstacles
         .iter()
@@ -220,6 +249,9 @@ pub fn find_numerical(field: &Field, t: f64, region: Region) -> Vec<StagnationPo
         if o.velocity == Complex64::new(0.0, 0.0) {
             continue;
         }
+        if stopped() {
+            return None;
+        }
         for z in riding_points(field, k, t) {
             if !region.contains(z)
                 || obstacles
@@ -236,7 +268,7 @@ pub fn find_numerical(field: &Field, t: f64, region: Region) -> Vec<StagnationPo
         }
     }
     sort(&mut found);
-    found
+    Some(found)
 }
 
 /// The points of moving body `k`'s circle where the flow moves with the
