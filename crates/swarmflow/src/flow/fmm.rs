@@ -23,7 +23,7 @@
 //! sums directly: O(1) work in the number of obstacles.
 //!
 //! With `THETA = 0.5` every expansion's ratio is at most 1/2, and `ORDER`
-//! terms leave `2^-ORDER` of the far field: about 1e-15 of it.
+//! terms leave `2^-ORDER` of the far field: about 3.6e-15 of it.
 //!
 //! Every coefficient is computed by one thread from inputs fixed before it
 //! (cells of one level in parallel, each from its own list in a fixed
@@ -496,7 +496,7 @@ impl Tree {
     /// holds it, or for a point outside the tree's square, the one whose
     /// box holds the nearest point of the square if `z` is within that
     /// leaf's target radius. `None` otherwise (or where `z` is not finite).
-    fn locate(&self, z: Complex64) -> Option<u32> {
+    pub(super) fn leaf_at(&self, z: Complex64) -> Option<u32> {
         if !(z.re.is_finite() && z.im.is_finite()) {
             return None;
         }
@@ -522,11 +522,6 @@ impl Tree {
     /// The leaf of obstacle `k` (its local expansion holds on the disk).
     pub(super) fn leaf_of(&self, k: usize) -> u32 {
         self.leaf_of[k]
-    }
-
-    /// The leaf for `z`: where its local expansion holds, or `None`.
-    pub(super) fn leaf_at(&self, z: Complex64) -> Option<u32> {
-        self.locate(z)
     }
 
     /// Every leaf's near obstacles with the centre and target radius of

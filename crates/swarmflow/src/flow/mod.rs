@@ -349,19 +349,27 @@ impl Field {
     fn obstacle_dw(&self, k: usize, z: Complex64, spin: Option<f64>) -> Complex64 {
         let o = &self.spec.obstacles[k];
         let mut d = self.image_dw(z, o.center, self.a2[k]);
-        if self.translating {
-            d += translating_dw(o, self.a2[k], z);
-        }
-        if let Some(e) = spin {
-            let c = self.circulation_at(k, e);
-            if c != 0.0 {
-                d += I * c / (z - o.center);
-            }
-        }
+        self.add_motion_and_vortex_dw(k, z, spin, &mut d);
         if let Some(c) = &self.exact {
             d += c.dw_one(k, o, z, spin.unwrap_or(0.0));
         }
         d
+    }
+
+    /// Adds obstacle `k`'s translating-cylinder and vortex terms of `w'`
+    /// at `z` to `d`, one after the other (the direct sum's order).
+    #[inline]
+    fn add_motion_and_vortex_dw(&self, k: usize, z: Complex64, spin: Option<f64>, d: &mut Complex64) {
+        let o = &self.spec.obstacles[k];
+        if self.translating {
+            *d += translating_dw(o, self.a2[k], z);
+        }
+        if let Some(e) = spin {
+            let c = self.circulation_at(k, e);
+            if c != 0.0 {
+                *d += I * c / (z - o.center);
+            }
+        }
     }
 
     /// [`Field::obstacle_dw`] for the tree's near obstacles, the
@@ -582,15 +590,7 @@ impl Field {
             Method::Superposed | Method::Exact => {
                 for (k, o) in self.spec.obstacles.iter().enumerate() {
                     d += self.image_dw(z, o.center, self.a2[k]);
-                    if self.translating {
-                        d += translating_dw(o, self.a2[k], z);
-                    }
-                    if let Some(e) = spin {
-                        let c = self.circulation_at(k, e);
-                        if c != 0.0 {
-                            d += I * c / (z - o.center);
-                        }
-                    }
+                    self.add_motion_and_vortex_dw(k, z, spin, &mut d);
                 }
                 if let Some(c) = &self.exact {
                     d += c.dw(&self.spec.obstacles, z, self.escape_factor(t));
