@@ -262,6 +262,7 @@ impl Scenario {
                         }
                     ),
                 ),
+                ExactCulprit::Size(k) => (self.origins.obstacles.get(*k), format!("obstacles[{k}].radius")),
                 ExactCulprit::Sink(i) => (self.origins.method.as_ref(), format!("flow.sinks[{i}].strength")),
                 ExactCulprit::SpeedScale => (
                     self.origins.method.as_ref(),

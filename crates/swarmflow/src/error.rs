@@ -70,13 +70,16 @@ pub enum FlowError {
         /// Radius of the obstacle.
         radius: f64,
     },
-    /// The exact method's iteration did not settle.
+    /// The exact method's iteration did not settle, or met a number that
+    /// is not finite.
     #[error(
-        "the exact flow's iteration did not converge after {sweeps} sweeps; obstacles may be nearly touching: use method = \"thresholded\" or \"superposed\", or move them apart"
+        "the exact flow's iteration did not converge after {sweeps} {solver}; obstacles may be nearly touching: use method = \"thresholded\" or \"superposed\", or move them apart"
     )]
     ExactDiverged {
-        /// Sweeps done.
+        /// Sweeps (Gauss-Seidel) or products with the system (GMRES) done.
         sweeps: usize,
+        /// What `sweeps` counts: `"Gauss-Seidel sweeps"` or `"GMRES products"`.
+        solver: &'static str,
     },
     /// The exact method would need more Laurent terms than it allows: two
     /// obstacles are so close that their series decay too slowly (known
@@ -142,6 +145,10 @@ pub enum ExactCulprit {
     /// Obstacle `k` so far from the origin, for its size, that f64
     /// positions there are coarser than the target.
     Position(usize),
+    /// Obstacle `k` so small or so large (its radius, or its distance
+    /// from the origin) that powers of lengths at its scale leave f64's
+    /// range.
+    Size(usize),
     /// Sink `i`'s strength.
     Sink(usize),
     /// The free stream's speed scale itself.

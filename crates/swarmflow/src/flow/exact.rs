@@ -53,7 +53,9 @@ pub struct ExactReport {
     pub max_terms: usize,
     /// The total number of terms over all obstacles (the cost per evaluation).
     pub total_terms: usize,
-    /// Gauss-Seidel sweeps of the last refinement.
+    /// Iterations of the last refinement: Gauss-Seidel sweeps below
+    /// [`super::FAST_MIN`] obstacles, GMRES's products with the system from
+    /// there on.
     pub sweeps: usize,
     /// The largest boundary normal velocity found, relative to the speed scale.
     pub residual: f64,
@@ -422,7 +424,10 @@ fn gauss_seidel(p: &Problem, terms: &[usize], truncation: f64) -> Result<(Vec<us
             bound[k] = series_bound(own);
         }
         if !change.is_finite() {
-            return Err(FlowError::ExactDiverged { sweeps: sweep });
+            return Err(FlowError::ExactDiverged {
+                sweeps: sweep,
+                solver: SWEEPS,
+            });
         }
         if change < 1e-16 {
             return Ok((offsets, c, sweep));
@@ -440,8 +445,14 @@ fn gauss_seidel(p: &Problem, terms: &[usize], truncation: f64) -> Result<(Vec<us
             }
         }
     }
-    Err(FlowError::ExactDiverged { sweeps: MAX_SWEEPS })
+    Err(FlowError::ExactDiverged {
+        sweeps: MAX_SWEEPS,
+        solver: SWEEPS,
+    })
 }
+
+/// What Gauss-Seidel's count in [`FlowError::ExactDiverged`] counts.
+const SWEEPS: &str = "Gauss-Seidel sweeps";
 
 /// The coefficients at given term counts: Gauss-Seidel sweeps over the
 /// obstacles for small fields, GMRES through the tree for large ones.
@@ -566,17 +577,32 @@ fn reflections_by_tree(p: &Problem, terms: &[usize], tree: &Tree) -> Result<(Vec
             .collect();
         parts.concat()
     };
-    let zero = vec![Complex64::new(0.0, 0.0); *offsets.last().unwrap()];
-    let rhs = reflect(&zero, true);
-    let (c, products) = gmres(
-        |x| {
-            let t = reflect(x, false);
-            x.iter().zip(&t).map(|(a, b)| a - b).collect()
+    // GMRES solves for `c / (S a_k)`, coefficients of order one: its
+    // norms then neither underflow nor overflow at any speed scale `S` and
+    // radius that Gauss-Seidel (which weighs changes the same way) handles.
+    let unit: Vec<f64> = obstacles
+        .iter()
+        .zip(terms)
+        .flat_map(|(o, &t)| std::iter::repeat_n(p.scale * o.radius, t))
+        .collect();
+    let to_c = |y: &[Complex64]| -> Vec<Complex64> { y.iter().zip(&unit).map(|(v, u)| v * u).collect() };
+    let zero = vec![Complex64::new(0.0, 0.0); unit.len()];
+    let rhs: Vec<Complex64> = reflect(&zero, true).iter().zip(&unit).map(|(v, u)| v / u).collect();
+    let diverged = FlowError::ExactDiverged {
+        sweeps: MAX_PRODUCTS,
+        solver: "GMRES products",
+    };
+    let solution = gmres(
+        |y| {
+            let t = reflect(&to_c(y), false);
+            y.iter().zip(&t).zip(&unit).map(|((a, b), u)| a - b / u).collect()
         },
         &rhs,
     )
-    .ok_or(FlowError::ExactDiverged { sweeps: MAX_PRODUCTS })?;
-    Ok((offsets, c, products))
+    .ok_or(diverged)?;
+    // Not converged (a stall at round-off, or out of products): the best
+    // iterate goes on to the boundary test, which is the judge.
+    Ok((offsets, to_c(&solution.x), solution.products))
 }
 
 /// The inner product of `C^n` as `R^{2n}`.
@@ -584,20 +610,35 @@ fn dot(a: &[Complex64], b: &[Complex64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x.re * y.re + x.im * y.im).sum()
 }
 
-/// Restarted GMRES for the real-linear `a(x) = b`, from `x = b`: the
-/// solution and the products with `a` it took; `None` when it did not
-/// reach [`GMRES_TOLERANCE`] (or met a non-finite number) within
-/// [`MAX_PRODUCTS`]. Every sum runs in one order: the same bits on any
-/// number of threads.
-fn gmres(a: impl Fn(&[Complex64]) -> Vec<Complex64>, b: &[Complex64]) -> Option<(Vec<Complex64>, usize)> {
+/// What [`gmres`] found.
+struct Solution {
+    /// The iterate of the smallest residual seen.
+    x: Vec<Complex64>,
+    /// Products with the system taken.
+    products: usize,
+}
+
+/// Restarted GMRES for the real-linear `a(x) = b`, from `x = b`. It stops
+/// at [`GMRES_TOLERANCE`], after [`MAX_PRODUCTS`], or when a whole restart
+/// cuts the residual by less than a tenth (round-off's floor), and returns
+/// the best iterate; `None` when it met a number that is not finite. Every
+/// sum runs in one order: the same bits on any number of threads.
+fn gmres(a: impl Fn(&[Complex64]) -> Vec<Complex64>, b: &[Complex64]) -> Option<Solution> {
     let b_norm = dot(b, b).sqrt();
+    if !b_norm.is_finite() {
+        return None;
+    }
     if b_norm == 0.0 {
-        return Some((b.to_vec(), 0));
+        return Some(Solution {
+            x: b.to_vec(),
+            products: 0,
+        });
     }
     let goal = GMRES_TOLERANCE * b_norm;
     let mut x = b.to_vec();
     let mut products = 0;
-    while products < MAX_PRODUCTS {
+    let mut best: Option<(f64, Vec<Complex64>)> = None;
+    loop {
         let ax = a(&x);
         products += 1;
         let r: Vec<Complex64> = b.iter().zip(&ax).map(|(p, q)| p - q).collect();
@@ -606,7 +647,16 @@ fn gmres(a: impl Fn(&[Complex64]) -> Vec<Complex64>, b: &[Complex64]) -> Option<
             return None;
         }
         if beta <= goal {
-            return Some((x, products));
+            return Some(Solution { x, products });
+        }
+        let previous = best.as_ref().map_or(f64::INFINITY, |(b, _)| *b);
+        let stalled = beta > 0.9 * previous;
+        if beta < previous {
+            best = Some((beta, x.clone()));
+        }
+        if stalled || products >= MAX_PRODUCTS {
+            let (_, x) = best.expect("a residual was seen");
+            return Some(Solution { x, products });
         }
         let mut basis = vec![r.iter().map(|v| v / beta).collect::<Vec<_>>()];
         // Hessenberg columns, Givens rotations and the rotated right-hand side.
@@ -648,7 +698,8 @@ fn gmres(a: impl Fn(&[Complex64]) -> Vec<Complex64>, b: &[Complex64]) -> Option<
                 basis.push(w.iter().map(|v| v / next).collect());
             }
             if done || j + 1 == RESTART {
-                // Back substitution: y from the triangle, x += V y.
+                // Back substitution: y from the triangle, x += V y. The
+                // next pass's residual says whether x is there.
                 let n = h.len();
                 let mut y = vec![0.0; n];
                 for i in (0..n).rev() {
@@ -667,10 +718,6 @@ fn gmres(a: impl Fn(&[Complex64]) -> Vec<Complex64>, b: &[Complex64]) -> Option<
             }
         }
     }
-    // The last restart's update is in x; one more residual says if it is there.
-    let ax = a(&x);
-    let r: Vec<Complex64> = b.iter().zip(&ax).map(|(p, q)| p - q).collect();
-    (dot(&r, &r).sqrt() <= goal).then_some((x, products + 1))
 }
 
 /// The largest normal velocity on any circle, between the collocation
@@ -799,6 +846,25 @@ fn round_off_cause_past(field: &Field, obstacles: &[Obstacle], speed: f64, ratio
             ExactCulprit::SpeedScale,
         ));
     }
+    // Lengths: the images and series divide by powers of distances
+    // (`|r|^4` for the free stream's image) and multiply speeds by squares
+    // of radii, which leave f64's range for lengths far from 1. Said only once a solve failed, so that nothing
+    // that solves is refused.
+    if let Some((k, o)) = obstacles.iter().enumerate().filter(|_| !terms_only).find(|(_, o)| {
+        let (a, far) = (o.radius, o.center.norm() + o.radius);
+        let image = speed * a * a;
+        !(a > 1e-70 && far < 1e70 && image > 1e-200 && image < 1e200)
+    }) {
+        return Some(culprit(
+            format!(
+                "obstacle {k} (radius {:e}, {:e} from the origin) is so far from unit size, at this speed scale, that products of its lengths and speeds leave f64's range",
+                o.radius,
+                o.center.norm()
+            ),
+            "scale the scenario's lengths towards 1, or use method = \"thresholded\"",
+            ExactCulprit::Size(k),
+        ));
+    }
     // Positions: f64 resolves `eps |b|` there; the boundary condition is
     // held to about that fraction of the radius.
     if let Some((k, o)) = obstacles
@@ -855,7 +921,7 @@ fn round_off_cause_past(field: &Field, obstacles: &[Obstacle], speed: f64, ratio
             format!("sink {i} pulls {ratio:.1e} times faster than the speed scale at the nearest circle"),
             "lower its strength or move it away from the obstacles",
         ),
-        ExactCulprit::SpeedScale | ExactCulprit::Position(_) => (
+        ExactCulprit::SpeedScale | ExactCulprit::Position(_) | ExactCulprit::Size(_) => (
             format!("a speed {ratio:.1e} times the speed scale"),
             "scale the speeds towards each other",
         ),
@@ -1161,6 +1227,42 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The same field shrunk by 1e-20 at a speed of 1e-140 (coefficients
+    /// near 1e-160, whose squares underflow): GMRES solves for `c / (S a)`,
+    /// so it finds the same scaled coefficients.
+    #[test]
+    fn the_tree_solve_does_not_depend_on_the_units() {
+        let solve = |length: f64, speed: f64| {
+            let obstacles: Vec<Obstacle> = lattice()
+                .into_iter()
+                .map(|mut o| {
+                    o.center *= length;
+                    o.radius *= length;
+                    o.circulation *= speed * length;
+                    o
+                })
+                .collect();
+            let free = FreeStream {
+                uniform: Some(Uniform { speed, angle: 0.4 }),
+                sinks: vec![],
+            };
+            let p = Problem {
+                obstacles: &obstacles,
+                free: Some(&free),
+                circ: obstacles.iter().map(|o| o.circulation).collect(),
+                scale: speed,
+            };
+            let terms: Vec<usize> = decay(&obstacles, &[]).0.iter().map(|&r| terms_for(r, 37.0)).collect();
+            let (offsets, c, _) = reflections_by_tree(&p, &terms, &Tree::new(&obstacles)).unwrap();
+            (offsets, c.iter().map(|v| v / (speed * length)).collect::<Vec<_>>())
+        };
+        let (offsets, unit) = solve(1.0, 1.0);
+        let (same, small) = solve(1e-20, 1e-140);
+        assert_eq!(offsets, same);
+        let worst = unit.iter().zip(&small).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+        assert!(worst < 1e-12, "scaled coefficients differ by {worst:e}");
     }
 
     /// The field of 144 circles through the tree: every circle a
