@@ -528,12 +528,12 @@ fn reflections_by_tree(p: &Problem, terms: &[usize], tree: &Tree) -> Result<(Vec
         .par_iter()
         .enumerate()
         .map(|(k, circle)| {
-            let leaf = tree.leaf_of(k);
             circle
                 .points
                 .iter()
                 .zip(&circle.radial)
                 .map(|(&z, &rad)| {
+                    let leaf = collocation_leaf(tree, z);
                     let (mut d, _) = tree.local(&known_expansions, leaf, z, false);
                     for j in tree.near(leaf).filter(|&j| j != k) {
                         d += known_dw(p.free, &obstacles[j], p.circ[j], z);
@@ -554,13 +554,13 @@ fn reflections_by_tree(p: &Problem, terms: &[usize], tree: &Tree) -> Result<(Vec
             .par_iter()
             .enumerate()
             .map(|(k, circle)| {
-                let leaf = tree.leaf_of(k);
                 let h: Vec<Complex64> = circle
                     .points
                     .iter()
                     .zip(&circle.radial)
                     .enumerate()
                     .map(|(i, (&z, &rad))| {
+                        let leaf = collocation_leaf(tree, z);
                         let (mut d, _) = tree.local(&corrections, leaf, z, false);
                         for j in tree.near(leaf).filter(|&j| j != k) {
                             let r = z - obstacles[j].center;
@@ -603,6 +603,13 @@ fn reflections_by_tree(p: &Problem, terms: &[usize], tree: &Tree) -> Result<(Vec
     // Not converged (a stall at round-off, or out of products): the best
     // iterate goes on to the boundary test, which is the judge.
     Ok((offsets, to_c(&solution.x), solution.products))
+}
+
+/// The leaf whose box holds a collocation point: every circle lies in the
+/// tree's square, and a circle's own obstacle is always among the near
+/// obstacles of a leaf whose box meets it (never in its local expansion).
+fn collocation_leaf(tree: &Tree, z: Complex64) -> u32 {
+    tree.leaf_at(z).expect("the tree's square holds every circle")
 }
 
 /// The inner product of `C^n` as `R^{2n}`.

@@ -40,6 +40,12 @@ pub(super) const ORDER: usize = 48;
 const THETA: f64 = 0.5;
 /// Obstacles per leaf at most (unless the tree is at its depth limit).
 const LEAF: usize = 2;
+/// A cell is split while more than this many obstacle centres lie in it
+/// and its eight neighbours of its size, even with [`LEAF`] obstacles or
+/// fewer of its own: a cell large against the obstacles beside it (an
+/// empty box by a dense cluster, or the box of a large body) would
+/// otherwise have them all among its near obstacles.
+const CROWD: usize = 40;
 const MAX_DEPTH: u32 = 40;
 /// Points on the circle a leaf's multipole is sampled on: the coefficient
 /// `m` picks up `(1/1.5)^SAMPLES` of coefficient `m + SAMPLES` (aliasing).
@@ -83,8 +89,9 @@ struct Cell {
     half: f64,
     /// Every obstacle disk of the cell lies within this of its centre.
     source_radius: f64,
-    /// The local expansion holds within this of the centre: the box and
-    /// the cell's obstacle disks (and every child's such disk).
+    /// The local expansion holds within this of the centre: the box's
+    /// circumradius (it is used at points of the box only, and at points
+    /// just outside the tree's square, within this radius).
     target_radius: f64,
     children: [u32; 4],
     parent: u32,
@@ -124,8 +131,6 @@ pub(super) struct Tree {
     cells: Vec<Cell>,
     /// Obstacles, leaf by leaf.
     order: Vec<u32>,
-    /// The leaf of each obstacle.
-    leaf_of: Vec<u32>,
     /// Cells by depth, the root first.
     levels: Vec<Vec<u32>>,
     /// Per cell, the cells whose multipoles enter its local expansion.
@@ -182,7 +187,6 @@ impl Tree {
         let mut tree = Tree {
             cells: Vec::new(),
             order: Vec::with_capacity(obstacles.len()),
-            leaf_of: vec![0; obstacles.len()],
             levels: Vec::new(),
             m2l: Vec::new(),
             p2l: Vec::new(),
@@ -199,7 +203,7 @@ impl Tree {
             .map(|(l, k)| tree.c(l + k - 1, k - 1))
             .collect();
         let all: Vec<u32> = (0..obstacles.len() as u32).collect();
-        tree.split(obstacles, center, half, all, NONE, 0);
+        tree.split(obstacles, center, half, all.clone(), all, NONE, 0);
         tree.m2l = vec![Vec::new(); tree.cells.len()];
         tree.p2l = vec![Vec::new(); tree.cells.len()];
         tree.near = vec![Vec::new(); tree.cells.len()];
@@ -207,8 +211,20 @@ impl Tree {
         tree
     }
 
-    /// Builds the cell of `members` and its subtree; returns its index.
-    fn split(&mut self, obstacles: &[Obstacle], center: Complex64, half: f64, members: Vec<u32>, parent: u32, depth: u32) -> u32 {
+    /// Builds the cell of `members` and its subtree; `around`: the
+    /// obstacles whose centres lie in the cell or its eight neighbours of
+    /// its size (at least). Returns its index.
+    #[allow(clippy::too_many_arguments)]
+    fn split(
+        &mut self,
+        obstacles: &[Obstacle],
+        center: Complex64,
+        half: f64,
+        members: Vec<u32>,
+        around: Vec<u32>,
+        parent: u32,
+        depth: u32,
+    ) -> u32 {
         let index = self.cells.len() as u32;
         if self.levels.len() <= depth as usize {
             self.levels.push(Vec::new());
@@ -228,15 +244,17 @@ impl Tree {
             let o = &obstacles[k as usize];
             (o.center - center).norm() + o.radius
         };
-        if members.len() <= LEAF || depth >= MAX_DEPTH {
+        let near_of = |c: Complex64, h: f64, k: &u32| {
+            let d = obstacles[*k as usize].center - c;
+            d.re.abs() <= 3.0 * h && d.im.abs() <= 3.0 * h
+        };
+        let crowded = around.iter().filter(|k| near_of(center, half, k)).count() > CROWD;
+        if (members.len() <= LEAF && !crowded) || depth >= MAX_DEPTH {
+            // The local expansion is used in the box only (a point on a
+            // large obstacle's circle beyond it is in another leaf's box).
             let reach = members.iter().map(|&k| extent(k)).fold(0.0, f64::max);
-            for &k in &members {
-                self.leaf_of[k as usize] = index;
-            }
             self.order.extend_from_slice(&members);
-            let cell = &mut self.cells[index as usize];
-            cell.source_radius = reach;
-            cell.target_radius = cell.target_radius.max(reach);
+            self.cells[index as usize].source_radius = reach;
             return index;
         }
         let mut quarters: [Vec<u32>; 4] = Default::default();
@@ -246,9 +264,12 @@ impl Tree {
         }
         let h = 0.5 * half;
         let mut children = [NONE; 4];
+        let around: Vec<u32> = around.into_iter().filter(|k| near_of(center, half, k)).collect();
         for (q, part) in quarters.into_iter().enumerate() {
             let offset = Complex64::new(if q & 1 == 1 { h } else { -h }, if q & 2 == 2 { h } else { -h });
-            children[q] = self.split(obstacles, center + offset, h, part, index, depth + 1);
+            let c = center + offset;
+            let near: Vec<u32> = around.iter().copied().filter(|k| near_of(c, h, k)).collect();
+            children[q] = self.split(obstacles, c, h, part, near, index, depth + 1);
         }
         let (mut source, mut target) = (0.0f64, self.cells[index as usize].target_radius);
         for &c in &children {
@@ -519,11 +540,6 @@ impl Tree {
         }
     }
 
-    /// The leaf of obstacle `k` (its local expansion holds on the disk).
-    pub(super) fn leaf_of(&self, k: usize) -> u32 {
-        self.leaf_of[k]
-    }
-
     /// Every leaf's near obstacles with the centre and target radius of
     /// the leaf: `(leaf, centre, radius, near obstacles)`.
     pub(super) fn near_lists(&self) -> impl Iterator<Item = (u32, Complex64, f64, &[u32])> + '_ {
@@ -698,12 +714,36 @@ mod tests {
         (v, d)
     }
 
+    /// The largest error of the tree's sum and derivative at `points`
+    /// (outside every disk), relative to the sum of the terms' magnitudes:
+    /// the scale of round-off in the direct sum.
+    fn worst_error(obstacles: &[Obstacle], series: &[Vec<Complex64>], points: &[Complex64]) -> f64 {
+        let tree = Tree::new(obstacles);
+        let e = tree.expand(|j, z| one(&obstacles[j], &series[j], z));
+        let mut worst: f64 = 0.0;
+        for &z in points {
+            if obstacles.iter().any(|o| (z - o.center).norm() < o.radius) {
+                continue;
+            }
+            let (v, d) = tree_sum(&tree, &e, obstacles, series, z);
+            let (mut dv, mut dd) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
+            let (mut scale, mut dscale) = (1e-300, 1e-300);
+            for (o, c) in obstacles.iter().zip(series) {
+                let (t, td) = (one(o, c, z), one_d(o, c, z));
+                dv += t;
+                dd += td;
+                scale += t.norm();
+                dscale += td.norm();
+            }
+            worst = worst.max((v - dv).norm() / scale).max((d - dd).norm() / dscale);
+        }
+        worst
+    }
+
     #[test]
     fn the_tree_sums_what_the_direct_sum_does() {
         for (n, seed) in [(1, 1), (7, 2), (300, 3), (1000, 4)] {
             let (obstacles, series) = field(n, seed);
-            let tree = Tree::new(&obstacles);
-            let e = tree.expand(|j, z| one(&obstacles[j], &series[j], z));
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed + 100);
             let side = (n as f64 * 50.0).sqrt();
             let mut points: Vec<Complex64> = (0..400)
@@ -713,34 +753,42 @@ mod tests {
                 points.push(o.center + o.radius * Complex64::from_polar(1.0, rng.random_range(0.0..TAU)));
             }
             points.push(Complex64::new(1e6, -3e6));
-            let mut worst: f64 = 0.0;
-            for z in points {
-                if obstacles.iter().any(|o| (z - o.center).norm() < o.radius) {
-                    continue;
-                }
-                let (v, d) = tree_sum(&tree, &e, &obstacles, &series, z);
-                let (mut dv, mut dd) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
-                for (o, c) in obstacles.iter().zip(&series) {
-                    dv += one(o, c, z);
-                    dd += one_d(o, c, z);
-                }
-                // Against the sum of magnitudes: the scale of round-off in the direct sum.
-                let scale: f64 = obstacles
-                    .iter()
-                    .zip(&series)
-                    .map(|(o, c)| one(o, c, z).norm())
-                    .sum::<f64>()
-                    .max(1e-300);
-                let dscale: f64 = obstacles
-                    .iter()
-                    .zip(&series)
-                    .map(|(o, c)| one_d(o, c, z).norm())
-                    .sum::<f64>()
-                    .max(1e-300);
-                worst = worst.max((v - dv).norm() / scale).max((d - dd).norm() / dscale);
-            }
+            let worst = worst_error(&obstacles, &series, &points);
             assert!(worst < 1e-14, "{n} circles: relative error {worst:e}");
         }
+    }
+
+    /// A dense cluster of small circles beside one large body: the large
+    /// body's box and the empty boxes by the cluster are split until few
+    /// obstacles are near any leaf (they were all near the large body's
+    /// leaf before), and the sums still hold, on the large circle too.
+    #[test]
+    fn a_large_body_beside_a_cluster_keeps_the_near_lists_short() {
+        let (mut obstacles, mut series) = (Vec::new(), Vec::new());
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        for i in 0..20 {
+            for j in 0..20 {
+                obstacles.push(Obstacle::new(Complex64::new(5.5 * i as f64, 5.5 * j as f64), 1.0));
+            }
+        }
+        obstacles.push(Obstacle::new(Complex64::new(-110.0, 50.0), 100.0));
+        for _ in &obstacles {
+            series.push(
+                (0..20)
+                    .map(|k| Complex64::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)) * 0.5f64.powi(k))
+                    .collect::<Vec<_>>(),
+            );
+        }
+        let tree = Tree::new(&obstacles);
+        let longest = tree.near_lists().map(|(_, _, _, near)| near.len()).max().unwrap();
+        assert!(longest <= 64, "a leaf has {longest} near obstacles of {}", obstacles.len());
+        let big = &obstacles[400];
+        let mut points: Vec<Complex64> = (0..300)
+            .map(|_| Complex64::new(rng.random_range(-230.0..130.0), rng.random_range(-70.0..170.0)))
+            .collect();
+        points.extend((0..200).map(|m| big.center + big.radius * Complex64::from_polar(1.0, TAU * m as f64 / 200.0)));
+        let worst = worst_error(&obstacles, &series, &points);
+        assert!(worst < 1e-14, "relative error {worst:e}");
     }
 
     #[test]
