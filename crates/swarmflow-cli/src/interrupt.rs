@@ -1,9 +1,11 @@
 //! Ctrl-C in every command and every phase.
 //!
 //! While a run steps ([`watch`]), the first Ctrl-C asks it to stop at the
-//! end of the step under way: the state reached is observed, and the
-//! outputs are written, marked incomplete (`complete: false`); a step that
-//! has not ended a second later (a huge swarm) is abandoned as below. While
+//! state whose velocities are being computed, once they are (the rest of
+//! its step, RK4's stages and the move, is not taken): that state is
+//! observed as the last, and the outputs are written, marked incomplete
+//! (`complete: false`); a pass that has not ended a second later (a swarm
+//! of many millions) is abandoned as below. While
 //! a whole run draws its plot.svg (watched too), the first Ctrl-C gives the
 //! drawing up: the run is written without it, marked incomplete. Anywhere
 //! else (loading, the exact solve, writing, `paper`, `bench`, or

@@ -821,12 +821,17 @@ fn the_random_partner_matches_brute_force() {
 }
 
 /// An observer that asks to stop sees the state it stops at as the last
-/// frame, with the velocity at that state, not RK4's step average.
+/// frame, with the velocity at that state, not RK4's step average: asked
+/// before state 3 is evaluated, or once its velocities are in (the request
+/// came while its pass was under way: the step's RK4 stages and move are
+/// not taken).
 #[test]
 fn a_stop_request_ends_on_the_state_with_its_own_velocity() {
     struct StopAt {
-        step: u64,
-        seen: u64,
+        /// Asks to stop once this frame was observed...
+        after: u64,
+        /// ... after answering no to this many more questions.
+        skip: usize,
         last: Option<(u64, bool, Complex64, Complex64)>,
     }
     impl swarmflow::sim::Observer for StopAt {
@@ -835,8 +840,14 @@ fn a_stop_request_ends_on_the_state_with_its_own_velocity() {
             std::ops::ControlFlow::Continue(())
         }
         fn stop_requested(&mut self) -> bool {
-            self.seen += 1;
-            self.seen > self.step
+            if !self.last.is_some_and(|l| l.0 >= self.after) {
+                return false;
+            }
+            if self.skip > 0 {
+                self.skip -= 1;
+                return false;
+            }
+            true
         }
     }
     let sink = Sink {
@@ -853,17 +864,24 @@ fn a_stop_request_ends_on_the_state_with_its_own_velocity() {
         swarm: None,
         goal: None,
     };
-    let mut cfg = config(0.05, 100);
-    cfg.integrator = Integrator::Rk4;
-    let mut obs = StopAt {
-        step: 3,
-        seen: 0,
-        last: None,
-    };
-    let out = Simulation::new(world, cfg, &[c(4.0, 1.0)]).unwrap().run(&mut obs).unwrap();
-    let (step, last, z, v) = obs.last.unwrap();
-    assert_eq!((step, last, out.metrics.steps, out.metrics.complete), (3, true, 3, false));
-    assert_eq!(v, field.velocity(z, 3.0 * 0.05), "the state's own velocity");
+    for (integrator, skip) in [(Integrator::Rk4, 0), (Integrator::Rk4, 1), (Integrator::Euler, 1)] {
+        let mut cfg = config(0.05, 100);
+        cfg.integrator = integrator;
+        let mut obs = StopAt {
+            after: 2,
+            skip,
+            last: None,
+        };
+        let out = Simulation::new(world.clone(), cfg, &[c(4.0, 1.0)]).unwrap().run(&mut obs).unwrap();
+        let (step, last, z, v) = obs.last.unwrap();
+        assert_eq!(
+            (step, last, out.metrics.steps, out.metrics.complete),
+            (3, true, 3, false),
+            "{integrator:?}, asked {} time(s)",
+            skip + 1
+        );
+        assert_eq!(v, field.velocity(z, 3.0 * 0.05), "the state's own velocity");
+    }
 }
 
 /// `on_arrival = "retire"`: an agent past the goal line stops there and

@@ -107,10 +107,13 @@ pub trait Observer {
     /// Called at every state; `Break` stops the run after this state.
     fn observe(&mut self, frame: &Frame) -> ControlFlow<()>;
 
-    /// Asked once per step, before the state is evaluated: `true` makes
-    /// this state the run's last (observed with `last` set and the
-    /// velocity at the state, not that of a step; the run then stops as
-    /// interrupted). For interrupts that must record the state they stop at.
+    /// Asked before each state is evaluated, and again once its
+    /// velocities are computed (before the rest of its step: RK4's stages
+    /// and the move, so that a long step stops at the state whose pass was
+    /// under way): `true` makes this state the run's last (observed with
+    /// `last` set and the velocity at the state, not that of a step; the
+    /// run then stops as interrupted). For interrupts that must record the
+    /// state they stop at.
     fn stop_requested(&mut self) -> bool {
         false
     }
@@ -728,8 +731,18 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         let total = self.config.steps;
         let stop = loop {
             let last = self.step >= total;
-            let stop_now = !last && observer.stop_requested();
-            let events = self.evaluate(!last && !stop_now).inspect_err(|e| self.failed = Some(e.clone()))?;
+            let mut stop_now = !last && observer.stop_requested();
+            let go_on = !last && !stop_now;
+            // Asked again once the state's velocities are in: a long step
+            // stops here, without its RK4 stages and its move.
+            let events = self
+                .evaluate_then(|| {
+                    if go_on {
+                        stop_now = observer.stop_requested();
+                    }
+                    go_on && !stop_now
+                })
+                .inspect_err(|e| self.failed = Some(e.clone()))?;
             self.settle();
             let summary = observer.wants_summary(self.step, last || stop_now).then(|| self.summary(&events));
             let flow = observer.observe(&self.frame(last || stop_now, summary.as_ref()));
@@ -872,6 +885,12 @@ impl<F: FlowField + ?Sized> Simulation<F> {
     /// switching, the velocity pass with the state's events (recorded),
     /// the control input, RK4's stages when `take_step`, the NaN check.
     fn evaluate(&mut self, take_step: bool) -> Result<StepEvents, SimError> {
+        self.evaluate_then(|| take_step)
+    }
+
+    /// [`Simulation::evaluate`], with whether to take the step (RK4's
+    /// stages) asked once the state's velocities are in.
+    fn evaluate_then(&mut self, take_step: impl FnOnce() -> bool) -> Result<StepEvents, SimError> {
         let n = self.x.len();
         let cfg = self.config;
         let step = self.step;
@@ -1035,7 +1054,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             add_extra(&mut self.vx, &mut self.vy, ux, uy, &self.frozen);
         }
         // 3. RK4 stages.
-        if take_step && self.rk.is_some() {
+        if take_step() && self.rk.is_some() {
             self.rk4_stages(t, swarm_on, any_frozen, self.cell, step)?;
         }
         // 4. The chokepoint.
