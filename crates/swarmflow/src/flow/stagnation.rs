@@ -334,6 +334,11 @@ fn sort(pts: &mut [StagnationPoint]) {
 }
 
 fn newton(field: &Field, near: &Nearest, mut z: Complex64, t: f64, max_step: f64) -> Option<Complex64> {
+    // The thresholded flow's difference step comes from the local length,
+    // found again only once Newton has moved half of it (it sets the
+    // step's size, not the root: a search of the nearest centre at every
+    // step cost a fifth of the whole search).
+    let mut length: Option<(Complex64, f64)> = None;
     for _ in 0..100 {
         let g = field.dw(z, t);
         if !(g.re.is_finite() && g.im.is_finite()) {
@@ -344,7 +349,17 @@ fn newton(field: &Field, near: &Nearest, mut z: Complex64, t: f64, max_step: f64
         }
         let mut dz = match field.d2w(z, t) {
             Some(h) => g / h,
-            None => fd_step(field, near, z, t, g)?,
+            None => {
+                let l = match length {
+                    Some((at, l)) if (z - at).norm_sqr() <= 0.25 * l * l => l,
+                    _ => {
+                        let l = local_length(near, z, 1.0 + z.norm());
+                        length = Some((z, l));
+                        l
+                    }
+                };
+                fd_step(field, z, t, g, l)?
+            }
         };
         if !(dz.re.is_finite() && dz.im.is_finite()) {
             return None;
@@ -550,16 +565,19 @@ impl Few {
 }
 
 /// A Newton step for the non-analytic (thresholded) velocity, with a
-/// central-difference Jacobian of `(Re w', Im w')`.
-fn fd_step(field: &Field, near: &Nearest, z: Complex64, t: f64, g: Complex64) -> Option<Complex64> {
+/// forward-difference Jacobian of `(Re w', Im w')` (its error, about
+/// `1e-6` relative, slows Newton near a root by as little: the root is
+/// where `w'` vanishes, whatever the Jacobian); `length`: the flow's local
+/// length near `z`.
+fn fd_step(field: &Field, z: Complex64, t: f64, g: Complex64, length: f64) -> Option<Complex64> {
     // A step small against the flow's features there, so that a small
     // body's Jacobian is resolved too.
-    let h = 1e-6 * local_length(near, z, 1.0 + z.norm());
+    let h = 1e-6 * length;
     if !(h > 0.0) {
         return None;
     }
-    let gx = (field.dw(z + h, t) - field.dw(z - h, t)) / (2.0 * h);
-    let gy = (field.dw(z + Complex64::new(0.0, h), t) - field.dw(z - Complex64::new(0.0, h), t)) / (2.0 * h);
+    let gx = (field.dw(z + h, t) - g) / h;
+    let gy = (field.dw(z + Complex64::new(0.0, h), t) - g) / h;
     let det = gx.re * gy.im - gy.re * gx.im;
     if det == 0.0 || !det.is_finite() {
         return None;
