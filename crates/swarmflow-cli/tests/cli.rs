@@ -637,7 +637,7 @@ fn an_interrupted_run_writes_what_it_has() {
 /// Ctrl-C while a run draws its plot.svg (the stepping whole): the drawing
 /// is given up at once, plot.svg is left out (an earlier one removed), the
 /// rest is written whole, metrics.json says `"complete": false`, exit 1.
-/// The drawing is long here: the stagnation search of 400 bodies in the
+/// The drawing is long here: the stagnation search of 256 bodies in the
 /// exact flow.
 #[test]
 fn ctrl_c_while_a_run_draws_leaves_the_drawing_out() {
@@ -646,8 +646,10 @@ fn ctrl_c_while_a_run_draws_leaves_the_drawing_out() {
     std::fs::create_dir(&out).unwrap();
     std::fs::write(out.join("plot.svg"), "<svg>an earlier run's</svg>").unwrap();
     let mut text = String::from("name = \"slow-drawing\"\n[flow]\nuniform = { speed = 1.0 }\nmethod = \"exact\"\n");
-    for k in 0..400 {
-        let (x, y) = ((k % 20) as f64 * 7.0 + (k * 7 % 13) as f64 / 10.0, (k / 20) as f64 * 7.0);
+    // The most bodies whose stagnation points a run's plot.svg marks: a
+    // search of seconds, through the multipole tree.
+    for k in 0..256 {
+        let (x, y) = ((k % 16) as f64 * 7.0 + (k * 7 % 13) as f64 / 10.0, (k / 16) as f64 * 7.0);
         text.push_str(&format!("[[obstacles]]\ncenter = [{x}, {y}]\nradius = 1.0\n"));
     }
     text.push_str("[agents]\npositions = [[-3.0, 5.0]]\n[sim]\ndt = 0.01\nduration = 0.02\n");

@@ -64,17 +64,19 @@ pub fn write_figure(svg: &str, out: &Path) -> Result {
 
 /// A scene of a scenario's flow with its stagnation points.
 pub fn flow_svg(s: &Scenario, field: &swarmflow::flow::Field, time: f64, run: Option<swarmflow_plot::RunLayer>) -> String {
-    flow_svg_until(s, field, time, run, &std::sync::atomic::AtomicBool::new(false)).unwrap_or_default()
+    flow_svg_until(s, field, time, run, true, &std::sync::atomic::AtomicBool::new(false)).unwrap_or_default()
 }
 
 /// [`flow_svg`], given up (`None`) once `stop` is set: the stagnation
 /// search and the streamlines look at it as they go, so a run's plot.svg
 /// ends within a moment of Ctrl-C. Otherwise the same drawing, bit for bit.
+/// `stagnation`: whether the stagnation points are searched and marked.
 pub fn flow_svg_until(
     s: &Scenario,
     field: &swarmflow::flow::Field,
     time: f64,
     run: Option<swarmflow_plot::RunLayer>,
+    stagnation: bool,
     stop: &std::sync::atomic::AtomicBool,
 ) -> Option<String> {
     let region = s.region();
@@ -88,7 +90,9 @@ pub fn flow_svg_until(
         s.sim.map_or(0.0, |sim| swarmflow::sim::step_count(sim.duration, sim.dt) * sim.dt),
     );
     scene.goal = s.goal();
-    scene.stagnation = stagnation::find_until(field, time, region, stop)?.iter().map(|p| p.z).collect();
+    if stagnation {
+        scene.stagnation = stagnation::find_until(field, time, region, stop)?.iter().map(|p| p.z).collect();
+    }
     // The streamlines of the field at `time` (frozen where bodies move),
     // as the drawing would trace them itself.
     let frozen;

@@ -591,6 +591,13 @@ pub fn write_outputs(s: &Scenario, field: &Field, r: &RunResult, dir: &Path, inp
     write_outputs_until(s, field, r, dir, input, None).map(|_| ())
 }
 
+/// A run's plot.svg marks the stagnation points of fields of at most this
+/// many obstacles. The search costs about a millisecond of a core per
+/// obstacle (more in the exact flow): past a few hundred bodies it would
+/// outweigh the run it decorates. `swarmflow plot` and `swarmflow
+/// stagnation` find them at any size.
+pub const RUN_STAGNATION_MAX: usize = 256;
+
 /// [`write_outputs`]; with `stop`, Ctrl-C while plot.svg is drawn gives
 /// the drawing up: plot.svg is left out (an earlier one removed), the rest
 /// is written whole and `metrics.json` says `"complete": false`. Whether
@@ -608,12 +615,11 @@ pub fn write_outputs_until(
     if !input.is_some_and(|i| same_file(&p, i)) {
         write_atomic(&p, resolved.as_bytes()).map_err(|e| io(&p, e))?;
     }
-    let svg = match stop {
-        Some(flag) => {
-            let _watch = crate::interrupt::watch();
-            super::plot::flow_svg_until(s, field, 0.0, Some(r.layer.clone()), flag)
-        }
-        None => Some(super::plot::flow_svg(s, field, 0.0, Some(r.layer.clone()))),
+    let marked = field.obstacles().len() <= RUN_STAGNATION_MAX;
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let svg = {
+        let _watch = stop.map(|_| crate::interrupt::watch());
+        super::plot::flow_svg_until(s, field, 0.0, Some(r.layer.clone()), marked, stop.unwrap_or(&never))
     };
     let p = dir.join("plot.svg");
     let drawn = svg.is_some();
