@@ -697,6 +697,29 @@ fn ctrl_c_while_a_run_draws_leaves_the_drawing_out() {
     assert!(csv.starts_with("t,agent,x,y,vx,vy\n") && csv.ends_with('\n'));
 }
 
+/// A run's plot.svg searches stagnation points up to 256 obstacles and
+/// says in its legend when it did not.
+#[test]
+fn a_large_run_s_drawing_says_it_has_no_stagnation_search() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (n, searched) in [(256, true), (257, false)] {
+        let mut text = String::from("name = \"many\"\n[flow]\nuniform = { speed = 1.0 }\nmethod = \"thresholded\"\n");
+        for k in 0..n {
+            let (x, y) = ((k % 16) as f64 * 7.0, (k / 16) as f64 * 7.0);
+            text.push_str(&format!("[[obstacles]]\ncenter = [{x}, {y}]\nradius = 1.0\n"));
+        }
+        text.push_str("[agents]\npositions = [[-3.0, 5.0]]\n[sim]\ndt = 0.01\nduration = 0.01\n");
+        let scenario = tmp.path().join(format!("many{n}.toml"));
+        std::fs::write(&scenario, text).unwrap();
+        let out = tmp.path().join(format!("o{n}"));
+        let o = run(&["run", scenario.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        let svg = std::fs::read_to_string(out.join("plot.svg")).unwrap();
+        assert_eq!(svg.contains("stagnation point"), searched, "{n} obstacles");
+        assert_eq!(svg.contains("no stagnation search"), !searched, "{n} obstacles");
+    }
+}
+
 /// A run into a folder of an earlier run: a failure leaves no
 /// `metrics.json` (the mark of a whole run) to pass for its own, and never
 /// touches the scenario it was given; a CSV run's trajectory does not stay

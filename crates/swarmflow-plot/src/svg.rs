@@ -106,6 +106,9 @@ pub struct Scene<'a> {
     pub colouring: Colouring,
     /// Stagnation points to mark.
     pub stagnation: Vec<Complex64>,
+    /// Whether they were searched for (`false`: the legend says the
+    /// drawing has none because none was looked for).
+    pub stagnation_searched: bool,
     /// A goal line to draw.
     pub goal: Option<Goal>,
     /// A run to draw over the field.
@@ -132,6 +135,7 @@ impl<'a> Scene<'a> {
             subtitle: String::new(),
             colouring: Colouring::Agent,
             stagnation: Vec::new(),
+            stagnation_searched: true,
             goal: None,
             run: None,
             density: 34,
@@ -397,7 +401,7 @@ pub fn svg(scene: &Scene) -> String {
     let scale = scene.width / r.width();
     let height = r.height() * scale;
     let map = Map::new(r, scale, height, scene.width);
-    let has_legend = scene.run.is_some() || !scene.stagnation.is_empty();
+    let has_legend = scene.run.is_some() || !scene.stagnation.is_empty() || !scene.stagnation_searched;
     let right = if has_legend { RIGHT_LEGEND } else { RIGHT_PLAIN };
     let shift = if scene.subtitle.is_empty() { 0.0 } else { SUBTITLE };
     let (w, h) = (LEFT + scene.width + right, TOP + height + BOTTOM + shift);
@@ -789,6 +793,12 @@ pub fn svg(scene: &Scene) -> String {
         items.push(item(
             r##"<path d="M7 -5 L12 0 L7 5 L2 0 Z" fill="#ff7f0e" stroke="#7a3b00" stroke-width="0.8"/>"##,
             "stagnation point",
+        ));
+    }
+    if !scene.stagnation_searched {
+        items.push(item(
+            r##"<path d="M7 -5 L12 0 L7 5 L2 0 Z" fill="none" stroke="#7a3b00" stroke-width="0.8"/>"##,
+            "no stagnation search",
         ));
     }
     if has_legend {

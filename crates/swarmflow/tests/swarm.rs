@@ -840,7 +840,7 @@ fn a_stop_request_ends_on_the_state_with_its_own_velocity() {
             std::ops::ControlFlow::Continue(())
         }
         fn stop_requested(&mut self) -> bool {
-            if !self.last.is_some_and(|l| l.0 >= self.after) {
+            if self.last.is_none_or(|l| l.0 < self.after) {
                 return false;
             }
             if self.skip > 0 {

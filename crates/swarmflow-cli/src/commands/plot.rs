@@ -93,6 +93,7 @@ pub fn flow_svg_until(
     if stagnation {
         scene.stagnation = stagnation::find_until(field, time, region, stop)?.iter().map(|p| p.z).collect();
     }
+    scene.stagnation_searched = stagnation;
     // The streamlines of the field at `time` (frozen where bodies move),
     // as the drawing would trace them itself.
     let frozen;

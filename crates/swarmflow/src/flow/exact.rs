@@ -588,10 +588,6 @@ fn reflections_by_tree(p: &Problem, terms: &[usize], tree: &Tree) -> Result<(Vec
     let to_c = |y: &[Complex64]| -> Vec<Complex64> { y.iter().zip(&unit).map(|(v, u)| v * u).collect() };
     let zero = vec![Complex64::new(0.0, 0.0); unit.len()];
     let rhs: Vec<Complex64> = reflect(&zero, true).iter().zip(&unit).map(|(v, u)| v / u).collect();
-    let diverged = FlowError::ExactDiverged {
-        sweeps: MAX_PRODUCTS,
-        solver: "GMRES products",
-    };
     let solution = gmres(
         |y| {
             let t = reflect(&to_c(y), false);
@@ -599,9 +595,13 @@ fn reflections_by_tree(p: &Problem, terms: &[usize], tree: &Tree) -> Result<(Vec
         },
         &rhs,
     )
-    .ok_or(diverged)?;
-    // Not converged (a stall at round-off, or out of products): the best
-    // iterate goes on to the boundary test, which is the judge.
+    .map_err(|products| FlowError::ExactDiverged {
+        sweeps: products,
+        solver: "GMRES products",
+    })?;
+    // Short of GMRES's own target but near round-off (a stall there, or
+    // out of products): the best iterate goes on to the boundary test,
+    // which is the judge.
     Ok((offsets, to_c(&solution.x), solution.products))
 }
 
@@ -625,18 +625,25 @@ struct Solution {
     products: usize,
 }
 
+/// GMRES's best iterate is handed on when it stopped short of
+/// [`GMRES_TOLERANCE`] with a residual below this (relative to the
+/// right-hand side): near round-off, where the boundary test decides.
+/// Above it the solve has failed, and doubling the terms would not help.
+const GMRES_HANDED_ON: f64 = 1e-10;
+
 /// Restarted GMRES for the real-linear `a(x) = b`, from `x = b`. It stops
 /// at [`GMRES_TOLERANCE`], after [`MAX_PRODUCTS`], or when a whole restart
 /// cuts the residual by less than a tenth (round-off's floor), and returns
-/// the best iterate; `None` when it met a number that is not finite. Every
+/// the best iterate if its residual is below [`GMRES_HANDED_ON`]; else, or
+/// when it met a number that is not finite, the products it took. Every
 /// sum runs in one order: the same bits on any number of threads.
-fn gmres(a: impl Fn(&[Complex64]) -> Vec<Complex64>, b: &[Complex64]) -> Option<Solution> {
+fn gmres(a: impl Fn(&[Complex64]) -> Vec<Complex64>, b: &[Complex64]) -> Result<Solution, usize> {
     let b_norm = dot(b, b).sqrt();
     if !b_norm.is_finite() {
-        return None;
+        return Err(0);
     }
     if b_norm == 0.0 {
-        return Some(Solution {
+        return Ok(Solution {
             x: b.to_vec(),
             products: 0,
         });
@@ -651,10 +658,10 @@ fn gmres(a: impl Fn(&[Complex64]) -> Vec<Complex64>, b: &[Complex64]) -> Option<
         let r: Vec<Complex64> = b.iter().zip(&ax).map(|(p, q)| p - q).collect();
         let beta = dot(&r, &r).sqrt();
         if !beta.is_finite() {
-            return None;
+            return Err(products);
         }
         if beta <= goal {
-            return Some(Solution { x, products });
+            return Ok(Solution { x, products });
         }
         let previous = best.as_ref().map_or(f64::INFINITY, |(b, _)| *b);
         let stalled = beta > 0.9 * previous;
@@ -662,8 +669,10 @@ fn gmres(a: impl Fn(&[Complex64]) -> Vec<Complex64>, b: &[Complex64]) -> Option<
             best = Some((beta, x.clone()));
         }
         if stalled || products >= MAX_PRODUCTS {
-            let (_, x) = best.expect("a residual was seen");
-            return Some(Solution { x, products });
+            return match best {
+                Some((beta, x)) if beta <= GMRES_HANDED_ON * b_norm => Ok(Solution { x, products }),
+                _ => Err(products),
+            };
         }
         let mut basis = vec![r.iter().map(|v| v / beta).collect::<Vec<_>>()];
         // Hessenberg columns, Givens rotations and the rotated right-hand side.
@@ -691,7 +700,7 @@ fn gmres(a: impl Fn(&[Complex64]) -> Vec<Complex64>, b: &[Complex64]) -> Option<
             let (p, q) = (column[j], column[j + 1]);
             let norm = p.hypot(q);
             if !(norm.is_finite()) {
-                return None;
+                return Err(products);
             }
             let (cs, sn) = if norm == 0.0 { (1.0, 0.0) } else { (p / norm, q / norm) };
             column[j] = norm;
@@ -853,25 +862,6 @@ fn round_off_cause_past(field: &Field, obstacles: &[Obstacle], speed: f64, ratio
             ExactCulprit::SpeedScale,
         ));
     }
-    // Lengths: the images and series divide by powers of distances
-    // (`|r|^4` for the free stream's image) and multiply speeds by squares
-    // of radii, which leave f64's range for lengths far from 1. Said only once a solve failed, so that nothing
-    // that solves is refused.
-    if let Some((k, o)) = obstacles.iter().enumerate().filter(|_| !terms_only).find(|(_, o)| {
-        let (a, far) = (o.radius, o.center.norm() + o.radius);
-        let image = speed * a * a;
-        !(a > 1e-70 && far < 1e70 && image > 1e-200 && image < 1e200)
-    }) {
-        return Some(culprit(
-            format!(
-                "obstacle {k} (radius {:e}, {:e} from the origin) is so far from unit size, at this speed scale, that products of its lengths and speeds leave f64's range",
-                o.radius,
-                o.center.norm()
-            ),
-            "scale the scenario's lengths towards 1, or use method = \"thresholded\"",
-            ExactCulprit::Size(k),
-        ));
-    }
     // Positions: f64 resolves `eps |b|` there; the boundary condition is
     // held to about that fraction of the radius.
     if let Some((k, o)) = obstacles
@@ -911,9 +901,45 @@ fn round_off_cause_past(field: &Field, obstacles: &[Obstacle], speed: f64, ratio
             }
         }
     }
-    let (ratio, Some(who)) = worst else { return None };
+    // Lengths: the images and series divide by powers of distances
+    // (`|r|^4` for the free stream's image) and multiply speeds by squares
+    // of radii, which leave f64's range for lengths far from 1. Said only
+    // once a solve failed, and only if no term is the cause, so that
+    // nothing that solves is refused and a small body is not blamed for
+    // another's circulation.
+    let size = || {
+        if terms_only {
+            return None;
+        }
+        let (k, o) = obstacles.iter().enumerate().find(|(_, o)| {
+            let (a, far) = (o.radius, o.center.norm() + o.radius);
+            let image = speed * a * a;
+            !(a > 1e-70 && far < 1e70 && image > 1e-200 && image < 1e200)
+        })?;
+        let (a, image) = (o.radius, speed * o.radius * o.radius);
+        Some(if a > 1e-70 && a < 1e70 && image > 1e-200 && image < 1e200 {
+            culprit(
+                format!(
+                    "obstacle {k} lies {:e} from the origin, so far that powers of its distances leave f64's range",
+                    o.center.norm()
+                ),
+                "scale the scenario's lengths towards 1, or use method = \"thresholded\"",
+                ExactCulprit::Position(k),
+            )
+        } else {
+            culprit(
+                format!(
+                    "obstacle {k}'s radius {:e} is so far from 1, at the speed scale {speed:e}, that products of its lengths and speeds leave f64's range",
+                    o.radius
+                ),
+                "scale the scenario's lengths (and speeds) towards 1, or use method = \"thresholded\"",
+                ExactCulprit::Size(k),
+            )
+        })
+    };
+    let (ratio, Some(who)) = worst else { return size() };
     if !(ratio > ratio_limit) {
-        return None;
+        return size();
     }
     let (cause, advice) = match who {
         ExactCulprit::Circulation(k) => (
@@ -1000,6 +1026,7 @@ pub(super) fn solve(field: &Field, tree: Option<&Arc<Tree>>) -> Result<(Correcti
         });
     }
     let mut terms: Vec<usize> = rho.iter().map(|&r| terms_for(r, 37.0).min(MAX_TERMS)).collect();
+    let mut previous = f64::INFINITY;
     loop {
         let base = Problem {
             obstacles,
@@ -1049,7 +1076,9 @@ pub(super) fn solve(field: &Field, tree: Option<&Arc<Tree>>) -> Result<(Correcti
         if res < TARGET {
             return Ok((corr, probe.fast));
         }
-        if max_terms >= MAX_TERMS {
+        // Doubling the terms squares what truncation leaves: a residual
+        // that did not halve is round-off's, which more terms cannot cut.
+        if max_terms >= MAX_TERMS || res > 0.5 * previous {
             if let Some(e) = round_off_cause(field, obstacles, speed) {
                 return Err(e);
             }
@@ -1061,6 +1090,7 @@ pub(super) fn solve(field: &Field, tree: Option<&Arc<Tree>>) -> Result<(Correcti
                 gap: gap.unwrap_or(f64::INFINITY),
             });
         }
+        previous = res;
         for t in &mut terms {
             *t = (*t * 2).min(MAX_TERMS);
         }
@@ -1270,6 +1300,50 @@ mod tests {
         assert_eq!(offsets, same);
         let worst = unit.iter().zip(&small).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
         assert!(worst < 1e-12, "scaled coefficients differ by {worst:e}");
+    }
+
+    /// A failed solve names its cause, quickly: 144 circles of radius
+    /// about 1e-80 at speed 1 (the squares of their lengths leave f64)
+    /// give up as soon as doubling the terms does not halve the residual,
+    /// blaming the size; a tiny body beside a field whose circulation is
+    /// the cause is not blamed for it.
+    #[test]
+    fn a_failed_solve_names_its_cause() {
+        let build = |obstacles: Vec<Obstacle>| {
+            Field::build(FieldSpec {
+                free: FreeStream {
+                    uniform: Some(Uniform { speed: 1.0, angle: 0.0 }),
+                    sinks: vec![],
+                },
+                obstacles,
+                method: Method::Exact,
+                escape: None,
+            })
+        };
+        let tiny: Vec<Obstacle> = lattice()
+            .into_iter()
+            .map(|o| Obstacle::new(o.center * 1e-80, o.radius * 1e-80))
+            .collect();
+        match build(tiny) {
+            Err(FlowError::ExactRoundOff {
+                culprit: ExactCulprit::Size(_),
+                ..
+            }) => {}
+            other => panic!("{other:?}"),
+        }
+        let mut spun: Vec<Obstacle> = lattice().into_iter().take(63).collect();
+        for o in &mut spun {
+            o.circulation = 0.0;
+        }
+        spun[6].circulation = 3e5;
+        spun.push(Obstacle::new(Complex64::new(0.0, 0.0), 1e-75));
+        match build(spun) {
+            Err(FlowError::ExactRoundOff {
+                culprit: ExactCulprit::Circulation(6),
+                ..
+            }) => {}
+            other => panic!("{other:?}"),
+        }
     }
 
     /// The field of 144 circles through the tree: every circle a

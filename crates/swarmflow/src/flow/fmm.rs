@@ -248,7 +248,24 @@ impl Tree {
             let d = obstacles[*k as usize].center - c;
             d.re.abs() <= 3.0 * h && d.im.abs() <= 3.0 * h
         };
-        let crowded = around.iter().filter(|k| near_of(center, half, k)).count() > CROWD;
+        // An empty cell beside a cluster much smaller than itself is left
+        // whole: splitting it would not shorten its near list until its
+        // children were the cluster's size, and the levels between (36
+        // cells each, around every such cluster) cost memory for nothing.
+        let crowded = {
+            let (mut count, mut lo, mut hi) = (
+                0,
+                Complex64::new(f64::INFINITY, f64::INFINITY),
+                Complex64::new(f64::NEG_INFINITY, f64::NEG_INFINITY),
+            );
+            for k in around.iter().filter(|k| near_of(center, half, k)) {
+                let z = obstacles[*k as usize].center;
+                count += 1;
+                lo = Complex64::new(lo.re.min(z.re), lo.im.min(z.im));
+                hi = Complex64::new(hi.re.max(z.re), hi.im.max(z.im));
+            }
+            count > CROWD && (!members.is_empty() || (hi.re - lo.re).max(hi.im - lo.im) >= 0.5 * half)
+        };
         if (members.len() <= LEAF && !crowded) || depth >= MAX_DEPTH {
             // The local expansion is used in the box only (a point on a
             // large obstacle's circle beyond it is in another leaf's box).
