@@ -143,11 +143,11 @@ pub enum ExactCulprit {
     /// Obstacle `k`'s speed.
     Motion(usize),
     /// Obstacle `k` so far from the origin, for its size, that f64
-    /// positions there are coarser than the target.
+    /// positions there are coarser than the target, or so far (past
+    /// 1e70) that powers of its distances leave f64's range.
     Position(usize),
-    /// Obstacle `k` so small or so large (its radius, or its distance
-    /// from the origin) that powers of lengths at its scale leave f64's
-    /// range.
+    /// Obstacle `k`'s radius so small or so large, at the speed scale,
+    /// that products of its lengths and speeds leave f64's range.
     Size(usize),
     /// Sink `i`'s strength.
     Sink(usize),

@@ -911,13 +911,13 @@ fn round_off_cause_past(field: &Field, obstacles: &[Obstacle], speed: f64, ratio
         if terms_only {
             return None;
         }
-        let (k, o) = obstacles.iter().enumerate().find(|(_, o)| {
-            let (a, far) = (o.radius, o.center.norm() + o.radius);
-            let image = speed * a * a;
-            !(a > 1e-70 && far < 1e70 && image > 1e-200 && image < 1e200)
-        })?;
-        let (a, image) = (o.radius, speed * o.radius * o.radius);
-        Some(if a > 1e-70 && a < 1e70 && image > 1e-200 && image < 1e200 {
+        let scaled = |o: &Obstacle| {
+            let (a, image) = (o.radius, speed * o.radius * o.radius);
+            a > 1e-70 && a < 1e70 && image > 1e-200 && image < 1e200
+        };
+        let near = |o: &Obstacle| o.center.norm() + o.radius < 1e70;
+        let (k, o) = obstacles.iter().enumerate().find(|(_, o)| !(scaled(o) && near(o)))?;
+        Some(if scaled(o) {
             culprit(
                 format!(
                     "obstacle {k} lies {:e} from the origin, so far that powers of its distances leave f64's range",

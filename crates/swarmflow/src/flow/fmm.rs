@@ -213,7 +213,7 @@ impl Tree {
 
     /// Builds the cell of `members` and its subtree; `around`: the
     /// obstacles whose centres lie in the cell or its eight neighbours of
-    /// its size (at least). Returns its index.
+    /// its size (each child's are among its parent's). Returns its index.
     #[allow(clippy::too_many_arguments)]
     fn split(
         &mut self,
@@ -258,8 +258,8 @@ impl Tree {
                 Complex64::new(f64::INFINITY, f64::INFINITY),
                 Complex64::new(f64::NEG_INFINITY, f64::NEG_INFINITY),
             );
-            for k in around.iter().filter(|k| near_of(center, half, k)) {
-                let z = obstacles[*k as usize].center;
+            for &k in &around {
+                let z = obstacles[k as usize].center;
                 count += 1;
                 lo = Complex64::new(lo.re.min(z.re), lo.im.min(z.im));
                 hi = Complex64::new(hi.re.max(z.re), hi.im.max(z.im));
@@ -281,7 +281,6 @@ impl Tree {
         }
         let h = 0.5 * half;
         let mut children = [NONE; 4];
-        let around: Vec<u32> = around.into_iter().filter(|k| near_of(center, half, k)).collect();
         for (q, part) in quarters.into_iter().enumerate() {
             let offset = Complex64::new(if q & 1 == 1 { h } else { -h }, if q & 2 == 2 { h } else { -h });
             let c = center + offset;

@@ -1053,7 +1053,8 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         if let Some((ux, uy)) = &self.extra {
             add_extra(&mut self.vx, &mut self.vy, ux, uy, &self.frozen);
         }
-        // 3. RK4 stages.
+        // 3. RK4 stages. Asked first, for Euler too: a `false` from the
+        // run's own question ends it at this state.
         if take_step() && self.rk.is_some() {
             self.rk4_stages(t, swarm_on, any_frozen, self.cell, step)?;
         }
