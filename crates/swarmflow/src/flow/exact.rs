@@ -69,6 +69,10 @@ pub(super) struct Corrections {
     c0: Vec<Complex64>,
     /// Coefficients for the escape vortex at unit `sin(omega t)` (empty without escape).
     cesc: Vec<Complex64>,
+    /// `n c0_n` and `n cesc_n`, the coefficients of `w'`'s series, so that
+    /// an evaluation of `w'` is a plain polynomial.
+    dc0: Vec<Complex64>,
+    dcesc: Vec<Complex64>,
     /// Per obstacle, `max_n n |c0_n| + max_n n |cesc_n|`: with `|q| = a/|z - b|`
     /// the terms past `m` of `sum n c_n q^n` are at most
     /// `bound |q|^(m+1) / (1 - |q|)`, which lets far obstacles stop early.
@@ -80,6 +84,27 @@ pub(super) struct Corrections {
 }
 
 impl Corrections {
+    fn new(offsets: Vec<usize>, c0: Vec<Complex64>, cesc: Vec<Complex64>, bound: Vec<f64>, tail: f64, report: ExactReport) -> Corrections {
+        let weighted = |c: &[Complex64]| -> Vec<Complex64> {
+            offsets
+                .windows(2)
+                .flat_map(|w| c[w[0]..w[1]].iter().enumerate().map(|(i, v)| (i + 1) as f64 * v))
+                .collect()
+        };
+        let dc0 = weighted(&c0);
+        let dcesc = if cesc.is_empty() { Vec::new() } else { weighted(&cesc) };
+        Corrections {
+            offsets,
+            c0,
+            cesc,
+            dc0,
+            dcesc,
+            bound,
+            tail,
+            report,
+        }
+    }
+
     #[inline]
     fn series(&self, k: usize, s: f64) -> (&[Complex64], Option<(&[Complex64], f64)>) {
         let r = self.offsets[k]..self.offsets[k + 1];
@@ -89,6 +114,18 @@ impl Corrections {
             Some((&self.cesc[r.clone()], s))
         };
         (&self.c0[r], esc)
+    }
+
+    /// [`Corrections::series`] of `w'`: the coefficients times `n`.
+    #[inline]
+    fn dw_series(&self, k: usize, s: f64) -> (&[Complex64], Option<(&[Complex64], f64)>) {
+        let r = self.offsets[k]..self.offsets[k + 1];
+        let esc = if self.dcesc.is_empty() || s == 0.0 {
+            None
+        } else {
+            Some((&self.dcesc[r.clone()], s))
+        };
+        (&self.dc0[r], esc)
     }
 
     /// `sum_k W_k'(z)`, each series cut where the far-field bound says the
@@ -125,13 +162,13 @@ impl Corrections {
     /// `W_k'(z)` of obstacle `k`, cut as in [`Corrections::dw`].
     #[inline]
     pub(super) fn dw_one(&self, k: usize, o: &Obstacle, z: Complex64, s: f64) -> Complex64 {
-        let (c, esc) = self.series(k, s);
+        let (c, esc) = self.dw_series(k, s);
         let r = z - o.center;
         let q = o.radius / r;
         let m = self.cut(k, o, r, c.len());
-        let mut h = horner_dw(&c[..m], q);
+        let mut h = horner_weighted(&c[..m], q);
         if let Some((e, s)) = esc {
-            h += s * horner_dw(&e[..m], q);
+            h += s * horner_weighted(&e[..m], q);
         }
         -h / r
     }
@@ -141,10 +178,10 @@ impl Corrections {
     /// caller.
     #[inline]
     pub(super) fn dw_scaled(&self, k: usize, q: Complex64, inv: Complex64, s: f64, m: usize) -> Complex64 {
-        let (c, esc) = self.series(k, s);
-        let mut h = horner_dw(&c[..m], q);
+        let (c, esc) = self.dw_series(k, s);
+        let mut h = horner_weighted(&c[..m], q);
         if let Some((e, s)) = esc {
-            h += s * horner_dw(&e[..m], q);
+            h += s * horner_weighted(&e[..m], q);
         }
         -h * inv
     }
@@ -187,10 +224,10 @@ impl Corrections {
         if self.cesc.is_empty() {
             return Complex64::new(0.0, 0.0);
         }
-        let e = &self.cesc[self.offsets[k]..self.offsets[k + 1]];
+        let e = &self.dcesc[self.offsets[k]..self.offsets[k + 1]];
         let r = z - o.center;
         let m = self.cut(k, o, r, e.len());
-        -horner_dw(&e[..m], o.radius / r) / r
+        -horner_weighted(&e[..m], o.radius / r) / r
     }
 
     /// `sum_k W_k''(z)`.
@@ -257,14 +294,46 @@ fn series_bound(c: &[Complex64]) -> f64 {
     c.iter().enumerate().map(|(i, v)| (i + 1) as f64 * v.norm()).fold(0.0, f64::max)
 }
 
+/// `sum_n d_n q^n` (`n` from 1) by Horner's rule in `q^2`, the odd and
+/// the even powers at once: the same bits as [`horner_dw`] of the series
+/// whose `n c_n` are the `d_n`.
+#[inline]
+fn horner_weighted(d: &[Complex64], q: Complex64) -> Complex64 {
+    let q2 = q * q;
+    let zero = Complex64::new(0.0, 0.0);
+    let (mut odd, mut even) = (zero, zero);
+    let mut n = d.len();
+    if n % 2 == 1 {
+        odd = d[n - 1];
+        n -= 1;
+    }
+    while n >= 2 {
+        even = even * q2 + d[n - 1];
+        odd = odd * q2 + d[n - 2];
+        n -= 2;
+    }
+    (odd + even * q) * q
+}
+
 /// `sum_n n c_n q^n` by Horner's rule.
 #[inline]
 fn horner_dw(c: &[Complex64], q: Complex64) -> Complex64 {
-    let mut acc = Complex64::new(0.0, 0.0);
-    for (i, cn) in c.iter().enumerate().rev() {
-        acc = (acc + (i + 1) as f64 * cn) * q;
+    // Horner's rule in q^2 for the odd and the even powers at once: two
+    // independent chains, half the latency of one.
+    let q2 = q * q;
+    let zero = Complex64::new(0.0, 0.0);
+    let (mut odd, mut even) = (zero, zero);
+    let mut n = c.len();
+    if n % 2 == 1 {
+        odd = n as f64 * c[n - 1];
+        n -= 1;
     }
-    acc
+    while n >= 2 {
+        even = even * q2 + n as f64 * c[n - 1];
+        odd = odd * q2 + (n - 1) as f64 * c[n - 2];
+        n -= 2;
+    }
+    (odd + even * q) * q
 }
 
 /// The known part of obstacle `j`'s terms: its image of the free stream
@@ -1053,19 +1122,19 @@ pub(super) fn solve(field: &Field, tree: Option<&Arc<Tree>>) -> Result<(Correcti
                 series_bound(&c0[r.clone()]) + if cesc.is_empty() { 0.0 } else { series_bound(&cesc[r]) }
             })
             .collect();
-        let mut corr = Corrections {
+        let mut corr = Corrections::new(
             offsets,
             c0,
             cesc,
             bound,
-            tail: 1e-15 * speed,
-            report: ExactReport {
+            1e-15 * speed,
+            ExactReport {
                 max_terms,
                 total_terms: terms.iter().sum(),
                 sweeps,
                 residual: 0.0,
             },
-        };
+        );
         let mut probe = field.clone();
         probe.exact = Some(corr.clone());
         if let Some(tree) = tree {

@@ -47,6 +47,12 @@ const LEAF: usize = 2;
 /// otherwise have them all among its near obstacles.
 const CROWD: usize = 40;
 const MAX_DEPTH: u32 = 40;
+/// Target-only cells below a leaf, for evaluations at points: a cell with
+/// more than this many near obstacles is split in four (at most
+/// [`FINE_DEPTH`] times below its leaf), and each quarter takes the near
+/// obstacles far enough from it into its own local expansion.
+const FINE_NEAR: usize = 4;
+const FINE_DEPTH: u32 = 2;
 /// Points on the circle a leaf's multipole is sampled on: the coefficient
 /// `m` picks up `(1/1.5)^SAMPLES` of coefficient `m + SAMPLES` (aliasing).
 const SAMPLES: usize = 128;
@@ -125,7 +131,21 @@ impl Cell {
     }
 }
 
+/// A target-only cell below a leaf (see [`FINE_NEAR`]): a box with a local
+/// expansion and a near list, and no obstacles of its own.
+#[derive(Debug, Clone)]
+struct Fine {
+    center: Complex64,
+    half: f64,
+    /// The target (a cell or a fine cell) it is a quarter of.
+    parent: u32,
+    children: [u32; 4],
+}
+
 /// A quadtree over obstacle centres with the lists of the dual traversal.
+///
+/// Evaluations at points go to *targets*: a cell `c` is target `c`, fine
+/// cell `i` is target `cells.len() + i`.
 #[derive(Debug, Clone)]
 pub(super) struct Tree {
     cells: Vec<Cell>,
@@ -142,6 +162,17 @@ pub(super) struct Tree {
     near: Vec<Vec<u32>>,
     /// Centre and radius of each obstacle.
     disks: Vec<(Complex64, f64)>,
+    /// Fine cells, by depth below their leaves (parents first).
+    fine: Vec<Fine>,
+    /// Per cell, the fine cells of its four quarters if it is a refined leaf.
+    fine_root: Vec<[u32; 4]>,
+    /// Per fine cell, the near obstacles of its parent target far enough
+    /// from it: their own multipoles enter its local expansion.
+    fine_p2l: Vec<Vec<u32>>,
+    /// Per fine cell, the obstacles summed directly at its points.
+    fine_near: Vec<Vec<u32>>,
+    /// The fine cells' indices by depth below their leaves.
+    fine_levels: Vec<Vec<u32>>,
     /// `binom[n * WIDTH + k] = C(n, k)` for `n < WIDTH`.
     binom: Vec<f64>,
     /// `C(l + k - 1, k - 1)` at `l * ORDER + k - 1`: the M2L weights, in
@@ -158,6 +189,52 @@ const WIDTH: usize = 2 * ORDER + 1;
 pub(super) struct Expansions {
     multipole: Vec<Complex64>,
     local: Vec<Complex64>,
+    /// The fine cells' local expansions (empty unless expanded for
+    /// points: [`Tree::expand_for_points`]).
+    fine_local: Vec<Complex64>,
+    /// Per target, in expansions for points: the terms of its local
+    /// expansion needed at `|w|^2 <= (bin + 1) / TERM_BINS`, from its own
+    /// coefficients (see [`terms_needed`]).
+    terms: Vec<[u8; TERM_BINS]>,
+}
+
+/// Bins of `|w|^2` for the terms a target's own coefficients need.
+const TERM_BINS: usize = 8;
+
+/// The terms of local expansion `l` needed in each bin of `|w|^2`: the
+/// fewest whose rest, `sum_{k>=m} |L_k| |w|^k` at the bin's edge, is at
+/// most `2^-ORDER max_k |L_k| 2^k`, the bound that [`LOCAL_TERMS`]
+/// keeps for any coefficients an M2L can give. A fine cell's expansion
+/// mostly falls faster than `2^-k` (its far obstacles are far against its
+/// size), and needs fewer terms than the bound's.
+fn terms_needed(l: &[Complex64]) -> [u8; TERM_BINS] {
+    let scale = l
+        .iter()
+        .enumerate()
+        .map(|(k, a)| a.norm() * 2f64.powi(k as i32))
+        .fold(0.0, f64::max);
+    let mut out = [ORDER as u8; TERM_BINS];
+    if !scale.is_finite() {
+        // NaN or infinite coefficients: every term, so that they show.
+        return out;
+    }
+    let goal = scale * 0.5f64.powi(ORDER as i32 + 4);
+    for (bin, slot) in out.iter_mut().enumerate() {
+        let r = ((bin + 1) as f64 / TERM_BINS as f64).sqrt();
+        let (mut m, mut rest) = (l.len(), 0.0);
+        while m > 0 {
+            // Weighted as the derivative's terms, `k L_k w^(k-1)`, which
+            // bound the value's (`|w| <= 1`).
+            let t = (m - 1).max(1) as f64 * l[m - 1].norm() * r.powi(m as i32 - 2);
+            if rest + t > goal {
+                break;
+            }
+            rest += t;
+            m -= 1;
+        }
+        *slot = m as u8;
+    }
+    out
 }
 
 /// Where an expansion is centred and its scale.
@@ -192,6 +269,11 @@ impl Tree {
             p2l: Vec::new(),
             near: Vec::new(),
             disks: obstacles.iter().map(|o| (o.center, o.radius)).collect(),
+            fine: Vec::new(),
+            fine_root: Vec::new(),
+            fine_p2l: Vec::new(),
+            fine_near: Vec::new(),
+            fine_levels: Vec::new(),
             binom: binomials(),
             m2l_binom: Vec::new(),
             roots: (0..SAMPLES)
@@ -208,7 +290,101 @@ impl Tree {
         tree.p2l = vec![Vec::new(); tree.cells.len()];
         tree.near = vec![Vec::new(); tree.cells.len()];
         tree.interact(0, 0);
+        tree.refine();
         tree
+    }
+
+    /// Splits the leaves whose near lists are long into fine cells (see
+    /// [`FINE_NEAR`]), level by level.
+    fn refine(&mut self) {
+        let cells = self.cells.len() as u32;
+        self.fine_root = vec![[NONE; 4]; cells as usize];
+        let mut frontier: Vec<u32> = (0..cells).filter(|&c| self.cells[c as usize].is_leaf()).collect();
+        for _ in 0..FINE_DEPTH {
+            let mut level = Vec::new();
+            for t in frontier {
+                let (center, half) = self.target_box(t);
+                let near = self.near_of(t).to_vec();
+                // A box inside one disk holds no point the flow is asked at.
+                let inside = near.iter().any(|&j| {
+                    let (b, a) = self.disks[j as usize];
+                    (b - center).norm() + half * std::f64::consts::SQRT_2 <= a
+                });
+                if near.len() <= FINE_NEAR || inside {
+                    continue;
+                }
+                let h = 0.5 * half;
+                let reach = h * std::f64::consts::SQRT_2;
+                let mut children = [NONE; 4];
+                for (q, child) in children.iter_mut().enumerate() {
+                    let c = center + Complex64::new(if q & 1 == 1 { h } else { -h }, if q & 2 == 2 { h } else { -h });
+                    let (far, close): (Vec<u32>, Vec<u32>) = near.iter().partition(|&&j| {
+                        let (b, a) = self.disks[j as usize];
+                        reach + a < THETA * (b - c).norm()
+                    });
+                    let id = cells + self.fine.len() as u32;
+                    self.fine.push(Fine {
+                        center: c,
+                        half: h,
+                        parent: t,
+                        children: [NONE; 4],
+                    });
+                    self.fine_p2l.push(far);
+                    self.fine_near.push(close);
+                    level.push(id);
+                    *child = id;
+                }
+                if t < cells {
+                    self.fine_root[t as usize] = children;
+                } else {
+                    self.fine[(t - cells) as usize].children = children;
+                }
+            }
+            if level.is_empty() {
+                break;
+            }
+            frontier = level.clone();
+            self.fine_levels.push(level);
+        }
+    }
+
+    /// The centre and half-width of target `t`'s box.
+    fn target_box(&self, t: u32) -> (Complex64, f64) {
+        match t.checked_sub(self.cells.len() as u32) {
+            None => (self.cells[t as usize].center, self.cells[t as usize].half),
+            Some(i) => (self.fine[i as usize].center, self.fine[i as usize].half),
+        }
+    }
+
+    /// Target `t`'s local frame: its centre and the radius its local
+    /// expansion holds within.
+    fn target_frame_of(&self, t: u32) -> Frame {
+        match t.checked_sub(self.cells.len() as u32) {
+            None => self.cells[t as usize].target_frame(),
+            Some(i) => {
+                let f = &self.fine[i as usize];
+                Frame {
+                    center: f.center,
+                    scale: f.half * std::f64::consts::SQRT_2,
+                }
+            }
+        }
+    }
+
+    /// The obstacles summed directly at target `t`'s points.
+    fn near_of(&self, t: u32) -> &[u32] {
+        match t.checked_sub(self.cells.len() as u32) {
+            None => &self.near[t as usize],
+            Some(i) => &self.fine_near[i as usize],
+        }
+    }
+
+    /// Target `t`'s local expansion in `e`.
+    fn local_of<'a>(&self, e: &'a Expansions, t: u32) -> &'a [Complex64] {
+        match t.checked_sub(self.cells.len() as u32) {
+            None => &e.local[t as usize * ORDER..][..ORDER],
+            Some(i) => &e.fine_local[i as usize * ORDER..][..ORDER],
+        }
     }
 
     /// Builds the cell of `members` and its subtree; `around`: the
@@ -356,8 +532,18 @@ impl Tree {
         self.binom[n * WIDTH + k]
     }
 
-    /// The expansions of `sum_j g(j, z)`.
+    /// The expansions of `sum_j g(j, z)`, for [`Tree::leaf_at`]'s leaves.
     pub(super) fn expand(&self, g: impl Fn(usize, Complex64) -> Complex64 + Sync) -> Expansions {
+        self.expand_with(g, false)
+    }
+
+    /// [`Tree::expand`] and the fine cells' local expansions, for
+    /// [`Tree::target_at`]'s targets: what evaluations at many points use.
+    pub(super) fn expand_for_points(&self, g: impl Fn(usize, Complex64) -> Complex64 + Sync) -> Expansions {
+        self.expand_with(g, true)
+    }
+
+    fn expand_with(&self, g: impl Fn(usize, Complex64) -> Complex64 + Sync, fine: bool) -> Expansions {
         let cells = self.cells.len();
         // Each obstacle's own multipole (about its centre, scale `1.5 a_j`),
         // from its field on a circle.
@@ -436,7 +622,40 @@ impl Tree {
                 local[c as usize * ORDER..][..ORDER].copy_from_slice(&l);
             }
         }
-        Expansions { multipole, local }
+        let mut e = Expansions {
+            multipole,
+            local,
+            fine_local: Vec::new(),
+            terms: Vec::new(),
+        };
+        if fine {
+            // Each fine cell: its parent's local and its own obstacles'.
+            e.fine_local = vec![Complex64::new(0.0, 0.0); self.fine.len() * ORDER];
+            let first = cells as u32;
+            for level in &self.fine_levels {
+                let done: Vec<(u32, Vec<Complex64>)> = level
+                    .par_iter()
+                    .map(|&t| {
+                        let i = (t - first) as usize;
+                        let target = self.target_frame_of(t);
+                        let parent = self.fine[i].parent;
+                        let mut l = vec![Complex64::new(0.0, 0.0); ORDER];
+                        self.l2l(self.target_frame_of(parent), self.local_of(&e, parent), target, &mut l);
+                        for &j in &self.fine_p2l[i] {
+                            self.m2l(self.obstacle_frame(j as usize), own_of(j as usize), target, &mut l);
+                        }
+                        (t, l)
+                    })
+                    .collect();
+                for (t, l) in done {
+                    e.fine_local[(t - first) as usize * ORDER..][..ORDER].copy_from_slice(&l);
+                }
+            }
+            e.terms = (0..self.target_count() as u32)
+                .map(|t| terms_needed(self.local_of(&e, t)))
+                .collect();
+        }
+        e
     }
 
     /// Obstacle `j`'s own multipole frame: its centre, scale `1.5 a_j`.
@@ -556,47 +775,73 @@ impl Tree {
         }
     }
 
-    /// Every leaf's near obstacles with the centre and target radius of
-    /// the leaf: `(leaf, centre, radius, near obstacles)`.
+    /// The target whose local expansion holds at `z` in expansions for
+    /// points ([`Tree::expand_for_points`]): the deepest fine cell whose
+    /// box holds `z` below [`Tree::leaf_at`]'s leaf, or that leaf where it
+    /// has none or `z` is outside its box.
+    #[inline]
+    pub(super) fn target_at(&self, z: Complex64) -> Option<u32> {
+        let leaf = self.leaf_at(z)?;
+        let cell = &self.cells[leaf as usize];
+        let d = z - cell.center;
+        if !(d.re.abs() <= cell.half && d.im.abs() <= cell.half) {
+            return Some(leaf);
+        }
+        let (mut t, mut children, mut center) = (leaf, self.fine_root[leaf as usize], cell.center);
+        while children[0] != NONE {
+            t = children[usize::from(z.re >= center.re) + 2 * usize::from(z.im >= center.im)];
+            let f = &self.fine[t as usize - self.cells.len()];
+            (children, center) = (f.children, f.center);
+        }
+        Some(t)
+    }
+
+    /// Every target's near obstacles (the leaves' and the fine cells'
+    /// without quarters) with the centre and radius of its local
+    /// expansion: `(target, centre, radius, near obstacles)`.
     pub(super) fn near_lists(&self) -> impl Iterator<Item = (u32, Complex64, f64, &[u32])> + '_ {
-        (0..self.cells.len() as u32).filter_map(|c| {
-            let cell = &self.cells[c as usize];
-            cell.is_leaf()
-                .then(|| (c, cell.center, cell.target_radius, &self.near[c as usize][..]))
+        let cells = self.cells.len() as u32;
+        let leaves = (0..cells).filter(|&c| self.cells[c as usize].is_leaf());
+        let fine = (0..self.fine.len() as u32)
+            .filter(|&i| self.fine[i as usize].children[0] == NONE)
+            .map(move |i| cells + i);
+        leaves.chain(fine).map(|t| {
+            let frame = self.target_frame_of(t);
+            (t, frame.center, frame.scale, self.near_of(t))
         })
     }
 
-    /// The number of cells (leaves are indexed among them).
-    pub(super) fn cell_count(&self) -> usize {
-        self.cells.len()
+    /// The number of targets (cells and fine cells).
+    pub(super) fn target_count(&self) -> usize {
+        self.cells.len() + self.fine.len()
     }
 
-    /// The obstacles summed directly at a point of `leaf`.
-    pub(super) fn near(&self, leaf: u32) -> impl Iterator<Item = usize> + '_ {
-        self.near[leaf as usize].iter().map(|&j| j as usize)
+    /// The obstacles summed directly at a point of target `t`.
+    pub(super) fn near(&self, t: u32) -> impl Iterator<Item = usize> + '_ {
+        self.near_of(t).iter().map(|&j| j as usize)
     }
 
-    /// `(sum, d/dz sum)` of the far obstacles' `g_j` at `z` in `leaf`, by
-    /// its local expansion.
-    pub(super) fn local(&self, e: &Expansions, leaf: u32, z: Complex64, derivative: bool) -> (Complex64, Complex64) {
-        let cell = &self.cells[leaf as usize];
-        let tau = cell.target_radius;
-        let w = (z - cell.center) / tau;
+    /// `(sum, d/dz sum)` of the far obstacles' `g_j` at `z` in target `t`
+    /// (a fine one only in expansions for points), by its local expansion.
+    #[inline]
+    pub(super) fn local(&self, e: &Expansions, t: u32, z: Complex64, derivative: bool) -> (Complex64, Complex64) {
+        let frame = self.target_frame_of(t);
+        let tau = frame.scale;
+        let w = (z - frame.center) / tau;
         // Every M2L keeps the local coefficients shrinking at least as
         // 2^-l, so at |w| the terms fall as (|w| / 2)^l: the ones past
         // those that reach 2^-ORDER add nothing the full sum would keep.
-        let bin = ((w.norm_sqr() * LOCAL_BINS as f64) as usize).min(LOCAL_BINS);
-        let l = &e.local[leaf as usize * ORDER..][..LOCAL_TERMS[bin] as usize];
-        let mut v = Complex64::new(0.0, 0.0);
-        for a in l.iter().rev() {
-            v = v * w + a;
+        let w2 = w.norm_sqr();
+        let bin = ((w2 * LOCAL_BINS as f64) as usize).min(LOCAL_BINS);
+        let mut m = LOCAL_TERMS[bin] as usize;
+        if let Some(needed) = e.terms.get(t as usize) {
+            m = m.min(needed[((w2 * TERM_BINS as f64) as usize).min(TERM_BINS - 1)] as usize);
         }
+        let l = &self.local_of(e, t)[..m];
+        let v = polynomial(l.len(), |k| l[k], w);
         let mut d = Complex64::new(0.0, 0.0);
-        if derivative {
-            for (k, a) in l.iter().enumerate().skip(1).rev() {
-                d = d * w + a * k as f64;
-            }
-            d /= tau;
+        if derivative && l.len() > 1 {
+            d = polynomial(l.len() - 1, |k| l[k + 1] * (k + 1) as f64, w) / tau;
         }
         (v, d)
     }
@@ -640,6 +885,27 @@ impl Tree {
         }
         (v, d)
     }
+}
+
+/// `sum_{k<n} a(k) w^k`, by Horner's rule in `w^2` for the even and the
+/// odd terms at once: two independent chains of multiply-adds, half the
+/// latency of one.
+#[inline]
+fn polynomial(n: usize, a: impl Fn(usize) -> Complex64, w: Complex64) -> Complex64 {
+    let w2 = w * w;
+    let zero = Complex64::new(0.0, 0.0);
+    let (mut even, mut odd) = (zero, zero);
+    let mut k = n;
+    if k % 2 == 1 {
+        k -= 1;
+        even = a(k);
+    }
+    while k >= 2 {
+        even = even * w2 + a(k - 2);
+        odd = odd * w2 + a(k - 1);
+        k -= 2;
+    }
+    even + odd * w
 }
 
 /// `1, z, z^2, ..., z^(n-1)`.
@@ -716,7 +982,12 @@ mod tests {
     fn tree_sum(tree: &Tree, e: &Expansions, obstacles: &[Obstacle], series: &[Vec<Complex64>], z: Complex64) -> (Complex64, Complex64) {
         let (mut v, mut d);
         let mut near = Vec::new();
-        match tree.leaf_at(z) {
+        let at = if e.fine_local.is_empty() {
+            tree.leaf_at(z)
+        } else {
+            tree.target_at(z)
+        };
+        match at {
             Some(leaf) => {
                 (v, d) = tree.local(e, leaf, z, true);
                 near.extend(tree.near(leaf));
@@ -735,13 +1006,15 @@ mod tests {
     /// the scale of round-off in the direct sum.
     fn worst_error(obstacles: &[Obstacle], series: &[Vec<Complex64>], points: &[Complex64]) -> f64 {
         let tree = Tree::new(obstacles);
-        let e = tree.expand(|j, z| one(&obstacles[j], &series[j], z));
+        let coarse = tree.expand(|j, z| one(&obstacles[j], &series[j], z));
+        let fine = tree.expand_for_points(|j, z| one(&obstacles[j], &series[j], z));
+        assert!(obstacles.len() < 50 || !fine.fine_local.is_empty(), "no fine cells");
         let mut worst: f64 = 0.0;
-        for &z in points {
+        for (&z, e) in points.iter().flat_map(|z| [(z, &coarse), (z, &fine)]) {
             if obstacles.iter().any(|o| (z - o.center).norm() < o.radius) {
                 continue;
             }
-            let (v, d) = tree_sum(&tree, &e, obstacles, series, z);
+            let (v, d) = tree_sum(&tree, e, obstacles, series, z);
             let (mut dv, mut dd) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
             let (mut scale, mut dscale) = (1e-300, 1e-300);
             for (o, c) in obstacles.iter().zip(series) {
@@ -816,9 +1089,17 @@ mod tests {
                 .num_threads(threads)
                 .build()
                 .unwrap()
-                .install(|| tree.expand(|j, z| one(&obstacles[j], &series[j], z)))
+                .install(|| tree.expand_for_points(|j, z| one(&obstacles[j], &series[j], z)))
         };
         let (a, b) = (run(1), run(3));
+        assert!(!a.fine_local.is_empty());
+        assert!(
+            a.fine_local
+                .iter()
+                .zip(&b.fine_local)
+                .all(|(x, y)| x.re.to_bits() == y.re.to_bits() && x.im.to_bits() == y.im.to_bits())
+        );
+        assert_eq!(a.terms, b.terms);
         assert!(
             a.multipole
                 .iter()
@@ -831,6 +1112,40 @@ mod tests {
                 .zip(&b.local)
                 .all(|(x, y)| x.re.to_bits() == y.re.to_bits() && x.im.to_bits() == y.im.to_bits())
         );
+    }
+
+    /// Below the leaves, the fine cells take most near obstacles into
+    /// their local expansions: at points between the circles, far fewer
+    /// obstacles are summed one by one than the leaves alone would, and
+    /// no fine cell with quarters of its own keeps more than
+    /// [`FINE_NEAR`] near ones where it was split.
+    #[test]
+    fn fine_cells_shorten_what_a_point_sums_directly() {
+        let (obstacles, _) = field(1000, 11);
+        let tree = Tree::new(&obstacles);
+        let side = (1000.0f64 * 50.0).sqrt();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+        let (mut leaf_sum, mut fine_sum, mut n) = (0, 0, 0);
+        while n < 2000 {
+            let z = Complex64::new(rng.random_range(0.0..side), rng.random_range(0.0..side));
+            if obstacles.iter().any(|o| o.contains(z)) {
+                continue;
+            }
+            n += 1;
+            leaf_sum += tree.near(tree.leaf_at(z).unwrap()).count();
+            fine_sum += tree.near(tree.target_at(z).unwrap()).count();
+        }
+        assert!(
+            2 * fine_sum < leaf_sum,
+            "{fine_sum} near obstacles summed in fine cells, {leaf_sum} in leaves"
+        );
+        for (i, f) in tree.fine.iter().enumerate() {
+            if f.children[0] == NONE {
+                continue;
+            }
+            let t = tree.cells.len() as u32 + i as u32;
+            assert!(tree.near_of(t).len() > FINE_NEAR, "a fine cell was split with few near obstacles");
+        }
     }
 
     #[test]

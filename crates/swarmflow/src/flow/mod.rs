@@ -158,10 +158,17 @@ struct Fast {
     steady: fmm::Expansions,
     /// The escape vortices' part at unit `sin(omega t)`, if any.
     escape: Option<fmm::Expansions>,
-    /// Per leaf (by cell index), the exact corrections' terms that each
-    /// near obstacle needs anywhere in the leaf (empty without them).
-    near_terms: Vec<Vec<u16>>,
+    /// Per target (a leaf or a fine cell, by its index): where its near
+    /// obstacles are in `near`, `(first, count)`.
+    near_span: Vec<(u32, u32)>,
+    /// Every target's near obstacles, target by target, each with the
+    /// terms of its exact corrections that hold anywhere in the target
+    /// ([`ALL_TERMS`] without corrections).
+    near: Vec<(u32, u32)>,
 }
+
+/// No cut of a near obstacle's corrections known in advance.
+const ALL_TERMS: u32 = u32::MAX;
 
 impl Fast {
     /// The far obstacles' terms (and their derivative) at `z` for the
@@ -170,17 +177,17 @@ impl Fast {
     fn far(&self, z: Complex64, e: f64, derivative: bool, mut direct: impl FnMut(usize, Option<usize>)) -> (Complex64, Complex64) {
         let tree = &self.tree;
         let escape = self.escape.as_ref().filter(|_| e != 0.0);
-        match tree.leaf_at(z) {
-            Some(leaf) => {
-                let (mut v, mut d) = tree.local(&self.steady, leaf, z, derivative);
+        match tree.target_at(z) {
+            Some(target) => {
+                let (mut v, mut d) = tree.local(&self.steady, target, z, derivative);
                 if let Some(x) = escape {
-                    let (v1, d1) = tree.local(x, leaf, z, derivative);
+                    let (v1, d1) = tree.local(x, target, z, derivative);
                     v += e * v1;
                     d += e * d1;
                 }
-                match self.near_terms.get(leaf as usize).filter(|t| !t.is_empty()) {
-                    Some(terms) => tree.near(leaf).zip(terms).for_each(|(k, &m)| direct(k, Some(m as usize))),
-                    None => tree.near(leaf).for_each(|k| direct(k, None)),
+                let (first, count) = self.near_span[target as usize];
+                for &(k, m) in &self.near[first as usize..][..count as usize] {
+                    direct(k as usize, (m != ALL_TERMS).then_some(m as usize));
                 }
                 (v, d)
             }
@@ -306,9 +313,9 @@ impl Field {
     /// Expands every obstacle's terms through `tree` (built on this
     /// field's obstacles); from then on `dw` and `d2w` go through it.
     fn attach_fast(&mut self, tree: Arc<fmm::Tree>) {
-        let steady = tree.expand(|k, z| self.obstacle_dw(k, z, Some(0.0)));
+        let steady = tree.expand_for_points(|k, z| self.obstacle_dw(k, z, Some(0.0)));
         let escape = self.spec.escape.map(|_| {
-            tree.expand(|k, z| {
+            tree.expand_for_points(|k, z| {
                 let o = &self.spec.obstacles[k];
                 let mut d = I * self.escape_amplitude[k] / (z - o.center);
                 if let Some(c) = &self.exact {
@@ -317,28 +324,28 @@ impl Field {
                 d
             })
         });
-        let near_terms = match &self.exact {
-            None => Vec::new(),
-            Some(c) => {
-                let mut terms = vec![Vec::new(); tree.cell_count()];
-                for (leaf, center, radius, near) in tree.near_lists() {
-                    terms[leaf as usize] = near
-                        .iter()
-                        .map(|&k| {
-                            let o = &self.spec.obstacles[k as usize];
-                            let m = c.terms_beyond(k as usize, o, (o.center - center).norm() - radius);
-                            u16::try_from(m).unwrap_or(u16::MAX)
-                        })
-                        .collect();
-                }
-                terms
-            }
-        };
+        // The near obstacles of every target, each with the terms of its
+        // corrections that hold anywhere in the target, in one array:
+        // an evaluation reads one span of it.
+        let mut near_span = vec![(0u32, 0u32); tree.target_count()];
+        let mut near = Vec::new();
+        for (target, center, radius, list) in tree.near_lists() {
+            near_span[target as usize] = (near.len() as u32, list.len() as u32);
+            near.extend(list.iter().map(|&k| {
+                let o = &self.spec.obstacles[k as usize];
+                let m = self.exact.as_ref().map_or(ALL_TERMS, |c| {
+                    let m = c.terms_beyond(k as usize, o, (o.center - center).norm() - radius);
+                    u32::try_from(m).unwrap_or(ALL_TERMS)
+                });
+                (k, m)
+            }));
+        }
         self.fast = Some(Arc::new(Fast {
             tree,
             steady,
             escape,
-            near_terms,
+            near_span,
+            near,
         }));
     }
 
