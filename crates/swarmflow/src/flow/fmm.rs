@@ -775,16 +775,17 @@ impl Tree {
         }
     }
 
-    /// The target whose local expansion holds at `z` in expansions for
-    /// points ([`Tree::expand_for_points`]): the deepest fine cell whose
-    /// box holds `z` below [`Tree::leaf_at`]'s leaf, or that leaf where it
-    /// has none or `z` is outside its box.
+    /// The target whose local expansion in `e` holds at `z`: in
+    /// expansions for points ([`Tree::expand_for_points`]) the deepest
+    /// fine cell whose box holds `z` below [`Tree::leaf_at`]'s leaf, or
+    /// that leaf where it has none, where `z` is outside its box, or in
+    /// expansions without fine cells.
     #[inline]
-    pub(super) fn target_at(&self, z: Complex64) -> Option<u32> {
+    pub(super) fn target_at(&self, e: &Expansions, z: Complex64) -> Option<u32> {
         let leaf = self.leaf_at(z)?;
         let cell = &self.cells[leaf as usize];
         let d = z - cell.center;
-        if !(d.re.abs() <= cell.half && d.im.abs() <= cell.half) {
+        if e.terms.is_empty() || !(d.re.abs() <= cell.half && d.im.abs() <= cell.half) {
             return Some(leaf);
         }
         let (mut t, mut children, mut center) = (leaf, self.fine_root[leaf as usize], cell.center);
@@ -982,12 +983,7 @@ mod tests {
     fn tree_sum(tree: &Tree, e: &Expansions, obstacles: &[Obstacle], series: &[Vec<Complex64>], z: Complex64) -> (Complex64, Complex64) {
         let (mut v, mut d);
         let mut near = Vec::new();
-        let at = if e.fine_local.is_empty() {
-            tree.leaf_at(z)
-        } else {
-            tree.target_at(z)
-        };
-        match at {
+        match tree.target_at(e, z) {
             Some(leaf) => {
                 (v, d) = tree.local(e, leaf, z, true);
                 near.extend(tree.near(leaf));
@@ -1123,6 +1119,7 @@ mod tests {
     fn fine_cells_shorten_what_a_point_sums_directly() {
         let (obstacles, _) = field(1000, 11);
         let tree = Tree::new(&obstacles);
+        let e = tree.expand_for_points(|j, z| one(&obstacles[j], &[], z));
         let side = (1000.0f64 * 50.0).sqrt();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
         let (mut leaf_sum, mut fine_sum, mut n) = (0, 0, 0);
@@ -1133,7 +1130,7 @@ mod tests {
             }
             n += 1;
             leaf_sum += tree.near(tree.leaf_at(z).unwrap()).count();
-            fine_sum += tree.near(tree.target_at(z).unwrap()).count();
+            fine_sum += tree.near(tree.target_at(&e, z).unwrap()).count();
         }
         assert!(
             2 * fine_sum < leaf_sum,

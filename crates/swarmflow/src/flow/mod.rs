@@ -142,6 +142,12 @@ pub struct Field {
     /// The obstacles' disks (where they are at `t = 0`) for
     /// [`Field::in_domain`], built at its first use.
     domain: std::sync::OnceLock<DiskIndex>,
+    /// Whether `fast` has the fine cells' expansions for evaluations at
+    /// points ([`fmm::Tree::expand_for_points`]): fields made by
+    /// [`Field::build`] do; the fields a moving one is frozen into, one
+    /// or more per step, do without (their cost, about 0.1 ms of a core
+    /// per obstacle, would outweigh what a step's points gain from them).
+    fine: bool,
 }
 
 /// Obstacles from which `superposed` and `exact` fields sum the obstacles'
@@ -177,7 +183,7 @@ impl Fast {
     fn far(&self, z: Complex64, e: f64, derivative: bool, mut direct: impl FnMut(usize, Option<usize>)) -> (Complex64, Complex64) {
         let tree = &self.tree;
         let escape = self.escape.as_ref().filter(|_| e != 0.0);
-        match tree.target_at(z) {
+        match tree.target_at(&self.steady, z) {
             Some(target) => {
                 let (mut v, mut d) = tree.local(&self.steady, target, z, derivative);
                 if let Some(x) = escape {
@@ -261,12 +267,12 @@ impl Field {
                 })
                 .collect(),
         };
-        Field::assemble(spec, escape_amplitude, speed_scale)
+        Field::assemble(spec, escape_amplitude, speed_scale, true)
     }
 
     /// The field of a validated spec, with its escape amplitudes and speed
     /// scale given (a frozen field keeps those of the field it froze).
-    fn assemble(spec: FieldSpec, escape_amplitude: Vec<f64>, speed_scale: Option<f64>) -> Result<Field, FlowError> {
+    fn assemble(spec: FieldSpec, escape_amplitude: Vec<f64>, speed_scale: Option<f64>, fine: bool) -> Result<Field, FlowError> {
         let a2 = spec.obstacles.iter().map(|o| o.radius * o.radius).collect();
         let moving = spec.obstacles.iter().any(|o| o.motion.is_some());
         let translating = !moving && spec.obstacles.iter().any(|o| o.velocity != Complex64::new(0.0, 0.0));
@@ -296,6 +302,7 @@ impl Field {
             snapshot: Snapshot::default(),
             fast: None,
             domain: std::sync::OnceLock::new(),
+            fine,
         };
         let analytic = matches!(field.spec.method, Method::Exact | Method::Superposed);
         let tree = (!moving && analytic && field.spec.obstacles.len() >= FAST_MIN).then(|| Arc::new(fmm::Tree::new(&field.spec.obstacles)));
@@ -313,9 +320,12 @@ impl Field {
     /// Expands every obstacle's terms through `tree` (built on this
     /// field's obstacles); from then on `dw` and `d2w` go through it.
     fn attach_fast(&mut self, tree: Arc<fmm::Tree>) {
-        let steady = tree.expand_for_points(|k, z| self.obstacle_dw(k, z, Some(0.0)));
+        let expand = |g: &(dyn Fn(usize, Complex64) -> Complex64 + Sync)| {
+            if self.fine { tree.expand_for_points(g) } else { tree.expand(g) }
+        };
+        let steady = expand(&|k, z| self.obstacle_dw(k, z, Some(0.0)));
         let escape = self.spec.escape.map(|_| {
-            tree.expand_for_points(|k, z| {
+            expand(&|k, z| {
                 let o = &self.spec.obstacles[k];
                 let mut d = I * self.escape_amplitude[k] / (z - o.center);
                 if let Some(c) = &self.exact {
@@ -452,7 +462,7 @@ impl Field {
             ..self.spec.clone()
         };
         check_geometry(&spec)?;
-        Field::assemble(spec, self.escape_amplitude.clone(), self.speed_scale)
+        Field::assemble(spec, self.escape_amplitude.clone(), self.speed_scale, false)
     }
 
     /// The frozen field at `t` through the one-entry cache (`None` where
