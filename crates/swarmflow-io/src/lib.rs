@@ -96,14 +96,42 @@ impl TrajectoryCsv {
         })
     }
 
-    /// Appends one frame, every agent in order.
+    /// Appends one frame, every agent in order. Large frames are
+    /// formatted in blocks of agents on every core and written in order:
+    /// the same bytes.
     pub fn write_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
+        use rayon::prelude::*;
         use std::fmt::Write as _;
+        const BLOCK: usize = 8192;
         let t = frame.time;
-        for i in 0..frame.x.len() {
+        let format = |range: std::ops::Range<usize>, text: &mut String| {
+            for i in range {
+                let _ = writeln!(text, "{t},{i},{},{},{},{}", frame.x[i], frame.y[i], frame.vx[i], frame.vy[i]);
+            }
+        };
+        let n = frame.x.len();
+        if n <= BLOCK {
             self.line.clear();
-            let _ = writeln!(self.line, "{t},{i},{},{},{},{}", frame.x[i], frame.y[i], frame.vx[i], frame.vy[i]);
+            format(0..n, &mut self.line);
             self.out.write_all(self.line.as_bytes())?;
+        } else {
+            // A few blocks per core at a time, so that memory stays small.
+            let group = BLOCK * 4 * rayon::current_num_threads();
+            for start in (0..n).step_by(group) {
+                let end = (start + group).min(n);
+                let texts: Vec<String> = (start..end)
+                    .into_par_iter()
+                    .step_by(BLOCK)
+                    .map(|b| {
+                        let mut text = String::with_capacity(BLOCK * 96);
+                        format(b..(b + BLOCK).min(end), &mut text);
+                        text
+                    })
+                    .collect();
+                for text in texts {
+                    self.out.write_all(text.as_bytes())?;
+                }
+            }
         }
         self.frames += 1;
         Ok(())
@@ -638,6 +666,40 @@ mod tests {
             on_arrival: swarmflow::sim::OnArrival::Stay,
         };
         Simulation::new(World::of_field(std::sync::Arc::new(field)), cfg, &[Complex64::new(0.0, 0.0)]).unwrap()
+    }
+
+    /// A frame of many agents, formatted in blocks on several threads,
+    /// is the same text as one formatted agent by agent.
+    #[test]
+    fn a_large_frame_is_written_as_a_small_one_would_be() {
+        let n = 70_001;
+        let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin() * 1e3).collect();
+        let y: Vec<f64> = (0..n).map(|i| 1.0 / (i as f64 + 0.5)).collect();
+        let vx: Vec<f64> = (0..n).map(|i| -(i as f64) * 1e-7).collect();
+        let vy = vec![f64::NAN; n];
+        let frame = Frame {
+            step: 3,
+            time: 0.03,
+            last: false,
+            x: &x,
+            y: &y,
+            vx: &vx,
+            vy: &vy,
+            summary: None,
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("trajectory.csv");
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
+        pool.install(|| {
+            let mut w = TrajectoryCsv::create(&path).unwrap();
+            w.write_frame(&frame).unwrap();
+            w.finish().unwrap();
+        });
+        let mut want = String::from("t,agent,x,y,vx,vy\n");
+        for i in 0..n {
+            want += &format!("0.03,{i},{},{},{},NaN\n", x[i], y[i], vx[i]);
+        }
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), want);
     }
 
     /// Frames at step 0, every `record_every` steps and the last
