@@ -141,8 +141,13 @@ pub fn trace_streamlines_until(field: &Field, t: f64, region: Region, density: u
         if !region.contains(seed) || !field.in_domain(seed) || occ.taken_within(seed, u32::MAX, 2) {
             continue;
         }
-        let back = trace(field, t, region, seed, -h, &occ, id);
-        let fwd = trace(field, t, region, seed, h, &occ, id);
+        // The two halves see the same occupancy (a line is marked only
+        // once whole), so they are traced at once, on two cores: the same
+        // lines as one after the other.
+        let (back, fwd) = rayon::join(
+            || trace(field, t, region, seed, -h, &occ, id),
+            || trace(field, t, region, seed, h, &occ, id),
+        );
         let mut points: Vec<Complex64> = back.into_iter().rev().collect();
         points.push(seed);
         points.extend(fwd);
