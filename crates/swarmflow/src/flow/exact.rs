@@ -1317,7 +1317,7 @@ mod tests {
             scale: 1.5,
         };
         let terms: Vec<usize> = decay(&obstacles, &[]).0.iter().map(|&r| terms_for(r, 37.0)).collect();
-        let tree = Tree::new(&obstacles);
+        let tree = Tree::new(&obstacles, false);
         let (offsets, fast, products) = reflections_by_tree(&p, &terms, &tree).unwrap();
         let (_, slow, _) = gauss_seidel(&p, &terms, 0.0).unwrap();
         assert!(products > 1 && products < MAX_PRODUCTS);
@@ -1361,7 +1361,7 @@ mod tests {
                 scale: speed,
             };
             let terms: Vec<usize> = decay(&obstacles, &[]).0.iter().map(|&r| terms_for(r, 37.0)).collect();
-            let (offsets, c, _) = reflections_by_tree(&p, &terms, &Tree::new(&obstacles)).unwrap();
+            let (offsets, c, _) = reflections_by_tree(&p, &terms, &Tree::new(&obstacles, false)).unwrap();
             (offsets, c.iter().map(|v| v / (speed * length)).collect::<Vec<_>>())
         };
         let (offsets, unit) = solve(1.0, 1.0);

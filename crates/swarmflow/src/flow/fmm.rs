@@ -214,7 +214,8 @@ fn terms_needed(l: &[Complex64]) -> [u8; TERM_BINS] {
         .map(|(k, a)| a.norm() * 2f64.powi(k as i32))
         .fold(0.0, f64::max);
     let mut out = [ORDER as u8; TERM_BINS];
-    if !scale.is_finite() {
+    // (`f64::max` passes over NaN: every coefficient is looked at.)
+    if !scale.is_finite() || l.iter().any(|a| !(a.re.is_finite() && a.im.is_finite())) {
         // NaN or infinite coefficients: every term, so that they show.
         return out;
     }
@@ -245,8 +246,11 @@ struct Frame {
 }
 
 impl Tree {
-    /// The tree of the obstacles' centres (at least one obstacle).
-    pub(super) fn new(obstacles: &[Obstacle]) -> Tree {
+    /// The tree of the obstacles' centres (at least one obstacle), with
+    /// fine cells below its leaves if `fine` (for
+    /// [`Tree::expand_for_points`]; without them, its expansions for
+    /// points are the leaves').
+    pub(super) fn new(obstacles: &[Obstacle], fine: bool) -> Tree {
         let (mut lo, mut hi) = (
             Complex64::new(f64::INFINITY, f64::INFINITY),
             Complex64::new(f64::NEG_INFINITY, f64::NEG_INFINITY),
@@ -290,7 +294,10 @@ impl Tree {
         tree.p2l = vec![Vec::new(); tree.cells.len()];
         tree.near = vec![Vec::new(); tree.cells.len()];
         tree.interact(0, 0);
-        tree.refine();
+        tree.fine_root = vec![[NONE; 4]; tree.cells.len()];
+        if fine {
+            tree.refine();
+        }
         tree
     }
 
@@ -298,7 +305,6 @@ impl Tree {
     /// [`FINE_NEAR`]), level by level.
     fn refine(&mut self) {
         let cells = self.cells.len() as u32;
-        self.fine_root = vec![[NONE; 4]; cells as usize];
         let mut frontier: Vec<u32> = (0..cells).filter(|&c| self.cells[c as usize].is_leaf()).collect();
         for _ in 0..FINE_DEPTH {
             let mut level = Vec::new();
@@ -1001,7 +1007,7 @@ mod tests {
     /// (outside every disk), relative to the sum of the terms' magnitudes:
     /// the scale of round-off in the direct sum.
     fn worst_error(obstacles: &[Obstacle], series: &[Vec<Complex64>], points: &[Complex64]) -> f64 {
-        let tree = Tree::new(obstacles);
+        let tree = Tree::new(obstacles, true);
         let coarse = tree.expand(|j, z| one(&obstacles[j], &series[j], z));
         let fine = tree.expand_for_points(|j, z| one(&obstacles[j], &series[j], z));
         assert!(obstacles.len() < 50 || !fine.fine_local.is_empty(), "no fine cells");
@@ -1064,7 +1070,7 @@ mod tests {
                     .collect::<Vec<_>>(),
             );
         }
-        let tree = Tree::new(&obstacles);
+        let tree = Tree::new(&obstacles, true);
         let longest = tree.near_lists().map(|(_, _, _, near)| near.len()).max().unwrap();
         assert!(longest <= 64, "a leaf has {longest} near obstacles of {}", obstacles.len());
         let big = &obstacles[400];
@@ -1079,7 +1085,7 @@ mod tests {
     #[test]
     fn the_expansions_are_the_same_on_any_number_of_threads() {
         let (obstacles, series) = field(400, 9);
-        let tree = Tree::new(&obstacles);
+        let tree = Tree::new(&obstacles, true);
         let run = |threads| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
@@ -1118,7 +1124,7 @@ mod tests {
     #[test]
     fn fine_cells_shorten_what_a_point_sums_directly() {
         let (obstacles, _) = field(1000, 11);
-        let tree = Tree::new(&obstacles);
+        let tree = Tree::new(&obstacles, true);
         let e = tree.expand_for_points(|j, z| one(&obstacles[j], &[], z));
         let side = (1000.0f64 * 50.0).sqrt();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
@@ -1145,9 +1151,24 @@ mod tests {
         }
     }
 
+    /// A local expansion with a NaN or an infinity keeps every term, so
+    /// that the sum shows it; zeros need none.
+    #[test]
+    fn terms_needed_never_hides_a_non_finite_coefficient() {
+        let mut l = vec![Complex64::new(0.0, 0.0); ORDER];
+        assert_eq!(terms_needed(&l), [0; TERM_BINS]);
+        l[0] = Complex64::new(1.0, 0.0);
+        l[ORDER - 1] = Complex64::new(f64::NAN, 0.0);
+        assert_eq!(terms_needed(&l), [ORDER as u8; TERM_BINS]);
+        l[ORDER - 1] = Complex64::new(0.0, f64::INFINITY);
+        assert_eq!(terms_needed(&l), [ORDER as u8; TERM_BINS]);
+        let all_nan = vec![Complex64::new(f64::NAN, f64::NAN); ORDER];
+        assert_eq!(terms_needed(&all_nan), [ORDER as u8; TERM_BINS]);
+    }
+
     #[test]
     fn binomials_are_pascals() {
-        let t = Tree::new(&[Obstacle::new(Complex64::new(0.0, 0.0), 1.0)]);
+        let t = Tree::new(&[Obstacle::new(Complex64::new(0.0, 0.0), 1.0)], false);
         assert_eq!(t.c(10, 3), 120.0);
         assert_eq!(t.c(2 * ORDER, ORDER), t.c(2 * ORDER - 1, ORDER - 1) * 2.0);
     }

@@ -305,7 +305,8 @@ impl Field {
             fine,
         };
         let analytic = matches!(field.spec.method, Method::Exact | Method::Superposed);
-        let tree = (!moving && analytic && field.spec.obstacles.len() >= FAST_MIN).then(|| Arc::new(fmm::Tree::new(&field.spec.obstacles)));
+        let tree = (!moving && analytic && field.spec.obstacles.len() >= FAST_MIN)
+            .then(|| Arc::new(fmm::Tree::new(&field.spec.obstacles, field.fine)));
         if !moving && matches!(field.spec.method, Method::Exact) && field.spec.obstacles.len() > 1 {
             let (corrections, fast) = exact::solve(&field, tree.as_ref())?;
             field.exact = Some(corrections);
