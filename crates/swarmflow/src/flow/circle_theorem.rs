@@ -30,7 +30,13 @@ pub fn image_w(f: &FreeStream, z: Complex64, b: Complex64, a2: f64) -> Complex64
 /// `I[f]'(z) = -a^2 / (z - b)^2 * conj(f'(zeta))`, `zeta` the inverse point.
 #[inline]
 pub fn image_dw(f: &FreeStream, z: Complex64, b: Complex64, a2: f64) -> Complex64 {
-    let r = z - b;
+    image_dw_from(f, z - b, b, a2)
+}
+
+/// [`image_dw`] at `z = b + r`, from the offset `r` itself (exact where
+/// `b + r` would round at the scale of `b`).
+#[inline]
+pub(crate) fn image_dw_from(f: &FreeStream, r: Complex64, b: Complex64, a2: f64) -> Complex64 {
     if f.sinks.is_empty() {
         // Uniform flow alone: the doublet's derivative, one division.
         let c = f.uniform.map_or(Complex64::new(0.0, 0.0), |u| u.coefficient().conj());

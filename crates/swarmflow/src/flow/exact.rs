@@ -21,7 +21,6 @@
 //! escape vortex's time-varying part is a second set of coefficients for
 //! unit amplitude, scaled by `sin(omega t)` at evaluation.
 
-use super::circle_theorem::image_dw;
 use super::fmm::Tree;
 use super::{Field, FreeStream, Obstacle, Sink};
 use crate::error::{ExactCulprit, FlowError};
@@ -162,8 +161,13 @@ impl Corrections {
     /// `W_k'(z)` of obstacle `k`, cut as in [`Corrections::dw`].
     #[inline]
     pub(super) fn dw_one(&self, k: usize, o: &Obstacle, z: Complex64, s: f64) -> Complex64 {
+        self.dw_from(k, o, z - o.center, s)
+    }
+
+    /// [`Corrections::dw_one`] at `z = b_k + r`, from the offset `r`.
+    #[inline]
+    pub(super) fn dw_from(&self, k: usize, o: &Obstacle, r: Complex64, s: f64) -> Complex64 {
         let (c, esc) = self.dw_series(k, s);
-        let r = z - o.center;
         let q = o.radius / r;
         let m = self.cut(k, o, r, c.len());
         let mut h = horner_weighted(&c[..m], q);
@@ -218,14 +222,14 @@ impl Corrections {
         len
     }
 
-    /// The escape part of `W_k'(z)` at unit `sin(omega t)` (0 without escape).
+    /// The escape part of `W_k'(z)` at unit `sin(omega t)` (0 without
+    /// escape), at `z = b_k + r`.
     #[inline]
-    pub(super) fn dw_escape_one(&self, k: usize, o: &Obstacle, z: Complex64) -> Complex64 {
+    pub(super) fn dw_escape_from(&self, k: usize, o: &Obstacle, r: Complex64) -> Complex64 {
         if self.cesc.is_empty() {
             return Complex64::new(0.0, 0.0);
         }
         let e = &self.dcesc[self.offsets[k]..self.offsets[k + 1]];
-        let r = z - o.center;
         let m = self.cut(k, o, r, e.len());
         -horner_weighted(&e[..m], o.radius / r) / r
     }
@@ -341,13 +345,20 @@ fn horner_dw(c: &[Complex64], q: Complex64) -> Complex64 {
 /// problem) and its vortex of strength `circ[j]`.
 #[inline]
 fn known_dw(free: Option<&FreeStream>, o: &Obstacle, circ: f64, z: Complex64) -> Complex64 {
-    let r = z - o.center;
+    known_dw_from(free, o, circ, z - o.center)
+}
+
+/// [`known_dw`] at `z = b + r`, from the offset `r` (the tree samples
+/// each obstacle's terms about its centre: exact there at any distance
+/// from the origin).
+#[inline]
+fn known_dw_from(free: Option<&FreeStream>, o: &Obstacle, circ: f64, r: Complex64) -> Complex64 {
     let mut d = Complex64::new(0.0, circ) / r;
     if let Some(f) = free {
         let a2 = o.radius * o.radius;
-        d += image_dw(f, z, o.center, a2);
+        d += super::circle_theorem::image_dw_from(f, r, o.center, a2);
         if o.velocity != Complex64::new(0.0, 0.0) {
-            d += super::translating_dw(o, a2, z);
+            d += o.velocity * a2 / (r * r);
         }
     }
     d
@@ -592,7 +603,7 @@ fn reflections_by_tree(p: &Problem, terms: &[usize], tree: &Tree) -> Result<(Vec
     }
     let circles: Vec<Collocation> = obstacles.par_iter().zip(terms).map(|(o, &t)| Collocation::new(o, t)).collect();
     // The known terms of every other obstacle at each collocation point.
-    let known_expansions = tree.expand(|j, z| known_dw(p.free, &obstacles[j], p.circ[j], z));
+    let known_expansions = tree.expand(|j, r| known_dw_from(p.free, &obstacles[j], p.circ[j], r));
     let known: Vec<Vec<Complex64>> = circles
         .par_iter()
         .enumerate()
@@ -615,10 +626,7 @@ fn reflections_by_tree(p: &Problem, terms: &[usize], tree: &Tree) -> Result<(Vec
     // F(c), with or without the known terms.
     let reflect = |c: &[Complex64], with_known: bool| -> Vec<Complex64> {
         let series = |j: usize| &c[offsets[j]..offsets[j + 1]];
-        let corrections = tree.expand(|j, z| {
-            let r = z - obstacles[j].center;
-            -horner_dw(series(j), obstacles[j].radius / r) / r
-        });
+        let corrections = tree.expand(|j, r| -horner_dw(series(j), obstacles[j].radius / r) / r);
         let parts: Vec<Vec<Complex64>> = circles
             .par_iter()
             .enumerate()

@@ -538,7 +538,9 @@ impl Tree {
         self.binom[n * WIDTH + k]
     }
 
-    /// The expansions of `sum_j g(j, z)`, for [`Tree::leaf_at`]'s leaves.
+    /// The expansions of `sum_j g_j(z)`, for [`Tree::leaf_at`]'s leaves;
+    /// `g(j, r)` is `g_j` at `z = b_j + r` (an offset from obstacle `j`'s
+    /// centre, so that it is exact at any distance from the origin).
     pub(super) fn expand(&self, g: impl Fn(usize, Complex64) -> Complex64 + Sync) -> Expansions {
         self.expand_with(g, false)
     }
@@ -674,7 +676,10 @@ impl Tree {
     /// `1.5 a_j` about its centre.
     fn sample(&self, j: usize, g: &(impl Fn(usize, Complex64) -> Complex64 + Sync)) -> Vec<Complex64> {
         let frame = self.obstacle_frame(j);
-        let values: Vec<Complex64> = self.roots.iter().map(|&e| g(j, frame.center + frame.scale * e)).collect();
+        // `g` takes the offset from the centre, not the point: a point
+        // `b + r` would round at the scale of `b`, far from the origin
+        // much coarser than `r`.
+        let values: Vec<Complex64> = self.roots.iter().map(|&e| g(j, frame.scale * e)).collect();
         // g(b + rho e^{i t}) = sum_m M_m e^{-i m t}, so M_m = mean of g e^{i m t}.
         let inv = 1.0 / SAMPLES as f64;
         (1..=ORDER)
@@ -968,12 +973,17 @@ mod tests {
     }
 
     fn one(o: &Obstacle, c: &[Complex64], z: Complex64) -> Complex64 {
-        let q = o.radius / (z - o.center);
+        one_at(o, c, z - o.center)
+    }
+
+    /// [`one`] at `z = b + r`.
+    fn one_at(o: &Obstacle, c: &[Complex64], r: Complex64) -> Complex64 {
+        let q = o.radius / r;
         let mut acc = Complex64::new(0.0, 0.0);
         for cn in c.iter().rev() {
             acc = (acc + cn) * q;
         }
-        acc + Complex64::new(0.0, 0.7) / (z - o.center)
+        acc + Complex64::new(0.0, 0.7) / r
     }
 
     fn one_d(o: &Obstacle, c: &[Complex64], z: Complex64) -> Complex64 {
@@ -1008,8 +1018,8 @@ mod tests {
     /// the scale of round-off in the direct sum.
     fn worst_error(obstacles: &[Obstacle], series: &[Vec<Complex64>], points: &[Complex64]) -> f64 {
         let tree = Tree::new(obstacles, true);
-        let coarse = tree.expand(|j, z| one(&obstacles[j], &series[j], z));
-        let fine = tree.expand_for_points(|j, z| one(&obstacles[j], &series[j], z));
+        let coarse = tree.expand(|j, r| one_at(&obstacles[j], &series[j], r));
+        let fine = tree.expand_for_points(|j, r| one_at(&obstacles[j], &series[j], r));
         assert!(obstacles.len() < 50 || !fine.fine_local.is_empty(), "no fine cells");
         let mut worst: f64 = 0.0;
         for (&z, e) in points.iter().flat_map(|z| [(z, &coarse), (z, &fine)]) {
@@ -1029,6 +1039,27 @@ mod tests {
             worst = worst.max((v - dv).norm() / scale).max((d - dd).norm() / dscale);
         }
         worst
+    }
+
+    /// Far from the origin, where `b + r` rounds at the scale of `b`:
+    /// each obstacle's terms are sampled about its centre, so the tree
+    /// loses nothing to the coordinates' size (sampled at absolute points
+    /// it was about 1e-13 off here).
+    #[test]
+    fn the_tree_holds_far_from_the_origin() {
+        let (mut obstacles, series) = field(300, 5);
+        let shift = Complex64::new(3e5, -1e5);
+        for o in &mut obstacles {
+            o.center += shift;
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(6);
+        let points: Vec<Complex64> = obstacles
+            .iter()
+            .take(200)
+            .map(|o| o.center + (o.radius + rng.random_range(1e-6..2.0)) * Complex64::from_polar(1.0, rng.random_range(0.0..TAU)))
+            .collect();
+        let worst = worst_error(&obstacles, &series, &points);
+        assert!(worst < 1e-14, "relative error {worst:e}");
     }
 
     #[test]
@@ -1091,7 +1122,7 @@ mod tests {
                 .num_threads(threads)
                 .build()
                 .unwrap()
-                .install(|| tree.expand_for_points(|j, z| one(&obstacles[j], &series[j], z)))
+                .install(|| tree.expand_for_points(|j, r| one_at(&obstacles[j], &series[j], r)))
         };
         let (a, b) = (run(1), run(3));
         assert!(!a.fine_local.is_empty());
@@ -1125,7 +1156,7 @@ mod tests {
     fn fine_cells_shorten_what_a_point_sums_directly() {
         let (obstacles, _) = field(1000, 11);
         let tree = Tree::new(&obstacles, true);
-        let e = tree.expand_for_points(|j, z| one(&obstacles[j], &[], z));
+        let e = tree.expand_for_points(|j, r| one_at(&obstacles[j], &[], r));
         let side = (1000.0f64 * 50.0).sqrt();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
         let (mut leaf_sum, mut fine_sum, mut n) = (0, 0, 0);

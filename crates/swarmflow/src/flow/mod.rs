@@ -324,13 +324,13 @@ impl Field {
         let expand = |g: &(dyn Fn(usize, Complex64) -> Complex64 + Sync)| {
             if self.fine { tree.expand_for_points(g) } else { tree.expand(g) }
         };
-        let steady = expand(&|k, z| self.obstacle_dw(k, z, Some(0.0)));
+        let steady = expand(&|k, r| self.obstacle_dw_from(k, r, Some(0.0)));
         let escape = self.spec.escape.map(|_| {
-            expand(&|k, z| {
+            expand(&|k, r| {
                 let o = &self.spec.obstacles[k];
-                let mut d = I * self.escape_amplitude[k] / (z - o.center);
+                let mut d = I * self.escape_amplitude[k] / r;
                 if let Some(c) = &self.exact {
-                    d += c.dw_escape_one(k, o, z);
+                    d += c.dw_escape_from(k, o, r);
                 }
                 d
             })
@@ -360,16 +360,31 @@ impl Field {
         }));
     }
 
-    /// Obstacle `k`'s whole term of `w'` at `z` for the escape factor
-    /// `spin` (`None`: no vortex anywhere): its image of the free stream,
-    /// its body motion, its vortex and its exact corrections.
+    /// Obstacle `k`'s whole term of `w'` at `z = b_k + r`, from the
+    /// offset `r` (the tree samples each obstacle's term about its centre),
+    /// for the escape factor `spin` (`None`: no vortex anywhere): its image
+    /// of the free stream, its body motion, its vortex and its exact
+    /// corrections.
     #[inline]
-    fn obstacle_dw(&self, k: usize, z: Complex64, spin: Option<f64>) -> Complex64 {
+    fn obstacle_dw_from(&self, k: usize, r: Complex64, spin: Option<f64>) -> Complex64 {
         let o = &self.spec.obstacles[k];
-        let mut d = self.image_dw(z, o.center, self.a2[k]);
-        self.add_motion_and_vortex_dw(k, z, spin, &mut d);
+        let a2 = self.a2[k];
+        let mut d = if self.spec.free.sinks.is_empty() {
+            -a2 * self.uniform_coef.conj() / (r * r)
+        } else {
+            circle_theorem::image_dw_from(&self.spec.free, r, o.center, a2)
+        };
+        if self.translating {
+            d += o.velocity * a2 / (r * r);
+        }
+        if let Some(e) = spin {
+            let c = self.circulation_at(k, e);
+            if c != 0.0 {
+                d += I * c / r;
+            }
+        }
         if let Some(c) = &self.exact {
-            d += c.dw_one(k, o, z, spin.unwrap_or(0.0));
+            d += c.dw_from(k, o, r, spin.unwrap_or(0.0));
         }
         d
     }
