@@ -22,6 +22,7 @@
 //! unit amplitude, scaled by `sin(omega t)` at evaluation.
 
 use super::fmm::Tree;
+use super::fmm::polynomial;
 use super::{Field, FreeStream, Obstacle, Sink};
 use crate::error::{ExactCulprit, FlowError};
 use num_complex::Complex64;
@@ -104,27 +105,30 @@ impl Corrections {
         }
     }
 
+    /// Obstacle `k`'s steady series and, where the escape factor `s` is
+    /// not zero, its escape series with `s`.
     #[inline]
     fn series(&self, k: usize, s: f64) -> (&[Complex64], Option<(&[Complex64], f64)>) {
-        let r = self.offsets[k]..self.offsets[k + 1];
-        let esc = if self.cesc.is_empty() || s == 0.0 {
-            None
-        } else {
-            Some((&self.cesc[r.clone()], s))
-        };
-        (&self.c0[r], esc)
+        self.pick(&self.c0, &self.cesc, k, s)
     }
 
     /// [`Corrections::series`] of `w'`: the coefficients times `n`.
     #[inline]
     fn dw_series(&self, k: usize, s: f64) -> (&[Complex64], Option<(&[Complex64], f64)>) {
+        self.pick(&self.dc0, &self.dcesc, k, s)
+    }
+
+    #[inline]
+    fn pick<'a>(
+        &self,
+        steady: &'a [Complex64],
+        escape: &'a [Complex64],
+        k: usize,
+        s: f64,
+    ) -> (&'a [Complex64], Option<(&'a [Complex64], f64)>) {
         let r = self.offsets[k]..self.offsets[k + 1];
-        let esc = if self.dcesc.is_empty() || s == 0.0 {
-            None
-        } else {
-            Some((&self.dcesc[r.clone()], s))
-        };
-        (&self.dc0[r], esc)
+        let esc = (!escape.is_empty() && s != 0.0).then(|| (&escape[r.clone()], s));
+        (&steady[r], esc)
     }
 
     /// `sum_k W_k'(z)`, each series cut where the far-field bound says the
@@ -298,46 +302,18 @@ fn series_bound(c: &[Complex64]) -> f64 {
     c.iter().enumerate().map(|(i, v)| (i + 1) as f64 * v.norm()).fold(0.0, f64::max)
 }
 
-/// `sum_n d_n q^n` (`n` from 1) by Horner's rule in `q^2`, the odd and
-/// the even powers at once: the same bits as [`horner_dw`] of the series
-/// whose `n c_n` are the `d_n`.
+/// `sum_n d_n q^n` (`n` from 1) by Horner's rule in `q^2` (the odd and
+/// the even powers in two chains): the same bits as [`horner_dw`] of the
+/// series whose `n c_n` are the `d_n`.
 #[inline]
 fn horner_weighted(d: &[Complex64], q: Complex64) -> Complex64 {
-    let q2 = q * q;
-    let zero = Complex64::new(0.0, 0.0);
-    let (mut odd, mut even) = (zero, zero);
-    let mut n = d.len();
-    if n % 2 == 1 {
-        odd = d[n - 1];
-        n -= 1;
-    }
-    while n >= 2 {
-        even = even * q2 + d[n - 1];
-        odd = odd * q2 + d[n - 2];
-        n -= 2;
-    }
-    (odd + even * q) * q
+    polynomial(d.len(), |i| d[i], q) * q
 }
 
-/// `sum_n n c_n q^n` by Horner's rule.
+/// `sum_n n c_n q^n` (`n` from 1), as [`horner_weighted`].
 #[inline]
 fn horner_dw(c: &[Complex64], q: Complex64) -> Complex64 {
-    // Horner's rule in q^2 for the odd and the even powers at once: two
-    // independent chains, half the latency of one.
-    let q2 = q * q;
-    let zero = Complex64::new(0.0, 0.0);
-    let (mut odd, mut even) = (zero, zero);
-    let mut n = c.len();
-    if n % 2 == 1 {
-        odd = n as f64 * c[n - 1];
-        n -= 1;
-    }
-    while n >= 2 {
-        even = even * q2 + n as f64 * c[n - 1];
-        odd = odd * q2 + (n - 1) as f64 * c[n - 2];
-        n -= 2;
-    }
-    (odd + even * q) * q
+    polynomial(c.len(), |i| (i + 1) as f64 * c[i], q) * q
 }
 
 /// The known part of obstacle `j`'s terms: its image of the free stream

@@ -903,7 +903,7 @@ impl Tree {
 /// odd terms at once: two independent chains of multiply-adds, half the
 /// latency of one.
 #[inline]
-fn polynomial(n: usize, a: impl Fn(usize) -> Complex64, w: Complex64) -> Complex64 {
+pub(super) fn polynomial(n: usize, a: impl Fn(usize) -> Complex64, w: Complex64) -> Complex64 {
     let w2 = w * w;
     let zero = Complex64::new(0.0, 0.0);
     let (mut even, mut odd) = (zero, zero);
