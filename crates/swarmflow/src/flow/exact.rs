@@ -84,7 +84,14 @@ pub(super) struct Corrections {
 }
 
 impl Corrections {
-    fn new(offsets: Vec<usize>, c0: Vec<Complex64>, cesc: Vec<Complex64>, bound: Vec<f64>, tail: f64, report: ExactReport) -> Corrections {
+    /// The corrections of coefficients `c0` and `cesc` (obstacle `k`'s at
+    /// `offsets[k]..offsets[k + 1]`), with what evaluations derive from
+    /// them: the series of `w'` and each obstacle's tail bound.
+    fn new(offsets: Vec<usize>, c0: Vec<Complex64>, cesc: Vec<Complex64>, tail: f64, report: ExactReport) -> Corrections {
+        let bound = offsets
+            .windows(2)
+            .map(|w| series_bound(&c0[w[0]..w[1]]) + if cesc.is_empty() { 0.0 } else { series_bound(&cesc[w[0]..w[1]]) })
+            .collect();
         let weighted = |c: &[Complex64]| -> Vec<Complex64> {
             offsets
                 .windows(2)
@@ -334,7 +341,7 @@ fn known_dw_from(free: Option<&FreeStream>, o: &Obstacle, circ: f64, r: Complex6
         let a2 = o.radius * o.radius;
         d += super::circle_theorem::image_dw_from(f, r, o.center, a2);
         if o.velocity != Complex64::new(0.0, 0.0) {
-            d += o.velocity * a2 / (r * r);
+            d += super::translating_dw(o, a2, r);
         }
     }
     d
@@ -1100,17 +1107,10 @@ pub(super) fn solve(field: &Field, tree: Option<&Arc<Tree>>) -> Result<(Correcti
             coefficients(&esc, &terms, tree)?.1
         };
         let max_terms = *terms.iter().max().unwrap_or(&0);
-        let bound = (0..obstacles.len())
-            .map(|k| {
-                let r = offsets[k]..offsets[k + 1];
-                series_bound(&c0[r.clone()]) + if cesc.is_empty() { 0.0 } else { series_bound(&cesc[r]) }
-            })
-            .collect();
         let mut corr = Corrections::new(
             offsets,
             c0,
             cesc,
-            bound,
             1e-15 * speed,
             ExactReport {
                 max_terms,

@@ -20,7 +20,13 @@
 //! < THETA` times the distance of the centres) and from the parent's local
 //! (L2L). At a point, `sum_j g_j(z)` is the local expansion of the leaf that
 //! holds it plus the obstacles of the leaves too near it, which the caller
-//! sums directly: O(1) work in the number of obstacles.
+//! sums directly: O(1) work in the number of obstacles. For evaluations at
+//! many points ([`Tree::expand_for_points`]), leaves with many near
+//! obstacles have target-only fine cells below them, whose local
+//! expansions take in the near obstacles far enough from them (see
+//! [`FINE_NEAR`]). The `g_j` are given from the offset `z - b_j`, so that
+//! sampling them about their centres is exact at any distance from the
+//! origin.
 //!
 //! With `THETA = 0.5` every expansion's ratio is at most 1/2, and `ORDER`
 //! terms leave `2^-ORDER` of the far field: about 3.6e-15 of it.

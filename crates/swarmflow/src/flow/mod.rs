@@ -368,21 +368,8 @@ impl Field {
     #[inline]
     fn obstacle_dw_from(&self, k: usize, r: Complex64, spin: Option<f64>) -> Complex64 {
         let o = &self.spec.obstacles[k];
-        let a2 = self.a2[k];
-        let mut d = if self.spec.free.sinks.is_empty() {
-            -a2 * self.uniform_coef.conj() / (r * r)
-        } else {
-            circle_theorem::image_dw_from(&self.spec.free, r, o.center, a2)
-        };
-        if self.translating {
-            d += o.velocity * a2 / (r * r);
-        }
-        if let Some(e) = spin {
-            let c = self.circulation_at(k, e);
-            if c != 0.0 {
-                d += I * c / r;
-            }
-        }
+        let mut d = self.image_dw_from(r, o.center, self.a2[k]);
+        self.add_motion_and_vortex_dw(k, r, spin, &mut d);
         if let Some(c) = &self.exact {
             d += c.dw_from(k, o, r, spin.unwrap_or(0.0));
         }
@@ -390,22 +377,22 @@ impl Field {
     }
 
     /// Adds obstacle `k`'s translating-cylinder and vortex terms of `w'`
-    /// at `z` to `d`, one after the other (the direct sum's order).
+    /// at `z = b_k + r` to `d`, one after the other (the direct sum's order).
     #[inline]
-    fn add_motion_and_vortex_dw(&self, k: usize, z: Complex64, spin: Option<f64>, d: &mut Complex64) {
+    fn add_motion_and_vortex_dw(&self, k: usize, r: Complex64, spin: Option<f64>, d: &mut Complex64) {
         let o = &self.spec.obstacles[k];
         if self.translating {
-            *d += translating_dw(o, self.a2[k], z);
+            *d += translating_dw(o, self.a2[k], r);
         }
         if let Some(e) = spin {
             let c = self.circulation_at(k, e);
             if c != 0.0 {
-                *d += I * c / (z - o.center);
+                *d += I * c / r;
             }
         }
     }
 
-    /// [`Field::obstacle_dw`] for the tree's near obstacles, the
+    /// [`Field::obstacle_dw_from`] for the tree's near obstacles, the
     /// corrections cut at `terms` (`None`: cut for the point), with one
     /// real division (`1 / |z - b|^2`) in place of the complex ones.
     #[inline]
@@ -602,7 +589,7 @@ impl Field {
                     if s > 0.0 {
                         let mut term = self.image_dw(z, o.center, self.a2[k]);
                         if self.translating {
-                            term += translating_dw(o, self.a2[k], z);
+                            term += translating_dw(o, self.a2[k], z - o.center);
                         }
                         if let Some(e) = spin {
                             let c = self.circulation_at(k, e);
@@ -622,8 +609,9 @@ impl Field {
             }
             Method::Superposed | Method::Exact => {
                 for (k, o) in self.spec.obstacles.iter().enumerate() {
-                    d += self.image_dw(z, o.center, self.a2[k]);
-                    self.add_motion_and_vortex_dw(k, z, spin, &mut d);
+                    let r = z - o.center;
+                    d += self.image_dw_from(r, o.center, self.a2[k]);
+                    self.add_motion_and_vortex_dw(k, r, spin, &mut d);
                 }
                 if let Some(c) = &self.exact {
                     d += c.dw(&self.spec.obstacles, z, self.escape_factor(t));
@@ -636,11 +624,16 @@ impl Field {
     /// `I[f]'(z)` with the uniform coefficient precomputed.
     #[inline]
     fn image_dw(&self, z: Complex64, b: Complex64, a2: f64) -> Complex64 {
+        self.image_dw_from(z - b, b, a2)
+    }
+
+    /// [`Field::image_dw`] at `z = b + r`, from the offset `r`.
+    #[inline]
+    fn image_dw_from(&self, r: Complex64, b: Complex64, a2: f64) -> Complex64 {
         if self.spec.free.sinks.is_empty() {
-            let r = z - b;
             return -a2 * self.uniform_coef.conj() / (r * r);
         }
-        image_dw(&self.spec.free, z, b, a2)
+        circle_theorem::image_dw_from(&self.spec.free, r, b, a2)
     }
 
     /// The velocity `u + i v = conj(w'(z))` at time `t`.
@@ -746,10 +739,9 @@ impl FlowField for Field {
 }
 
 /// The derivative of the translating-cylinder term `-V a^2 / (z - b)`:
-/// `V a^2 / (z - b)^2`.
+/// `V a^2 / (z - b)^2`, from the offset `r = z - b`.
 #[inline]
-pub(crate) fn translating_dw(o: &Obstacle, a2: f64, z: Complex64) -> Complex64 {
-    let r = z - o.center;
+pub(crate) fn translating_dw(o: &Obstacle, a2: f64, r: Complex64) -> Complex64 {
     o.velocity * a2 / (r * r)
 }
 
