@@ -2,38 +2,69 @@
 //!
 //! While a run steps ([`watch`]), the first Ctrl-C asks it to stop at the
 //! state whose velocities are being computed, once they are (the rest of
-//! its step, RK4's stages and the move, is not taken): that state is
-//! observed as the last, and the outputs are written, marked incomplete
-//! (`complete: false`); a pass that has not ended a second later (a swarm
-//! of many millions) is abandoned as below. While
-//! a whole run draws its plot.svg (watched too), the first Ctrl-C gives the
-//! drawing up: the run is written without it, marked incomplete. Anywhere
-//! else (loading, the exact solve, writing, `paper`, `bench`, or
-//! a second Ctrl-C) the process ends at once with exit code 130, after
-//! removing the temporary `.NAME.partial` files it was writing: what was
-//! already written whole stays, and a run folder without `metrics.json`
-//! (written last) is not a whole run. `serve` is watched too: the first
-//! Ctrl-C closes its pages' connections and stops it (exit code 130).
+//! its step, RK4's stages and the move, is not taken, and stages under way
+//! are given up at once): that state is observed as the last, and the
+//! outputs are written, marked incomplete (`complete: false`). A pass that
+//! is still under way a grace period later (a second, or
+//! `SWARMFLOW_INTERRUPT_GRACE_SECONDS`: one pass over a swarm of many
+//! millions) is given up ([`ABANDON`]): the run then ends at the state
+//! before it, which is whole, and is written as above. While a whole run
+//! draws its plot.svg (watched too), the first Ctrl-C gives the drawing
+//! up: the run is written without it, marked incomplete.
+//!
+//! A watched phase that has not come to its end two seconds after the
+//! grace period (a step spent outside the passes: the exact solve of
+//! moving bodies at a new time) ends as everything else does: anywhere
+//! else (loading, the exact solve, writing, `paper`, `bench`, or a second
+//! Ctrl-C) the process ends at once with exit code 130, after removing the
+//! temporary `.NAME.partial` files it was writing: what was already
+//! written whole stays, and a run folder without `metrics.json` (written
+//! last) is not a whole run. `serve` is watched too: the first Ctrl-C
+//! closes its pages' connections and stops it (exit code 130).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, LazyLock};
+use std::time::Duration;
+use swarmflow::sim::PassFlags;
 
 /// Set by the first Ctrl-C while a run (or `serve`) is watched.
 pub static STOP: LazyLock<Arc<AtomicBool>> = LazyLock::new(|| Arc::new(AtomicBool::new(false)));
+/// Set when a watched run is still stepping a grace period after the
+/// first Ctrl-C: the velocity pass under way is given up.
+pub static ABANDON: LazyLock<Arc<AtomicBool>> = LazyLock::new(|| Arc::new(AtomicBool::new(false)));
 static WATCHING: AtomicBool = AtomicBool::new(false);
+/// Set once a watched run's passes are over (its last state is being
+/// written): it is not ended for taking long then.
+static ENDING: AtomicBool = AtomicBool::new(false);
+
+/// How long, after the first Ctrl-C, a velocity pass under way may take
+/// before it is given up: `SWARMFLOW_INTERRUPT_GRACE_SECONDS` (a number
+/// >= 0), else a second.
+fn grace() -> Duration {
+    std::env::var("SWARMFLOW_INTERRUPT_GRACE_SECONDS")
+        .ok()
+        .and_then(|v| v.trim().parse::<f64>().ok())
+        .filter(|v| *v >= 0.0 && *v <= 3600.0)
+        .map_or(Duration::from_secs(1), Duration::from_secs_f64)
+}
 
 /// Installs the handler (once, at start). If it cannot be installed,
 /// Ctrl-C keeps its default: the process ends.
 pub fn install() {
     let _ = ctrlc::set_handler(|| {
         if WATCHING.load(Ordering::SeqCst) && !STOP.swap(true, Ordering::SeqCst) {
-            // One step of a huge swarm can outlast the wait a user will
-            // give: if the run is still stepping a second from now, it
-            // ends at once (what it streamed is removed; no metrics.json
-            // claims a whole run).
+            // One pass over a huge swarm can outlast the wait a user will
+            // give: if it is still under way after the grace period, it
+            // is given up; if the run has still not come to its end two
+            // seconds later, the process ends at once.
             std::thread::spawn(|| {
-                std::thread::sleep(std::time::Duration::from_millis(1000));
-                if WATCHING.load(Ordering::SeqCst) {
+                std::thread::sleep(grace());
+                if !WATCHING.load(Ordering::SeqCst) {
+                    return;
+                }
+                ABANDON.store(true, Ordering::SeqCst);
+                std::thread::sleep(Duration::from_secs(2));
+                if WATCHING.load(Ordering::SeqCst) && !ENDING.load(Ordering::SeqCst) {
                     abort();
                 }
             });
@@ -49,11 +80,26 @@ fn abort() -> ! {
     std::process::exit(130);
 }
 
+/// The flags a watched run's passes read.
+pub fn pass_flags() -> PassFlags {
+    PassFlags {
+        stop: Some(Arc::clone(&STOP)),
+        abandon: Some(Arc::clone(&ABANDON)),
+    }
+}
+
+/// Tells the handler that the watched run's passes are over: it is writing
+/// its last state.
+pub fn ending() {
+    ENDING.store(true, Ordering::SeqCst);
+}
+
 /// While the guard lives, Ctrl-C stops the run gracefully ([`STOP`]).
 pub struct Watch(());
 
 /// Starts watching (the stepping loop).
 pub fn watch() -> Watch {
+    ENDING.store(false, Ordering::SeqCst);
     WATCHING.store(true, Ordering::SeqCst);
     Watch(())
 }

@@ -634,6 +634,76 @@ fn an_interrupted_run_writes_what_it_has() {
     assert!((last_t - time).abs() <= 1e-12 * time, "{last_t} vs {m}");
 }
 
+/// Ctrl-C with a velocity pass still under way after the grace period
+/// (here none, `SWARMFLOW_INTERRUPT_GRACE_SECONDS=0`, so that a swarm of
+/// 20,000 agents plays a huge one): the pass is given up and the run ends
+/// at the state before it, written whole. The trajectory's last frame is
+/// that state, once, and metrics.json says so. (A Ctrl-C that comes as the
+/// last chunk of a pass is under way finds the state whole: the run stops
+/// there, as without the grace period; then it is tried again.)
+#[test]
+fn ctrl_c_gives_up_a_long_pass_and_ends_at_the_state_before() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = write(
+        tmp.path(),
+        "crowd.toml",
+        "name = \"crowd\"\n[flow]\nuniform = { speed = 1.0 }\n[[obstacles]]\ncenter = [50.0, 50.0]\nradius = 3.0\n[swarm]\nsensor_range = 2.0\nview = \"front\"\n[agents]\nrandom = { count = 20000, min = [0.0, 0.0], max = [100.0, 100.0] }\n[sim]\ndt = 0.01\nduration = 10000.0\nrecord_every = 1000000\n",
+    );
+    let mut given_up = false;
+    for _ in 0..3 {
+        let out = tmp.path().join("o");
+        let mut child = bin()
+            .args(["run", scenario.to_str().unwrap(), "--out", out.to_str().unwrap(), "--threads", "1"])
+            .env("SWARMFLOW_PROGRESS_SECONDS", "0.05")
+            .env("SWARMFLOW_INTERRUPT_GRACE_SECONDS", "0")
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut err = std::io::BufReader::new(child.stderr.take().unwrap());
+        let mut seen = String::new();
+        loop {
+            let mut line = String::new();
+            let n = std::io::BufRead::read_line(&mut err, &mut line).unwrap();
+            assert!(n > 0, "the run ended before stepping: {seen}");
+            seen.push_str(&line);
+            if line.contains(": step ") {
+                break;
+            }
+        }
+        assert!(
+            Command::new("kill")
+                .args(["-INT", &child.id().to_string()])
+                .status()
+                .unwrap()
+                .success()
+        );
+        std::io::Read::read_to_string(&mut err, &mut seen).unwrap();
+        assert_eq!(child.wait().unwrap().code(), Some(1), "{seen}");
+        let m: Value = serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+        let steps = m["steps"].as_u64().unwrap();
+        assert_eq!(m["complete"], false);
+        assert!(steps > 0, "{m}");
+        // Two frames: step 0 and the last, 20,000 rows each.
+        let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+        let times: Vec<&str> = csv.lines().skip(1).map(|l| l.split(',').next().unwrap()).collect();
+        assert_eq!(times.len(), 40_000, "{seen}");
+        let last: f64 = times[39_999].parse().unwrap();
+        assert!((last - m["time"].as_f64().unwrap()).abs() <= 1e-12 * last, "{last} vs {m}");
+        assert!(times[20_000..].iter().all(|t| *t == times[39_999]));
+        let series = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+        assert_eq!(series.lines().count(), 3, "{series}");
+        if seen.contains(&format!(
+            "interrupted at step {steps} of 1000000 (the velocity pass of step {} was given up)",
+            steps + 1
+        )) {
+            given_up = true;
+            break;
+        }
+        assert!(seen.contains(&format!("interrupted at step {steps} of 1000000:")), "{seen}");
+    }
+    assert!(given_up, "no Ctrl-C of three found a pass under way");
+}
+
 /// Ctrl-C while a run draws its plot.svg (the stepping whole): the drawing
 /// is given up at once, plot.svg is left out (an earlier one removed), the
 /// rest is written whole, metrics.json says `"complete": false`, exit 1.

@@ -361,7 +361,11 @@ impl<W: FrameWriter> Observer for Recorder<W> {
         if self.error.is_some() {
             return ControlFlow::Break(());
         }
+        // A state observed again as the last was written the first time
+        // if it was recorded then.
+        let written = frame.repeated && frame.step.is_multiple_of(self.record_every);
         if (frame.step.is_multiple_of(self.record_every) || frame.last)
+            && !written
             && let Err(e) = self.writer.write_frame(frame)
         {
             self.error = Some(e);
@@ -406,7 +410,11 @@ impl KeptFrames {
 
 impl Observer for KeptFrames {
     fn observe(&mut self, f: &Frame) -> ControlFlow<()> {
-        // After Ctrl-C the state observed is the run's last (`f.last`).
+        // After Ctrl-C the state observed is the run's last (`f.last`);
+        // one observed again as the last is kept once.
+        if f.repeated && self.frames.last().is_some_and(|k| k.0 == f.time) {
+            return ControlFlow::Continue(());
+        }
         if f.step.is_multiple_of(self.record_every) || f.last {
             if self.recorded.is_multiple_of(self.stride) || f.last {
                 let z = (0..self.agents).map(|i| swarmflow::Complex64::new(f.x[i], f.y[i])).collect();
@@ -686,6 +694,7 @@ mod tests {
             vx: &vx,
             vy: &vy,
             summary: None,
+            repeated: false,
         };
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("trajectory.csv");
@@ -727,5 +736,58 @@ mod tests {
         assert_eq!(out.stop, StopReason::Interrupted);
         assert_eq!(out.metrics.steps, 8);
         assert_eq!(rec.finish().unwrap_err().to_string(), "disk full");
+    }
+
+    /// A state observed again as the last (a pass given up, `repeated`) is
+    /// written, kept and given its time-series row once: again if it was
+    /// not recorded the first time, not if it was.
+    #[test]
+    fn a_state_observed_again_is_recorded_once() {
+        use std::sync::Arc;
+        use std::sync::atomic::{AtomicBool, Ordering};
+        use swarmflow::sim::{Both, PassFlags};
+        struct GiveUpAfter(u64, Arc<AtomicBool>);
+        impl Observer for GiveUpAfter {
+            fn observe(&mut self, f: &Frame) -> ControlFlow<()> {
+                if f.step == self.0 {
+                    self.1.store(true, Ordering::Relaxed);
+                }
+                ControlFlow::Continue(())
+            }
+            fn pass_flags(&mut self) -> PassFlags {
+                PassFlags {
+                    abandon: Some(Arc::clone(&self.1)),
+                    ..PassFlags::default()
+                }
+            }
+        }
+        let dir = tempfile::tempdir().unwrap();
+        for (after, want) in [(8, vec![0, 4, 8]), (9, vec![0, 4, 8, 9])] {
+            let path = dir.path().join(format!("timeseries-{after}.csv"));
+            let mut series = crate::Timeseries::create(&path, false).unwrap();
+            let mut obs = Both(
+                Both(
+                    Recorder::new(
+                        Steps {
+                            seen: vec![],
+                            fail_at: None,
+                        },
+                        4,
+                    ),
+                    crate::SeriesRecorder::new(&mut series, 4),
+                ),
+                Both(KeptFrames::new(1, 20, 4), GiveUpAfter(after, Arc::new(AtomicBool::new(false)))),
+            );
+            let out = sim(20).run(&mut obs).unwrap();
+            assert_eq!((out.stop, out.metrics.steps), (StopReason::Interrupted, after));
+            let Both(Both(rec, rows), Both(kept, _)) = obs;
+            assert_eq!(rec.finish().unwrap().seen, want);
+            rows.finish().unwrap();
+            series.finish().unwrap();
+            let times: Vec<f64> = kept.frames.iter().map(|f| f.0).collect();
+            assert_eq!(times, want.iter().map(|&s| s as f64 * 0.1).collect::<Vec<_>>());
+            let text = std::fs::read_to_string(&path).unwrap();
+            assert_eq!(text.lines().count(), 1 + want.len(), "{text}");
+        }
     }
 }

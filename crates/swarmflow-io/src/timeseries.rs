@@ -203,7 +203,10 @@ impl Observer for SeriesRecorder<'_> {
         if self.error.is_some() {
             return ControlFlow::Break(());
         }
-        if let Some(s) = frame.summary
+        // A state observed again as the last has its row if it was
+        // recorded the first time.
+        let written = frame.repeated && frame.step.is_multiple_of(self.record_every);
+        if let Some(s) = frame.summary.filter(|_| !written)
             && let Err(e) = self.series.write_row(s)
         {
             self.error = Some(e);

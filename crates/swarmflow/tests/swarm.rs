@@ -957,3 +957,147 @@ fn retiring_lets_a_whole_swarm_reach_a_sink() {
     assert!(retire.metrics.stuck_agents.is_empty());
     assert_eq!(retire.metrics.final_components, 0);
 }
+
+/// A pass given up ([`PassFlags::abandon`], Ctrl-C's second stage on a
+/// huge swarm) ends the run at the state before it, whole: the positions,
+/// arrivals, frozen agents and metrics of a run stopped there, the
+/// arrivals of the state given up undone; that state is observed again as
+/// the last (`repeated`), with the velocity first seen. RK4's stages given
+/// up ([`PassFlags::stop`]) end it at the state they started from, with
+/// its own velocity. A run's first state has no state before it: its own
+/// pass is never given up.
+#[test]
+fn a_pass_given_up_ends_the_run_at_the_state_before() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use swarmflow::sim::{Observer, PassFlags};
+    type Seen = (u64, bool, bool, Vec<f64>, Vec<f64>);
+    struct GiveUp {
+        /// Sets `flag` once this state is observed (not as the last).
+        after: u64,
+        flag: Arc<AtomicBool>,
+        flags: PassFlags,
+        seen: Vec<Seen>,
+    }
+    impl Observer for GiveUp {
+        fn observe(&mut self, f: &Frame) -> std::ops::ControlFlow<()> {
+            self.seen.push((f.step, f.last, f.repeated, f.x.to_vec(), f.vx.to_vec()));
+            if f.step == self.after && !f.last {
+                self.flag.store(true, Ordering::Relaxed);
+            }
+            std::ops::ControlFlow::Continue(())
+        }
+        fn pass_flags(&mut self) -> PassFlags {
+            self.flags.clone()
+        }
+    }
+    let sink = Sink {
+        at: c(0.0, 0.0),
+        strength: 20.0,
+        capture: 0.3,
+    };
+    let starts = scatter(40, 5, 6.0).iter().map(|z| z - c(9.0, 0.0)).collect::<Vec<_>>();
+    let new = |integrator| {
+        let mut world = World::of_field(Arc::new(sink_field(sink)));
+        world.swarm = Some(all_to_all());
+        let cfg = SimConfig {
+            on_arrival: swarmflow::sim::OnArrival::Retire,
+            integrator,
+            ..config(0.005, 8000)
+        };
+        Simulation::new(world, cfg, &starts).unwrap()
+    };
+    // Stepped to `k` and ended there: the reference.
+    let stopped_at = |integrator, k: u64| {
+        let mut s = new(integrator);
+        for _ in 0..k {
+            s.step().unwrap();
+        }
+        let out = s.finish().unwrap();
+        (out, s.frozen().to_vec(), s.velocities().0.to_vec())
+    };
+    let go = |integrator, after: u64, abandon: bool, preset: bool| {
+        let flag = Arc::new(AtomicBool::new(preset));
+        let flags = if abandon {
+            PassFlags {
+                abandon: Some(Arc::clone(&flag)),
+                ..PassFlags::default()
+            }
+        } else {
+            PassFlags {
+                stop: Some(Arc::clone(&flag)),
+                ..PassFlags::default()
+            }
+        };
+        let mut obs = GiveUp {
+            after,
+            flag,
+            flags,
+            seen: Vec::new(),
+        };
+        let mut s = new(integrator);
+        let out = s.run(&mut obs).unwrap();
+        assert_eq!(s.step_index(), out.metrics.steps);
+        (out, s.frozen().to_vec(), obs.seen)
+    };
+    // The state given up is one where agents arrive (and retire).
+    let whole = new(Integrator::Euler).run(&mut NoObserver).unwrap();
+    let k = whole
+        .metrics
+        .arrival_steps
+        .iter()
+        .flatten()
+        .copied()
+        .filter(|&s| s > 1)
+        .min()
+        .unwrap();
+    assert!(whole.metrics.arrival_steps.iter().filter(|a| **a == Some(k)).count() >= 1);
+    for integrator in [Integrator::Euler, Integrator::Rk4] {
+        let (out, frozen, seen) = go(integrator, k - 1, true, false);
+        let (reference, ref_frozen, _) = stopped_at(integrator, k - 1);
+        assert_eq!((out.metrics.steps, out.metrics.complete), (k - 1, false), "{integrator:?}");
+        assert_eq!((&out.x, &out.y), (&reference.x, &reference.y), "{integrator:?}");
+        assert_eq!(frozen, ref_frozen, "{integrator:?}: the arrivals at state {k} were not undone");
+        assert_eq!(out.metrics.arrival_steps, reference.metrics.arrival_steps, "{integrator:?}");
+        assert!(out.metrics.arrival_steps.iter().all(|a| a.is_none_or(|s| s < k)));
+        let mut m = out.metrics.clone();
+        if integrator == Integrator::Rk4 {
+            // Its last state was settled with the velocity of its step
+            // (RK4's), the reference's with the velocity at it: only the
+            // slow-agent record can tell them apart.
+            m.stuck_agents.clone_from(&reference.metrics.stuck_agents);
+        }
+        assert_eq!(m, reference.metrics, "{integrator:?}");
+        // State k - 1 seen twice, then as the last and repeated, the same
+        // numbers; state k never.
+        let n = seen.len();
+        assert_eq!((seen[n - 2].0, seen[n - 2].1, seen[n - 2].2), (k - 1, false, false));
+        assert_eq!((seen[n - 1].0, seen[n - 1].1, seen[n - 1].2), (k - 1, true, true));
+        assert_eq!((&seen[n - 1].3, &seen[n - 1].4), (&seen[n - 2].3, &seen[n - 2].4));
+        assert!(seen.iter().all(|s| s.0 < k));
+    }
+    // RK4's stages given up at state k: the run ends there, with the
+    // velocity at the state, as if stopped there.
+    let (out, frozen, seen) = go(Integrator::Rk4, k - 1, false, false);
+    let (reference, ref_frozen, ref_v) = stopped_at(Integrator::Rk4, k);
+    assert_eq!((out.metrics.steps, frozen), (k, ref_frozen));
+    assert_eq!(out.metrics, reference.metrics);
+    assert_eq!((&out.x, &out.y), (&reference.x, &reference.y));
+    let last = seen.last().unwrap();
+    assert_eq!((last.0, last.1, last.2), (k, true, false));
+    assert_eq!(last.4, ref_v);
+    // Flags set from the start: the first state is evaluated whole (RK4's
+    // stages given up), and with Euler the pass of state 1 is given up.
+    for integrator in [Integrator::Euler, Integrator::Rk4] {
+        let (out, _, seen) = go(integrator, u64::MAX, true, true);
+        let (reference, _, _) = stopped_at(integrator, 0);
+        assert_eq!(out.metrics.steps, 0, "{integrator:?}");
+        assert_eq!(
+            (&out.x, &out.metrics.arrival_steps),
+            (&reference.x, &reference.metrics.arrival_steps)
+        );
+        assert_eq!(
+            seen.last().map(|s| (s.0, s.1, s.2)),
+            Some((0, true, integrator == Integrator::Euler))
+        );
+    }
+}

@@ -149,7 +149,7 @@ impl Runner for Ctx<'_> {
             }
         }
         let files = super::run::RunFiles::create(&dir, false)?;
-        let r = simulate_into(&s, &field, files, None, super::run::Progress::Hidden)?;
+        let r = simulate_into(&s, &field, files, false, super::run::Progress::Hidden)?;
         write_outputs(&s, &field, &r, &dir, None)?;
         let svg = super::plot::flow_svg(&s, &field, 0.0, Some(r.layer.clone()));
         let files = self.figure(stem, &svg)?;

@@ -7,11 +7,11 @@ use std::io::IsTerminal;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::Instant;
 use swarmflow::Complex64;
 use swarmflow::flow::Field;
-use swarmflow::sim::{Both, Frame, Metrics, Observer, Simulation, StopReason};
+use swarmflow::sim::{Both, Frame, Metrics, Observer, PassFlags, Simulation, StopReason};
 use swarmflow_io::{
     KeptFrames, PLOT_AGENTS, PLOT_POINTS, Recorder, SeriesRecorder, Timeseries, TrajectoryArrow, TrajectoryCsv, TrajectorySink,
     metrics_json, write_atomic,
@@ -50,6 +50,9 @@ pub struct RunResult {
     pub frames_kept: Vec<(f64, Vec<Complex64>)>,
     pub wall_seconds: f64,
     pub interrupted: bool,
+    /// Interrupted with a pass under way given up: the run ends at the
+    /// state before it.
+    pub gave_up_pass: bool,
     pub stuck_speed: f64,
 }
 
@@ -75,13 +78,13 @@ fn line_every() -> f64 {
 }
 
 /// Runs the simulation of `s` over `field`, streaming frames to `csv` if
-/// given; `stop` ends it early.
+/// given; with `interruptible`, Ctrl-C ends it early (`crate::interrupt`).
 fn simulate(
     s: &Scenario,
     field: &Arc<Field>,
     sink: &mut TrajectorySink,
     series: &mut Timeseries,
-    stop: Option<&AtomicBool>,
+    interruptible: bool,
     progress: Progress,
 ) -> Result<RunResult> {
     let prepared = s.prepare(Some(Arc::clone(field)))?;
@@ -127,15 +130,24 @@ fn simulate(
         ControlFlow::Continue(())
     };
     let kept = KeptFrames::new(starts.len(), config.steps, config.record_every);
+    // The interrupt first: it sees the last state before it is written.
     let mut observer = Both(
+        Interruptible {
+            observe: progress,
+            interruptible,
+            repeated: false,
+        },
         Both(
-            Recorder::new(sink, config.record_every),
-            SeriesRecorder::new(series, config.record_every),
+            Both(
+                Recorder::new(sink, config.record_every),
+                SeriesRecorder::new(series, config.record_every),
+            ),
+            kept,
         ),
-        Both(kept, Interruptible { observe: progress, stop }),
     );
     let outcome = sim.run(&mut observer).map_err(|e| Failure::Run(format!("{}: {e}", s.source)))?;
-    let Both(Both(recorder, series), Both(kept, _)) = observer;
+    let Both(interrupt, Both(Both(recorder, series), kept)) = observer;
+    let gave_up_pass = interrupt.repeated;
     let frames_kept = kept.frames;
     if let Some(b) = bar {
         b.finish_and_clear();
@@ -150,6 +162,7 @@ fn simulate(
     let layer = layer_from(&frames_kept, &outcome.metrics, outcome.metrics.agents);
     Ok(RunResult {
         interrupted: outcome.stop == StopReason::Interrupted,
+        gave_up_pass,
         metrics: outcome.metrics,
         layer,
         frames_kept,
@@ -264,14 +277,8 @@ impl RunFiles {
 /// [`simulate`], streaming the trajectory and the time series into
 /// `files`: finished when the run succeeds, their temporary files removed
 /// when not.
-pub fn simulate_into(
-    s: &Scenario,
-    field: &Arc<Field>,
-    mut files: RunFiles,
-    stop: Option<&AtomicBool>,
-    progress: Progress,
-) -> Result<RunResult> {
-    match simulate(s, field, &mut files.trajectory, &mut files.series, stop, progress) {
+pub fn simulate_into(s: &Scenario, field: &Arc<Field>, mut files: RunFiles, interruptible: bool, progress: Progress) -> Result<RunResult> {
+    match simulate(s, field, &mut files.trajectory, &mut files.series, interruptible, progress) {
         Ok(r) => {
             files.finish()?;
             Ok(r)
@@ -283,20 +290,36 @@ pub fn simulate_into(
     }
 }
 
-/// An observer that Ctrl-C can stop: the state it stops at is observed
-/// as the run's last, with the velocity at that state.
-struct Interruptible<'a, F> {
+/// An observer that Ctrl-C can stop (`interruptible`): the state it stops
+/// at is observed as the run's last, with the velocity at that state; a
+/// pass still under way a second later is given up (`crate::interrupt`).
+struct Interruptible<F> {
     observe: F,
-    stop: Option<&'a AtomicBool>,
+    interruptible: bool,
+    /// Whether the last state was observed again (a pass given up).
+    repeated: bool,
 }
 
-impl<F: FnMut(&Frame) -> ControlFlow<()>> Observer for Interruptible<'_, F> {
+impl<F: FnMut(&Frame) -> ControlFlow<()>> Observer for Interruptible<F> {
     fn observe(&mut self, frame: &Frame) -> ControlFlow<()> {
+        if frame.last && self.interruptible {
+            // The passes are over: what is left is writing this state.
+            crate::interrupt::ending();
+        }
+        self.repeated |= frame.repeated;
         (self.observe)(frame)
     }
 
     fn stop_requested(&mut self) -> bool {
-        self.stop.is_some_and(|s| s.load(Ordering::Relaxed))
+        self.interruptible && crate::interrupt::STOP.load(Ordering::Relaxed)
+    }
+
+    fn pass_flags(&mut self) -> PassFlags {
+        if self.interruptible {
+            crate::interrupt::pass_flags()
+        } else {
+            PassFlags::default()
+        }
     }
 }
 
@@ -483,7 +506,7 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>) -> Result {
     // `interrupt`); before and after, it ends the process at once.
     let result = {
         let _watch = crate::interrupt::watch();
-        pool.install(|| simulate_into(s, field, files, Some(&*crate::interrupt::STOP), progress))
+        pool.install(|| simulate_into(s, field, files, true, progress))
     };
     let result = result.inspect_err(|_| remove_earlier_outputs(args))?;
     // The other format's trajectory of an earlier run would pass for this
@@ -524,9 +547,14 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>) -> Result {
     }
     if result.interrupted {
         return Err(Failure::Run(format!(
-            "interrupted at step {} of {}: wrote what was computed to {} (metrics.json says \"complete\": false)",
+            "interrupted at step {} of {}{}: wrote what was computed to {} (metrics.json says \"complete\": false)",
             result.metrics.steps,
             s.sim.map_or(0, |sim| swarmflow::sim::step_count(sim.duration, sim.dt) as u64),
+            if result.gave_up_pass {
+                format!(" (the velocity pass of step {} was given up)", result.metrics.steps + 1)
+            } else {
+                String::new()
+            },
             args.out.display()
         )));
     }

@@ -13,5 +13,5 @@ pub mod world;
 pub use config::{Contact, Goal, Integrator, OnArrival, SimConfig, step_count};
 pub use metrics::Metrics;
 pub use rng::CounterRng;
-pub use simulation::{Both, Frame, NoObserver, Observer, Outcome, Simulation, StateSummary, StepEvents, StopReason};
+pub use simulation::{Both, Frame, NoObserver, Observer, Outcome, PassFlags, Simulation, StateSummary, StepEvents, StopReason};
 pub use world::World;

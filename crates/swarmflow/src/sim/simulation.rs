@@ -36,6 +36,7 @@ use rayon::prelude::*;
 use std::borrow::Cow;
 use std::ops::ControlFlow;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Agents per parallel task; fixed, so that chunked sums do not depend on
 /// the number of threads.
@@ -67,6 +68,12 @@ pub struct Frame<'s> {
     /// The state's measures, where an observer asked for them
     /// ([`Observer::wants_summary`]).
     pub summary: Option<&'s StateSummary>,
+    /// This state was observed before, as not the last: the pass of the
+    /// state after it was given up ([`PassFlags::abandon`]), and the run
+    /// ends here after all. Its velocity is that of the step taken from
+    /// it (as when it was first observed); a recorder that wrote it then
+    /// need not write it again.
+    pub repeated: bool,
 }
 
 /// The measures of one state (a row of `timeseries.csv`).
@@ -125,6 +132,69 @@ pub trait Observer {
         let _ = (step, last);
         false
     }
+
+    /// The flags that the run's velocity passes read while they run
+    /// ([`PassFlags`]), asked once when the run starts: none by default.
+    fn pass_flags(&mut self) -> PassFlags {
+        PassFlags::default()
+    }
+}
+
+/// Flags that the velocity passes of a run read while they run, on every
+/// thread, so that an interrupt need not wait for one pass over a huge
+/// swarm to end ([`Observer::pass_flags`]). Each is read before every
+/// chunk of agents (some hundred microseconds of work), so a pass gives up
+/// within that once one is set.
+#[derive(Debug, Clone, Default)]
+pub struct PassFlags {
+    /// Once set, RK4's later stages of the state under way are given up:
+    /// the run ends at that state, whose velocities are in, as when
+    /// [`Observer::stop_requested`] asks for it once they are.
+    pub stop: Option<Arc<AtomicBool>>,
+    /// Once set, any pass under way is given up, the state's own pass
+    /// too: then nothing of that state is recorded (its arrivals are
+    /// undone), and the run ends at the state before it, observed again
+    /// as the last ([`Frame::repeated`]) with the velocity of the step
+    /// that was taken from it. A run's first state has none before it:
+    /// its own pass is not given up.
+    pub abandon: Option<Arc<AtomicBool>>,
+}
+
+/// The flags as a pass reads them.
+#[derive(Clone, Copy, Default)]
+struct Cut<'a> {
+    stop: Option<&'a AtomicBool>,
+    abandon: Option<&'a AtomicBool>,
+}
+
+impl Cut<'_> {
+    fn abandoned(&self) -> bool {
+        self.abandon.is_some_and(|f| f.load(Ordering::Relaxed))
+    }
+
+    fn stopped(&self) -> bool {
+        self.abandoned() || self.stop.is_some_and(|f| f.load(Ordering::Relaxed))
+    }
+}
+
+/// How a state's evaluation ended.
+enum Evaluated {
+    /// Whole: its velocities, and its step's RK4 stages where asked.
+    Whole(StepEvents),
+    /// Its velocities are in, its RK4 stages were given up ([`Cut`]).
+    StagesGivenUp(StepEvents),
+    /// Its own pass was given up: nothing of it was recorded.
+    Abandoned,
+}
+
+/// The state before the current one, kept while a run can give a pass up
+/// ([`PassFlags::abandon`]): what the move changed, and its events.
+struct Previous {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    path: Vec<f64>,
+    contacts: Vec<u32>,
+    events: StepEvents,
 }
 
 /// An observer that watches nothing.
@@ -168,6 +238,15 @@ impl<A: Observer, B: Observer> Observer for Both<A, B> {
         let a = self.0.wants_summary(step, last);
         let b = self.1.wants_summary(step, last);
         a || b
+    }
+
+    /// Each flag from the first observer that has one.
+    fn pass_flags(&mut self) -> PassFlags {
+        let (a, b) = (self.0.pass_flags(), self.1.pass_flags());
+        PassFlags {
+            stop: a.stop.or(b.stop),
+            abandon: a.abandon.or(b.abandon),
+        }
     }
 }
 
@@ -714,7 +793,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         let events = self.evaluate(true).inspect_err(|e| self.failed = Some(e.clone()))?;
         self.settle();
         let summary = measure.then(|| self.summary(&events));
-        self.advance().inspect_err(|e| self.failed = Some(e.clone()))?;
+        self.advance(None).inspect_err(|e| self.failed = Some(e.clone()))?;
         Ok((events, summary))
     }
 
@@ -729,20 +808,60 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             return Err(SimError::Finished { step: self.step });
         }
         let total = self.config.steps;
+        let flags = observer.pass_flags();
+        let mut previous: Option<Previous> = None;
         let stop = loop {
             let last = self.step >= total;
             let mut stop_now = !last && observer.stop_requested();
             let go_on = !last && !stop_now;
+            let cut = Cut {
+                stop: flags.stop.as_deref(),
+                abandon: flags.abandon.as_deref(),
+            };
             // Asked again once the state's velocities are in: a long step
             // stops here, without its RK4 stages and its move.
-            let events = self
-                .evaluate_then(|| {
-                    if go_on {
-                        stop_now = observer.stop_requested();
-                    }
-                    go_on && !stop_now
-                })
+            let evaluated = self
+                .evaluate_then(
+                    || {
+                        if go_on {
+                            stop_now = observer.stop_requested();
+                        }
+                        go_on && !stop_now
+                    },
+                    cut,
+                    previous.is_some(),
+                )
                 .inspect_err(|e| self.failed = Some(e.clone()))?;
+            let events = match evaluated {
+                Evaluated::Whole(events) => events,
+                Evaluated::StagesGivenUp(events) => {
+                    stop_now = true;
+                    events
+                }
+                Evaluated::Abandoned => {
+                    // Back to the state before (whole, observed already),
+                    // which is the run's last after all.
+                    // (A pass is given up only with a state before it.)
+                    debug_assert!(previous.is_some());
+                    let events = match previous.take() {
+                        Some(p) => {
+                            self.x = p.x;
+                            self.y = p.y;
+                            self.recorder.path = p.path;
+                            self.contacts = p.contacts;
+                            self.step -= 1;
+                            self.recorder.last_step = self.step;
+                            p.events
+                        }
+                        None => StepEvents::default(),
+                    };
+                    let summary = observer.wants_summary(self.step, true).then(|| self.summary(&events));
+                    let mut frame = self.frame(true, summary.as_ref());
+                    frame.repeated = true;
+                    let _ = observer.observe(&frame);
+                    break StopReason::Interrupted;
+                }
+            };
             self.settle();
             let summary = observer.wants_summary(self.step, last || stop_now).then(|| self.summary(&events));
             let flow = observer.observe(&self.frame(last || stop_now, summary.as_ref()));
@@ -752,7 +871,19 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             if last {
                 break StopReason::Completed;
             }
-            self.advance().inspect_err(|e| self.failed = Some(e.clone()))?;
+            if flags.abandon.is_some() {
+                // The move keeps what it changes: the state is kept whole.
+                previous
+                    .get_or_insert_with(|| Previous {
+                        x: Vec::new(),
+                        y: Vec::new(),
+                        path: Vec::new(),
+                        contacts: Vec::new(),
+                        events: StepEvents::default(),
+                    })
+                    .events = events;
+            }
+            self.advance(previous.as_mut()).inspect_err(|e| self.failed = Some(e.clone()))?;
         };
         Ok(self.end(stop))
     }
@@ -817,6 +948,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             vx: &self.vx,
             vy: &self.vy,
             summary,
+            repeated: false,
         }
     }
 
@@ -885,35 +1017,47 @@ impl<F: FlowField + ?Sized> Simulation<F> {
     /// switching, the velocity pass with the state's events (recorded),
     /// the control input, RK4's stages when `take_step`, the NaN check.
     fn evaluate(&mut self, take_step: bool) -> Result<StepEvents, SimError> {
-        self.evaluate_then(|| take_step)
+        match self.evaluate_then(|| take_step, Cut::default(), false)? {
+            Evaluated::Whole(events) | Evaluated::StagesGivenUp(events) => Ok(events),
+            // Not without flags (`Cut::default()`): no pass is given up.
+            Evaluated::Abandoned => Err(SimError::Finished { step: self.step }),
+        }
     }
 
     /// [`Simulation::evaluate`], with whether to take the step (RK4's
-    /// stages) asked once the state's velocities are in.
-    fn evaluate_then(&mut self, take_step: impl FnOnce() -> bool) -> Result<StepEvents, SimError> {
+    /// stages) asked once the state's velocities are in; `cut` gives RK4's
+    /// stages up, and the state's own pass too where `own_pass` allows.
+    fn evaluate_then(&mut self, take_step: impl FnOnce() -> bool, cut: Cut, own_pass: bool) -> Result<Evaluated, SimError> {
         let n = self.x.len();
         let cfg = self.config;
         let step = self.step;
         let t = step as f64 * cfg.dt;
-        self.recorder.last_step = step;
+        let last_step = std::mem::replace(&mut self.recorder.last_step, step);
+        let any_retired = self.any_retired;
         // 1. Arrivals.
         let arriving = self.world.goal.is_some() || self.world.sinks.iter().any(|s| s.capture > 0.0);
         let retire = cfg.on_arrival == OnArrival::Retire;
         let mut arrived = Vec::new();
+        // What the arrivals changed (agent, frozen, arrival before), to be
+        // undone if this state's pass is given up.
+        let mut undo: Vec<(u32, bool, Option<u64>)> = Vec::new();
         if arriving {
             // Agent by agent, in parallel.
             let (world, xs, ys) = (&self.world, &self.x, &self.y);
-            self.frozen
+            let changed: Vec<Vec<(u32, bool, Option<u64>)>> = self
+                .frozen
                 .par_chunks_mut(CHUNK)
                 .zip(self.recorder.arrival.par_chunks_mut(CHUNK))
                 .enumerate()
-                .for_each(|(c, (frozen, arrival))| {
+                .map(|(c, (frozen, arrival))| {
+                    let mut changed = Vec::new();
                     for k in 0..frozen.len() {
                         if arrival[k].is_some() && (frozen[k] || world.goal.is_none()) {
                             continue;
                         }
                         let i = c * CHUNK + k;
                         let z = Complex64::new(xs[i], ys[i]);
+                        let before = (frozen[k], arrival[k]);
                         if world.sinks.iter().any(|s| s.captures(z)) {
                             frozen[k] = true;
                             arrival[k].get_or_insert(step);
@@ -922,8 +1066,16 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                             // A retired agent stops where it arrived.
                             frozen[k] |= retire;
                         }
+                        if (frozen[k], arrival[k]) != before {
+                            changed.push((i as u32, before.0, before.1));
+                        }
                     }
-                });
+                    changed
+                })
+                .collect();
+            if own_pass {
+                undo = changed.concat();
+            }
             arrived = (0..n).filter(|&i| self.recorder.arrival[i] == Some(step)).collect();
             if retire {
                 for &i in &arrived {
@@ -971,8 +1123,9 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             let rng = &self.rng;
             let random = self.world.swarm.is_some_and(|s| s.connectivity == Connectivity::Random);
             let order = self.grid.order();
+            let abandon = if own_pass { cut.abandon } else { None };
             // Agents in cell order: neighbours and obstacles stay in cache.
-            let chunks: Vec<ChunkEvents> = self
+            let chunks: Vec<Option<ChunkEvents>> = self
                 .svx
                 .par_chunks_mut(CHUNK)
                 .zip(self.svy.par_chunks_mut(CHUNK))
@@ -980,6 +1133,9 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                 .enumerate()
                 .with_max_len(1)
                 .map(|(c, ((vx, vy), partner))| {
+                    if abandon.is_some_and(|f| f.load(Ordering::Relaxed)) {
+                        return None;
+                    }
                     let mut ev = ChunkEvents::new();
                     Scratch::with(|scratch| {
                         for k in 0..vx.len() {
@@ -991,9 +1147,25 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                             vy[k] = v.im;
                         }
                     });
-                    ev
+                    Some(ev)
                 })
                 .collect();
+            let Some(chunks) = chunks.into_iter().collect::<Option<Vec<ChunkEvents>>>() else {
+                // Given up: the state's arrivals undone, nothing else of
+                // it recorded (its velocities were not scattered).
+                for (i, frozen, arrival) in undo {
+                    self.frozen[i as usize] = frozen;
+                    self.recorder.arrival[i as usize] = arrival;
+                }
+                if retire {
+                    for &i in &arrived {
+                        self.retired[i] = false;
+                    }
+                }
+                self.any_retired = any_retired;
+                self.recorder.last_step = last_step;
+                return Ok(Evaluated::Abandoned);
+            };
             let (svx, svy, spartner) = (&self.svx, &self.svy, &self.spartner);
             gather(self.grid.slots(), &mut self.vx, svx);
             gather(self.grid.slots(), &mut self.vy, svy);
@@ -1055,12 +1227,13 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         }
         // 3. RK4 stages. Asked first, for Euler too: a `false` from the
         // run's own question ends it at this state.
+        let mut stages_given_up = false;
         if take_step() && self.rk.is_some() {
-            self.rk4_stages(t, swarm_on, any_frozen, self.cell, step)?;
+            stages_given_up = !self.rk4_stages(t, swarm_on, any_frozen, self.cell, step, cut)?;
         }
         // 4. The chokepoint.
         self.check_finite(step, t)?;
-        Ok(StepEvents {
+        let events = StepEvents {
             step,
             time: t,
             inside,
@@ -1069,6 +1242,11 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             min_clearance: (!self.world.obstacles.is_empty() && n > 0).then_some(state_clear),
             min_agent_distance: (n > 1).then_some(state_pair),
             swarm_on,
+        };
+        Ok(if stages_given_up {
+            Evaluated::StagesGivenUp(events)
+        } else {
+            Evaluated::Whole(events)
         })
     }
 
@@ -1138,29 +1316,60 @@ impl<F: FlowField + ?Sized> Simulation<F> {
     /// The move: `x += dt v`, and the path lengths; then, with solid
     /// bodies, the agents inside a body where it is at `t_{n+1}` are put
     /// back on its surface.
-    fn advance(&mut self) -> Result<(), SimError> {
+    ///
+    /// With `keep`, the state moved from is left there (its positions,
+    /// path lengths and contacts): the move writes the new numbers into
+    /// `keep`'s buffers and swaps them in, as cheap as moving in place.
+    fn advance(&mut self, keep: Option<&mut Previous>) -> Result<(), SimError> {
         let dt = self.config.dt;
-        self.x
-            .par_chunks_mut(CHUNK)
-            .zip(self.y.par_chunks_mut(CHUNK))
-            .zip(self.recorder.path.par_chunks_mut(CHUNK))
-            .zip(self.vx.par_chunks(CHUNK).zip(self.vy.par_chunks(CHUNK)))
-            .for_each(|(((x, y), path), (vx, vy))| {
-                for k in 0..x.len() {
-                    let (dx, dy) = (dt * vx[k], dt * vy[k]);
-                    x[k] += dx;
-                    y[k] += dy;
-                    // The square root of the squares where they neither
-                    // overflow nor lose digits below the normal range;
-                    // `hypot` (slower) past that.
-                    let d2 = dx * dx + dy * dy;
-                    path[k] += if d2 < 1e300 && !(d2 < 1e-290 && d2 > 0.0) {
-                        d2.sqrt()
-                    } else {
-                        dx.hypot(dy)
-                    };
+        let moved = |x: f64, y: f64, path: f64, vx: f64, vy: f64| {
+            let (dx, dy) = (dt * vx, dt * vy);
+            // The square root of the squares where they neither overflow
+            // nor lose digits below the normal range; `hypot` (slower)
+            // past that.
+            let d2 = dx * dx + dy * dy;
+            let d = if d2 < 1e300 && !(d2 < 1e-290 && d2 > 0.0) {
+                d2.sqrt()
+            } else {
+                dx.hypot(dy)
+            };
+            (x + dx, y + dy, path + d)
+        };
+        let (vx, vy) = (&self.vx, &self.vy);
+        match keep {
+            None => self
+                .x
+                .par_chunks_mut(CHUNK)
+                .zip(self.y.par_chunks_mut(CHUNK))
+                .zip(self.recorder.path.par_chunks_mut(CHUNK))
+                .zip(vx.par_chunks(CHUNK).zip(vy.par_chunks(CHUNK)))
+                .for_each(|(((x, y), path), (vx, vy))| {
+                    for k in 0..x.len() {
+                        (x[k], y[k], path[k]) = moved(x[k], y[k], path[k], vx[k], vy[k]);
+                    }
+                }),
+            Some(p) => {
+                let n = self.x.len();
+                for buffer in [&mut p.x, &mut p.y, &mut p.path] {
+                    buffer.resize(n, 0.0);
                 }
-            });
+                let (x, y, path) = (&self.x, &self.y, &self.recorder.path);
+                p.x.par_chunks_mut(CHUNK)
+                    .zip(p.y.par_chunks_mut(CHUNK))
+                    .zip(p.path.par_chunks_mut(CHUNK))
+                    .enumerate()
+                    .for_each(|(c, ((nx, ny), npath))| {
+                        for k in 0..nx.len() {
+                            let i = c * CHUNK + k;
+                            (nx[k], ny[k], npath[k]) = moved(x[i], y[i], path[i], vx[i], vy[i]);
+                        }
+                    });
+                std::mem::swap(&mut self.x, &mut p.x);
+                std::mem::swap(&mut self.y, &mut p.y);
+                std::mem::swap(&mut self.recorder.path, &mut p.path);
+                std::mem::swap(&mut self.contacts, &mut p.contacts);
+            }
+        }
         self.step += 1;
         self.contacts.clear();
         if self.config.contact == Contact::Stop && !self.world.obstacles.is_empty() {
@@ -1196,7 +1405,9 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         Ok(())
     }
 
-    fn rk4_stages(&mut self, t: f64, swarm_on: bool, any_frozen: bool, cell: f64, step: u64) -> Result<(), SimError> {
+    /// RK4's three further stages, `vx, vy` then the step's velocity;
+    /// false when `cut` gave them up (`vx, vy` still the state's own).
+    fn rk4_stages(&mut self, t: f64, swarm_on: bool, any_frozen: bool, cell: f64, step: u64, cut: Cut) -> Result<bool, SimError> {
         let dt = self.config.dt;
         let mut rk = self.rk.take().expect("rk4 buffers");
         // Accumulate k1 (already in vx, vy).
@@ -1249,12 +1460,17 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             };
             let partners = &self.partner;
             let order = self.grid.order();
+            let given_up = AtomicBool::new(false);
             self.svx
                 .par_chunks_mut(CHUNK)
                 .zip(self.svy.par_chunks_mut(CHUNK))
                 .enumerate()
                 .with_max_len(1)
                 .for_each(|(ci, (kx, ky))| {
+                    if cut.stopped() {
+                        given_up.store(true, Ordering::Relaxed);
+                        return;
+                    }
                     Scratch::with(|scratch| {
                         for k in 0..kx.len() {
                             let slot = ci * CHUNK + k;
@@ -1265,6 +1481,10 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                         }
                     });
                 });
+            if given_up.into_inner() {
+                self.rk = Some(rk);
+                return Ok(false);
+            }
             gather(self.grid.slots(), &mut rk.kx, &self.svx);
             gather(self.grid.slots(), &mut rk.ky, &self.svy);
             if let Some((ux, uy)) = &self.extra {
@@ -1296,7 +1516,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                 }
             });
         self.rk = Some(rk);
-        Ok(())
+        Ok(true)
     }
 
     fn check_finite(&self, step: u64, t: f64) -> Result<(), SimError> {
