@@ -844,28 +844,174 @@ fn residual_times(field: &Field) -> Vec<f64> {
 /// image in disk `j` (close to the boundary when the sink sits in a narrow
 /// gap). Further images of three or more disks are left to the doubling
 /// in [`solve`]. Also the pair `(k, j)` that sets the largest `rho`.
+///
+/// Each disk's neighbours are visited nearest first, through a grid of
+/// the centres, until no farther disk can raise its `rho`: the ratio of a
+/// disk `k` to one `d` away of radius `b` is at most `a_k / (d - b)`
+/// (the limit point in disk `k` is the inverse of one inside the other).
+/// Disks much larger than the grid's cells are paired with every disk
+/// directly. The result is that of every pair, the pair too (the first in
+/// the order `(k, j)` with the largest ratio): O(n) for fields of similar
+/// disks instead of O(n^2).
 fn decay(obstacles: &[Obstacle], sinks: &[Sink]) -> (Vec<f64>, (usize, usize)) {
-    let mut worst = (0.0, (0, 0));
-    let rho = obstacles
-        .iter()
-        .enumerate()
-        .map(|(k, o)| {
-            let mut rho: f64 = 0.0;
-            for (j, p) in obstacles.iter().enumerate().filter(|&(j, _)| j != k) {
-                let mut r = limit_ratio(o.radius, p.radius, (o.center - p.center).norm());
-                for s in sinks {
-                    let image = p.center + p.radius * p.radius / (s.at - p.center).conj();
-                    r = r.max(o.radius / (image - o.center).norm());
+    let ratio = |k: usize, j: usize| {
+        let (o, p) = (&obstacles[k], &obstacles[j]);
+        let mut r = limit_ratio(o.radius, p.radius, (o.center - p.center).norm());
+        for s in sinks {
+            let image = p.center + p.radius * p.radius / (s.at - p.center).conj();
+            r = r.max(o.radius / (image - o.center).norm());
+        }
+        r
+    };
+    let grid = CentreGrid::new(obstacles);
+    // Per disk: its `rho` and the first `j` that gives it.
+    let best: Vec<(f64, usize)> = (0..obstacles.len())
+        .into_par_iter()
+        .map(|k| {
+            let best = std::cell::Cell::new((0.0, usize::MAX));
+            let mut consider = |j: usize| {
+                let (r0, j0) = best.get();
+                if j != k {
+                    let r = ratio(k, j);
+                    if r > r0 || (r == r0 && j < j0) {
+                        best.set((r, j));
+                    }
                 }
-                if r > worst.0 {
-                    worst = (r, (k.min(j), k.max(j)));
+            };
+            match &grid {
+                None => (0..obstacles.len()).for_each(&mut consider),
+                Some(g) => {
+                    g.large.iter().for_each(|&j| consider(j));
+                    let o = &obstacles[k];
+                    let (ci, cj) = g.cell_of(o.center);
+                    for m in 0.. {
+                        if !g.ring(ci, cj, m, &mut consider) {
+                            break;
+                        }
+                        // Centres beyond ring `m` are at least `m h` away.
+                        let gap = m as f64 * g.h - g.small_max;
+                        if gap > 0.0 && o.radius / gap * (1.0 + 1e-12) < best.get().0 {
+                            break;
+                        }
+                    }
                 }
-                rho = rho.max(r);
             }
-            rho
+            best.get()
         })
         .collect();
+    let rho: Vec<f64> = best.iter().map(|b| b.0).collect();
+    // The first disk with the largest `rho` (none above 0: the pair (0, 0)).
+    let mut worst = (0.0, (0, 0));
+    for (k, &(r, j)) in best.iter().enumerate() {
+        if r > worst.0 {
+            worst = (r, (k.min(j), k.max(j)));
+        }
+    }
     (rho, worst.1)
+}
+
+/// The centres of the disks in square cells of side `h` (about one per
+/// cell), and the disks too large for them (radius above `2 h`).
+struct CentreGrid {
+    min: Complex64,
+    h: f64,
+    nx: usize,
+    ny: usize,
+    /// The disks of each cell (`start[c]..start[c + 1]` of `items`).
+    start: Vec<usize>,
+    items: Vec<usize>,
+    /// The largest radius of the disks in cells.
+    small_max: f64,
+    large: Vec<usize>,
+}
+
+impl CentreGrid {
+    /// `None` for fields too small or too degenerate for cells (a pair
+    /// of disks each with every other then costs no more).
+    fn new(obstacles: &[Obstacle]) -> Option<CentreGrid> {
+        let n = obstacles.len();
+        if n < 64 {
+            return None;
+        }
+        let (mut min, mut max) = (obstacles[0].center, obstacles[0].center);
+        for o in obstacles {
+            min = Complex64::new(min.re.min(o.center.re), min.im.min(o.center.im));
+            max = Complex64::new(max.re.max(o.center.re), max.im.max(o.center.im));
+        }
+        let (w, hgt) = (max.re - min.re, max.im - min.im);
+        let h = (w * hgt / n as f64).sqrt().max(w.max(hgt) / n as f64);
+        if !(h > 0.0 && h.is_finite()) {
+            return None;
+        }
+        let nx = (w / h) as usize + 1;
+        let ny = (hgt / h) as usize + 1;
+        let mut grid = CentreGrid {
+            min,
+            h,
+            nx,
+            ny,
+            start: vec![0; nx * ny + 1],
+            items: Vec::new(),
+            small_max: 0.0,
+            large: Vec::new(),
+        };
+        let mut cell = vec![usize::MAX; n];
+        for (k, o) in obstacles.iter().enumerate() {
+            if o.radius > 2.0 * h {
+                grid.large.push(k);
+            } else {
+                let (i, j) = grid.cell_of(o.center);
+                cell[k] = j * nx + i;
+                grid.start[cell[k] + 1] += 1;
+                grid.small_max = grid.small_max.max(o.radius);
+            }
+        }
+        for c in 0..nx * ny {
+            grid.start[c + 1] += grid.start[c];
+        }
+        let mut fill = grid.start.clone();
+        grid.items = vec![0; grid.start[nx * ny]];
+        for (k, &c) in cell.iter().enumerate().filter(|(_, c)| **c != usize::MAX) {
+            grid.items[fill[c]] = k;
+            fill[c] += 1;
+        }
+        Some(grid)
+    }
+
+    fn cell_of(&self, z: Complex64) -> (usize, usize) {
+        let i = ((z.re - self.min.re) / self.h).floor().max(0.0) as usize;
+        let j = ((z.im - self.min.im) / self.h).floor().max(0.0) as usize;
+        (i.min(self.nx - 1), j.min(self.ny - 1))
+    }
+
+    /// Visits the disks of the cells `m` cells (Chebyshev) from `(i, j)`;
+    /// false once that ring lies wholly outside the grid.
+    fn ring(&self, i: usize, j: usize, m: usize, visit: &mut impl FnMut(usize)) -> bool {
+        let (i, j, m) = (i as i64, j as i64, m as i64);
+        let (nx, ny) = (self.nx as i64, self.ny as i64);
+        if i - m < 0 && j - m < 0 && i + m >= nx && j + m >= ny {
+            return false;
+        }
+        let mut cell = |a: i64, b: i64| {
+            if a >= 0 && b >= 0 && a < nx && b < ny {
+                let c = (b * nx + a) as usize;
+                self.items[self.start[c]..self.start[c + 1]].iter().for_each(|&k| visit(k));
+            }
+        };
+        if m == 0 {
+            cell(i, j);
+            return true;
+        }
+        for a in i - m..=i + m {
+            cell(a, j - m);
+            cell(a, j + m);
+        }
+        for b in j - m + 1..j + m {
+            cell(i - m, b);
+            cell(i + m, b);
+        }
+        true
+    }
 }
 
 /// Terms for a series decaying like `rho^n` to shrink by `e^-digits`
@@ -1182,6 +1328,88 @@ mod tests {
     /// other, sets that disk's decay (closer to its boundary than the
     /// pair's limit point). And the pair named is the one that sets the
     /// largest decay, not the one with the smallest gap in absolute terms.
+    /// The grid's nearest-first search gives every disk the `rho`, and
+    /// the field the pair, that all pairs give: tiled and clustered
+    /// fields, disks of very different sizes (some far larger than the
+    /// cells), sinks in the gaps, a line of disks, equal ratios.
+    #[test]
+    fn decay_through_the_grid_is_that_of_every_pair() {
+        let every_pair = |obstacles: &[Obstacle], sinks: &[Sink]| {
+            let mut worst = (0.0, (0, 0));
+            let rho: Vec<f64> = (0..obstacles.len())
+                .map(|k| {
+                    let (o, mut rho) = (&obstacles[k], 0.0f64);
+                    for (j, p) in obstacles.iter().enumerate().filter(|&(j, _)| j != k) {
+                        let mut r = limit_ratio(o.radius, p.radius, (o.center - p.center).norm());
+                        for s in sinks {
+                            let image = p.center + p.radius * p.radius / (s.at - p.center).conj();
+                            r = r.max(o.radius / (image - o.center).norm());
+                        }
+                        if r > worst.0 {
+                            worst = (r, (k.min(j), k.max(j)));
+                        }
+                        rho = rho.max(r);
+                    }
+                    rho
+                })
+                .collect();
+            (rho, worst.1)
+        };
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut next = move || rng.random_range(0.0..1.0);
+        let mut fields: Vec<(Vec<Obstacle>, Vec<Sink>)> = Vec::new();
+        // Tiled, one disk per cell, some gaps narrow.
+        let tiled: Vec<Obstacle> = (0..400)
+            .map(|k| {
+                let (x, y) = ((k % 20) as f64 * 5.0 + next() * 2.0, (k / 20) as f64 * 5.0 + next() * 2.0);
+                Obstacle::new(Complex64::new(x, y), 0.5 + next())
+            })
+            .collect();
+        fields.push((tiled.clone(), vec![]));
+        let sinks = vec![Sink {
+            at: Complex64::new(51.3, 48.7),
+            strength: 1.0,
+            capture: 0.0,
+        }];
+        fields.push((tiled, sinks));
+        // Clusters of tiny disks beside a few huge ones.
+        let mut mixed: Vec<Obstacle> = (0..300)
+            .map(|k| {
+                let c = Complex64::new((k % 3) as f64 * 400.0, (k % 5) as f64 * 300.0);
+                Obstacle::new(c + Complex64::new(next() * 60.0, next() * 60.0), 0.05 + 0.2 * next())
+            })
+            .collect();
+        mixed.retain(|o| (o.center.re - 800.0).abs() > 150.0 || (o.center.im - 600.0).abs() > 150.0);
+        mixed.push(Obstacle::new(Complex64::new(800.0, 600.0), 140.0));
+        mixed.push(Obstacle::new(Complex64::new(1500.0, -300.0), 90.0));
+        fields.push((mixed, vec![]));
+        // A line of equal, equally spaced disks: every ratio ties.
+        let line: Vec<Obstacle> = (0..100).map(|k| Obstacle::new(Complex64::new(3.0 * k as f64, 0.0), 1.0)).collect();
+        fields.push((line, vec![]));
+        // A tiny disk whose largest ratio comes from a disk of nearly the
+        // largest radius kept in cells, two cells away, past a nearer
+        // tiny one: the search must allow for that radius.
+        let centre = Complex64::new(55.0, 55.0);
+        let mut reach: Vec<Obstacle> = (0..144)
+            .map(|k| Obstacle::new(Complex64::new((k % 12) as f64 * 10.0, (k / 12) as f64 * 10.0), 0.5))
+            .filter(|o| (o.center - centre).norm() > 30.0)
+            .collect();
+        let base = reach.len();
+        reach.extend([centre, centre, centre].map(|c| Obstacle::new(c, 0.01)));
+        let h = CentreGrid::new(&reach).unwrap().h;
+        reach[base + 1].center = centre + 0.9 * h;
+        reach[base + 2] = Obstacle::new(centre - 2.05 * h, 1.99 * h);
+        assert_eq!(CentreGrid::new(&reach).map(|g| (g.h, g.large.len())), Some((h, 0)));
+        let (rho, _) = every_pair(&reach, &[]);
+        assert!(rho[base] > 2.0 * limit_ratio(0.01, 0.01, 0.9 * h), "the far disk sets rho");
+        fields.push((reach, vec![]));
+        for (obstacles, sinks) in &fields {
+            assert!(CentreGrid::new(obstacles).is_some(), "{} disks: the grid is used", obstacles.len());
+            assert_eq!(decay(obstacles, sinks), every_pair(obstacles, sinks), "{} disks", obstacles.len());
+        }
+    }
+
     #[test]
     fn decay_counts_sink_images_and_names_the_tightest_pair() {
         let pair = [
