@@ -7,14 +7,15 @@
 //! outputs are written, marked incomplete (`complete: false`). A pass that
 //! is still under way a grace period later (a second, or
 //! `SWARMFLOW_INTERRUPT_GRACE_SECONDS`: one pass over a swarm of many
-//! millions) is given up ([`ABANDON`]): the run then ends at the state
-//! before it, which is whole, and is written as above. While a whole run
+//! millions, or the exact solve of many moving bodies at a new time) is
+//! given up ([`ABANDON`]): the run then ends at the state before it, which
+//! is whole, and is written as above. While a whole run
 //! draws its plot.svg (watched too), the first Ctrl-C gives the drawing
 //! up: the run is written without it, marked incomplete.
 //!
 //! A watched phase that has not come to its end two seconds after the
-//! grace period (a step spent outside the passes: the exact solve of
-//! moving bodies at a new time) ends as everything else does: anywhere
+//! grace period (a step spent outside the passes and solves, or the first
+//! state's pass) ends as everything else does: anywhere
 //! else (loading, the exact solve, writing, `paper`, `bench`, or a second
 //! Ctrl-C) the process ends at once with exit code 130, after removing the
 //! temporary `.NAME.partial` files it was writing: what was already

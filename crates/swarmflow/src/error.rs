@@ -6,6 +6,10 @@ use thiserror::Error;
 #[derive(Debug, Clone, PartialEq, Error)]
 #[non_exhaustive]
 pub enum FlowError {
+    /// The exact solve was given up: the flag it was given was set (an
+    /// interrupt, [`crate::flow::FlowField::frozen_at_until`]).
+    #[error("the exact solve was given up (interrupted)")]
+    Interrupted,
     /// A parameter out of its range.
     #[error("{what}: {message}")]
     InvalidParameter {

@@ -337,3 +337,129 @@ fn riding_along_a_moving_body_is_stuck() {
     assert_eq!(m.stuck_agents, vec![0]);
     assert!(m.agents_collided.is_empty());
 }
+
+/// The exact solve of moving bodies at a new time is given up with a pass
+/// ([`PassFlags::abandon`]): asked with the flag set, the field gives up
+/// (here a field that says which times it was asked for, and gives up
+/// when told), and the run ends at the last whole state, the one observed
+/// when the flag was set, whether the solve given up was for the move's
+/// contacts (`contact = "stop"`: nothing moved) or for the next state's
+/// pass (`"pass"`: the move is undone). RK4's stages given up
+/// ([`PassFlags::stop`]) ask for no solve at their times. The same
+/// positions and metrics as a run stepped to that state and ended there.
+#[test]
+fn a_moving_solve_is_given_up_with_the_pass() {
+    use std::sync::Mutex;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use swarmflow::error::FlowError;
+    use swarmflow::sim::{Frame, Observer, PassFlags};
+    /// A moving field that notes each time it is frozen at, with whether
+    /// it was told to give up.
+    struct Noting {
+        field: Field,
+        asked: Mutex<Vec<(f64, bool)>>,
+    }
+    impl FlowField for Noting {
+        fn velocity(&self, z: Complex64, t: f64) -> Complex64 {
+            self.field.velocity(z, t)
+        }
+        fn frozen_at(&self, t: f64) -> Result<Option<Arc<dyn FlowField>>, FlowError> {
+            self.frozen_at_until(t, None)
+        }
+        fn frozen_at_until(&self, t: f64, stop: Option<&AtomicBool>) -> Result<Option<Arc<dyn FlowField>>, FlowError> {
+            let told = stop.is_some_and(|s| s.load(Ordering::Relaxed));
+            self.asked.lock().unwrap().push((t, told));
+            FlowField::frozen_at_until(&self.field, t, stop)
+        }
+    }
+    struct GiveUp {
+        after: u64,
+        flag: Arc<AtomicBool>,
+        flags: PassFlags,
+        seen: Vec<(u64, bool, bool)>,
+    }
+    impl Observer for GiveUp {
+        fn observe(&mut self, f: &Frame) -> std::ops::ControlFlow<()> {
+            self.seen.push((f.step, f.last, f.repeated));
+            if f.step == self.after && !f.last {
+                self.flag.store(true, Ordering::Relaxed);
+            }
+            std::ops::ControlFlow::Continue(())
+        }
+        fn pass_flags(&mut self) -> PassFlags {
+            self.flags.clone()
+        }
+    }
+    let bodies: Vec<Obstacle> = (0..12)
+        .map(|k| Obstacle::new(c((k % 4) as f64 * 3.0, (k / 4) as f64 * 3.0), 0.5).with_motion(Motion::Velocity(c(0.2, 0.1))))
+        .collect();
+    let starts: Vec<Complex64> = (0..20).map(|k| c(-2.0 + 0.1 * k as f64, -1.0 + 0.4 * k as f64)).collect();
+    let new = |contact, integrator| {
+        let flow = Arc::new(Noting {
+            field: field(uniform(1.0, 0.0), bodies.clone(), Method::Exact, None),
+            asked: Mutex::new(Vec::new()),
+        });
+        let world = World {
+            flow: Arc::clone(&flow),
+            obstacles: bodies.clone(),
+            repellents: vec![None; bodies.len()],
+            sinks: vec![],
+            swarm: None,
+            goal: None,
+        };
+        let cfg = SimConfig {
+            integrator,
+            ..config(40, contact)
+        };
+        (Simulation::new(world, cfg, &starts).unwrap(), flow)
+    };
+    let dt = 0.01;
+    let cases = [
+        (Contact::Stop, Integrator::Euler, true, 3, true),
+        (Contact::Pass, Integrator::Euler, true, 3, true),
+        (Contact::Stop, Integrator::Rk4, false, 4, false),
+    ];
+    for (contact, integrator, abandon, ends, repeated) in cases {
+        let flag = Arc::new(AtomicBool::new(false));
+        let f = Some(Arc::clone(&flag));
+        let flags = if abandon {
+            PassFlags {
+                abandon: f,
+                ..PassFlags::default()
+            }
+        } else {
+            PassFlags {
+                stop: f,
+                ..PassFlags::default()
+            }
+        };
+        let mut obs = GiveUp {
+            after: 3,
+            flag,
+            flags,
+            seen: Vec::new(),
+        };
+        let (mut sim, flow) = new(contact, integrator);
+        let out = sim.run(&mut obs).unwrap();
+        let (mut reference, _) = new(contact, integrator);
+        for _ in 0..ends {
+            reference.step().unwrap();
+        }
+        let reference = reference.finish().unwrap();
+        let case = format!("{contact:?}, {integrator:?}");
+        assert_eq!((out.metrics.steps, out.metrics.complete), (ends, false), "{case}");
+        assert_eq!((&out.x, &out.y), (&reference.x, &reference.y), "{case}");
+        assert_eq!(out.metrics, reference.metrics, "{case}");
+        assert_eq!(obs.seen.last(), Some(&(ends, true, repeated)), "{case}");
+        assert!(obs.seen.iter().all(|s| s.0 <= ends), "{case}");
+        let asked = flow.asked.lock().unwrap().clone();
+        if abandon {
+            // Told to give up at t_4, and asked for no time after it.
+            assert_eq!(asked.last(), Some(&(4.0 * dt, true)), "{case}: {asked:?}");
+            assert_eq!(asked.iter().filter(|a| a.1).count(), 1, "{case}: {asked:?}");
+        } else {
+            // State 4's own solve, none for its stages.
+            assert!(asked.iter().all(|a| a.0 <= 4.0 * dt + 1e-12), "{case}: {asked:?}");
+        }
+    }
+}

@@ -29,6 +29,7 @@ use num_complex::Complex64;
 use rayon::prelude::*;
 use std::f64::consts::TAU;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// The tolerance on boundary normal velocity, relative to the speed scale.
 pub const TOLERANCE: f64 = 1e-10;
@@ -519,9 +520,14 @@ const SWEEPS: &str = "Gauss-Seidel sweeps";
 
 /// The coefficients at given term counts: Gauss-Seidel sweeps over the
 /// obstacles for small fields, GMRES through the tree for large ones.
-fn coefficients(p: &Problem, terms: &[usize], tree: Option<&Arc<Tree>>) -> Result<(Vec<usize>, Vec<Complex64>, usize), FlowError> {
+fn coefficients(
+    p: &Problem,
+    terms: &[usize],
+    tree: Option<&Arc<Tree>>,
+    stop: Option<&AtomicBool>,
+) -> Result<(Vec<usize>, Vec<Complex64>, usize), FlowError> {
     match tree {
-        Some(tree) => reflections_by_tree(p, terms, tree),
+        Some(tree) => reflections_by_tree(p, terms, tree, stop),
         None => gauss_seidel(p, terms, TRUNCATION),
     }
 }
@@ -577,7 +583,12 @@ impl Collocation {
 /// then at each collocation point its leaf's local expansion plus the near
 /// circles' series. The self-block is inverted exactly by the reflection
 /// itself, so the system is already block-preconditioned.
-fn reflections_by_tree(p: &Problem, terms: &[usize], tree: &Tree) -> Result<(Vec<usize>, Vec<Complex64>, usize), FlowError> {
+fn reflections_by_tree(
+    p: &Problem,
+    terms: &[usize],
+    tree: &Tree,
+    stop: Option<&AtomicBool>,
+) -> Result<(Vec<usize>, Vec<Complex64>, usize), FlowError> {
     let obstacles = p.obstacles;
     let mut offsets = Vec::with_capacity(obstacles.len() + 1);
     offsets.push(0);
@@ -654,10 +665,14 @@ fn reflections_by_tree(p: &Problem, terms: &[usize], tree: &Tree) -> Result<(Vec
             y.iter().zip(&t).zip(&unit).map(|((a, b), u)| a - b / u).collect()
         },
         &rhs,
+        stop,
     )
-    .map_err(|products| FlowError::ExactDiverged {
-        sweeps: products,
-        solver: "GMRES products",
+    .map_err(|end| match end {
+        Unsolved::Failed(products) => FlowError::ExactDiverged {
+            sweeps: products,
+            solver: "GMRES products",
+        },
+        Unsolved::Stopped => FlowError::Interrupted,
     })?;
     // Short of GMRES's own target but near round-off (a stall there, or
     // out of products): the best iterate goes on to the boundary test,
@@ -675,6 +690,14 @@ fn collocation_leaf(tree: &Tree, z: Complex64) -> u32 {
 /// The inner product of `C^n` as `R^{2n}`.
 fn dot(a: &[Complex64], b: &[Complex64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x.re * y.re + x.im * y.im).sum()
+}
+
+/// Why [`gmres`] found no solution.
+enum Unsolved {
+    /// It failed after these products.
+    Failed(usize),
+    /// Its `stop` was set.
+    Stopped,
 }
 
 /// What [`gmres`] found.
@@ -696,11 +719,13 @@ const GMRES_HANDED_ON: f64 = 1e-10;
 /// cuts the residual by less than a tenth (round-off's floor), and returns
 /// the best iterate if its residual is below [`GMRES_HANDED_ON`]; else, or
 /// when it met a number that is not finite, the products it took. Every
-/// sum runs in one order: the same bits on any number of threads.
-fn gmres(a: impl Fn(&[Complex64]) -> Vec<Complex64>, b: &[Complex64]) -> Result<Solution, usize> {
+/// sum runs in one order: the same bits on any number of threads. Once
+/// `stop` is set it gives up before its next product.
+fn gmres(a: impl Fn(&[Complex64]) -> Vec<Complex64>, b: &[Complex64], stop: Option<&AtomicBool>) -> Result<Solution, Unsolved> {
+    let stopped = || stop.is_some_and(|s| s.load(Ordering::Relaxed));
     let b_norm = dot(b, b).sqrt();
     if !b_norm.is_finite() {
-        return Err(0);
+        return Err(Unsolved::Failed(0));
     }
     if b_norm == 0.0 {
         return Ok(Solution {
@@ -713,12 +738,15 @@ fn gmres(a: impl Fn(&[Complex64]) -> Vec<Complex64>, b: &[Complex64]) -> Result<
     let mut products = 0;
     let mut best: Option<(f64, Vec<Complex64>)> = None;
     loop {
+        if stopped() {
+            return Err(Unsolved::Stopped);
+        }
         let ax = a(&x);
         products += 1;
         let r: Vec<Complex64> = b.iter().zip(&ax).map(|(p, q)| p - q).collect();
         let beta = dot(&r, &r).sqrt();
         if !beta.is_finite() {
-            return Err(products);
+            return Err(Unsolved::Failed(products));
         }
         if beta <= goal {
             return Ok(Solution { x, products });
@@ -731,7 +759,7 @@ fn gmres(a: impl Fn(&[Complex64]) -> Vec<Complex64>, b: &[Complex64]) -> Result<
         if stalled || products >= MAX_PRODUCTS {
             return match best {
                 Some((beta, x)) if beta <= GMRES_HANDED_ON * b_norm => Ok(Solution { x, products }),
-                _ => Err(products),
+                _ => Err(Unsolved::Failed(products)),
             };
         }
         let mut basis = vec![r.iter().map(|v| v / beta).collect::<Vec<_>>()];
@@ -740,6 +768,9 @@ fn gmres(a: impl Fn(&[Complex64]) -> Vec<Complex64>, b: &[Complex64]) -> Result<
         let mut rotations: Vec<(f64, f64)> = Vec::new();
         let mut g = vec![beta];
         for j in 0..RESTART {
+            if stopped() {
+                return Err(Unsolved::Stopped);
+            }
             let mut w = a(&basis[j]);
             products += 1;
             let mut column = Vec::with_capacity(j + 2);
@@ -760,7 +791,7 @@ fn gmres(a: impl Fn(&[Complex64]) -> Vec<Complex64>, b: &[Complex64]) -> Result<
             let (p, q) = (column[j], column[j + 1]);
             let norm = p.hypot(q);
             if !(norm.is_finite()) {
-                return Err(products);
+                return Err(Unsolved::Failed(products));
             }
             let (cs, sn) = if norm == 0.0 { (1.0, 0.0) } else { (p / norm, q / norm) };
             column[j] = norm;
@@ -1193,7 +1224,14 @@ pub fn feasible(obstacles: &[Obstacle], sinks: &[Sink]) -> Result<(), FlowError>
 /// Solves for the exact corrections; with `tree` (fields of
 /// [`super::FAST_MIN`] obstacles or more) through it, and returns the
 /// field's expansions with them.
-pub(super) fn solve(field: &Field, tree: Option<&Arc<Tree>>) -> Result<(Corrections, Option<Arc<super::Fast>>), FlowError> {
+///
+/// Once `stop` is set, it gives up ([`FlowError::Interrupted`]) before
+/// GMRES's next product or its next doubling of the terms.
+pub(super) fn solve(
+    field: &Field,
+    tree: Option<&Arc<Tree>>,
+    stop: Option<&AtomicBool>,
+) -> Result<(Corrections, Option<Arc<super::Fast>>), FlowError> {
     let obstacles = field.obstacles();
     let speed = field.speed_scale().filter(|s| *s > 0.0).unwrap_or_else(|| {
         obstacles
@@ -1234,13 +1272,19 @@ pub(super) fn solve(field: &Field, tree: Option<&Arc<Tree>>) -> Result<(Correcti
     let mut terms: Vec<usize> = rho.iter().map(|&r| terms_for(r, 37.0).min(MAX_TERMS)).collect();
     let mut previous = f64::INFINITY;
     loop {
+        if stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+            return Err(FlowError::Interrupted);
+        }
         let base = Problem {
             obstacles,
             free: Some(field.free_stream()),
             circ: obstacles.iter().map(|o| o.circulation).collect(),
             scale: speed,
         };
-        let (offsets, c0, sweeps) = coefficients(&base, &terms, tree).map_err(|e| round_off_cause(field, obstacles, speed).unwrap_or(e))?;
+        let (offsets, c0, sweeps) = coefficients(&base, &terms, tree, stop).map_err(|e| match e {
+            FlowError::Interrupted => e,
+            e => round_off_cause(field, obstacles, speed).unwrap_or(e),
+        })?;
         let cesc = if field.escape_amplitude.is_empty() {
             Vec::new()
         } else {
@@ -1250,7 +1294,7 @@ pub(super) fn solve(field: &Field, tree: Option<&Arc<Tree>>) -> Result<(Correcti
                 circ: field.escape_amplitude.clone(),
                 scale: speed,
             };
-            coefficients(&esc, &terms, tree)?.1
+            coefficients(&esc, &terms, tree, stop)?.1
         };
         let max_terms = *terms.iter().max().unwrap_or(&0);
         let mut corr = Corrections::new(
@@ -1328,6 +1372,54 @@ mod tests {
     /// other, sets that disk's decay (closer to its boundary than the
     /// pair's limit point). And the pair named is the one that sets the
     /// largest decay, not the one with the smallest gap in absolute terms.
+    /// GMRES gives up before its next product once its flag is set, at
+    /// the first product or in the middle of a restart; unset, it solves.
+    #[test]
+    fn gmres_gives_up_once_told() {
+        use std::cell::Cell;
+        let n = 40;
+        let b: Vec<Complex64> = (0..n).map(|k| Complex64::new(1.0 + k as f64, -0.5 * k as f64)).collect();
+        // A well-conditioned real-linear map: x - 0.3 conj(shifted x).
+        let a = |x: &[Complex64]| -> Vec<Complex64> { (0..n).map(|k| x[k] - 0.3 * x[(k + 1) % n].conj()).collect() };
+        let flag = AtomicBool::new(false);
+        let solved = gmres(a, &b, Some(&flag)).ok().expect("solves");
+        assert!(solved.products > 3);
+        for after in [0, 1, 3] {
+            let flag = AtomicBool::new(after == 0);
+            let products = Cell::new(0);
+            let counted = |x: &[Complex64]| {
+                products.set(products.get() + 1);
+                if products.get() == after {
+                    flag.store(true, Ordering::Relaxed);
+                }
+                a(x)
+            };
+            assert!(matches!(gmres(counted, &b, Some(&flag)), Err(Unsolved::Stopped)), "after {after}");
+            assert_eq!(products.get(), after, "no product after the flag");
+        }
+        // A set flag gives a solve up before it starts.
+        let field = Field::build(FieldSpec {
+            free: FreeStream {
+                uniform: Some(Uniform { speed: 1.0, angle: 0.0 }),
+                sinks: vec![],
+            },
+            obstacles: (0..140)
+                .map(|k| {
+                    Obstacle::new(Complex64::new((k % 14) as f64 * 3.0, (k / 14) as f64 * 3.0), 0.5)
+                        .with_motion(crate::flow::Motion::Velocity(Complex64::new(0.1, 0.0)))
+                })
+                .collect(),
+            method: Method::Exact,
+            escape: None,
+        })
+        .unwrap();
+        assert_eq!(
+            field.frozen_at_until(0.5, Some(&AtomicBool::new(true))).err(),
+            Some(FlowError::Interrupted)
+        );
+        assert!(field.frozen_at_until(0.5, Some(&AtomicBool::new(false))).is_ok());
+    }
+
     /// The grid's nearest-first search gives every disk the `rho`, and
     /// the field the pair, that all pairs give: tiled and clustered
     /// fields, disks of very different sizes (some far larger than the
@@ -1530,7 +1622,7 @@ mod tests {
         };
         let terms: Vec<usize> = decay(&obstacles, &[]).0.iter().map(|&r| terms_for(r, 37.0)).collect();
         let tree = Tree::new(&obstacles, false);
-        let (offsets, fast, products) = reflections_by_tree(&p, &terms, &tree).unwrap();
+        let (offsets, fast, products) = reflections_by_tree(&p, &terms, &tree, None).unwrap();
         let (_, slow, _) = gauss_seidel(&p, &terms, 0.0).unwrap();
         assert!(products > 1 && products < MAX_PRODUCTS);
         for k in 0..obstacles.len() {
@@ -1573,7 +1665,7 @@ mod tests {
                 scale: speed,
             };
             let terms: Vec<usize> = decay(&obstacles, &[]).0.iter().map(|&r| terms_for(r, 37.0)).collect();
-            let (offsets, c, _) = reflections_by_tree(&p, &terms, &Tree::new(&obstacles, false)).unwrap();
+            let (offsets, c, _) = reflections_by_tree(&p, &terms, &Tree::new(&obstacles, false), None).unwrap();
             (offsets, c.iter().map(|v| v / (speed * length)).collect::<Vec<_>>())
         };
         let (offsets, unit) = solve(1.0, 1.0);

@@ -26,6 +26,7 @@ use crate::error::FlowError;
 use crate::geometry::DiskIndex;
 use circle_theorem::{image_d2w, image_dw, image_w};
 use num_complex::Complex64;
+use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 
 const I: Complex64 = Complex64 { re: 0.0, im: 1.0 };
@@ -109,6 +110,15 @@ pub trait FlowField: Send + Sync {
     fn frozen_at(&self, t: f64) -> Result<Option<Arc<dyn FlowField>>, FlowError> {
         let _ = t;
         Ok(None)
+    }
+
+    /// [`FlowField::frozen_at`], given up once `stop` is set where that
+    /// takes long ([`FlowError::Interrupted`]: the exact solve of many
+    /// moving bodies looks at it before each product of its solver). The
+    /// default ignores `stop`.
+    fn frozen_at_until(&self, t: f64, stop: Option<&AtomicBool>) -> Result<Option<Arc<dyn FlowField>>, FlowError> {
+        let _ = stop;
+        self.frozen_at(t)
     }
 }
 
@@ -267,12 +277,18 @@ impl Field {
                 })
                 .collect(),
         };
-        Field::assemble(spec, escape_amplitude, speed_scale, true)
+        Field::assemble(spec, escape_amplitude, speed_scale, true, None)
     }
 
     /// The field of a validated spec, with its escape amplitudes and speed
     /// scale given (a frozen field keeps those of the field it froze).
-    fn assemble(spec: FieldSpec, escape_amplitude: Vec<f64>, speed_scale: Option<f64>, fine: bool) -> Result<Field, FlowError> {
+    fn assemble(
+        spec: FieldSpec,
+        escape_amplitude: Vec<f64>,
+        speed_scale: Option<f64>,
+        fine: bool,
+        stop: Option<&AtomicBool>,
+    ) -> Result<Field, FlowError> {
         let a2 = spec.obstacles.iter().map(|o| o.radius * o.radius).collect();
         let moving = spec.obstacles.iter().any(|o| o.motion.is_some());
         let translating = !moving && spec.obstacles.iter().any(|o| o.velocity != Complex64::new(0.0, 0.0));
@@ -308,7 +324,7 @@ impl Field {
         let tree = (!moving && analytic && field.spec.obstacles.len() >= FAST_MIN)
             .then(|| Arc::new(fmm::Tree::new(&field.spec.obstacles, field.fine)));
         if !moving && matches!(field.spec.method, Method::Exact) && field.spec.obstacles.len() > 1 {
-            let (corrections, fast) = exact::solve(&field, tree.as_ref())?;
+            let (corrections, fast) = exact::solve(&field, tree.as_ref(), stop)?;
             field.exact = Some(corrections);
             field.fast = fast;
         }
@@ -457,6 +473,14 @@ impl Field {
     /// no moving obstacle is returned as it is. Fails where the obstacles
     /// overlap at `t`, or a sink is inside one, or the exact solve fails.
     pub fn frozen_at(&self, t: f64) -> Result<Field, FlowError> {
+        self.frozen_at_until(t, None)
+    }
+
+    /// [`Field::frozen_at`], given up ([`FlowError::Interrupted`]) once
+    /// `stop` is set: the exact solve looks at it before each product of
+    /// its solver (fields of [`FAST_MIN`] obstacles or more; smaller ones
+    /// solve in milliseconds).
+    pub fn frozen_at_until(&self, t: f64, stop: Option<&AtomicBool>) -> Result<Field, FlowError> {
         if !self.moving {
             return Ok(self.clone());
         }
@@ -465,7 +489,7 @@ impl Field {
             ..self.spec.clone()
         };
         check_geometry(&spec)?;
-        Field::assemble(spec, self.escape_amplitude.clone(), self.speed_scale, false)
+        Field::assemble(spec, self.escape_amplitude.clone(), self.speed_scale, false, stop)
     }
 
     /// The frozen field at `t` through the one-entry cache (`None` where
@@ -735,6 +759,13 @@ impl FlowField for Field {
             return Ok(None);
         }
         Ok(Some(Arc::new(Field::frozen_at(self, t)?)))
+    }
+
+    fn frozen_at_until(&self, t: f64, stop: Option<&AtomicBool>) -> Result<Option<Arc<dyn FlowField>>, FlowError> {
+        if !self.moving {
+            return Ok(None);
+        }
+        Ok(Some(Arc::new(Field::frozen_at_until(self, t, stop)?)))
     }
 }
 

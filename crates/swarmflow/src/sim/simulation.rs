@@ -156,7 +156,11 @@ pub struct PassFlags {
     /// undone), and the run ends at the state before it, observed again
     /// as the last ([`Frame::repeated`]) with the velocity of the step
     /// that was taken from it. A run's first state has none before it:
-    /// its own pass is not given up.
+    /// its own pass is not given up. The exact solve of moving bodies at
+    /// a new time is given up too ([`FlowField::frozen_at_until`]): at a
+    /// state's time as its pass, at a stage's as the stages, and at the
+    /// next state's for the move's contacts, where the run ends at the
+    /// state it would have moved from (observed again, as above).
     pub abandon: Option<Arc<AtomicBool>>,
 }
 
@@ -531,7 +535,11 @@ impl<F: FlowField + ?Sized> Simulation<F> {
 
     /// The obstacles placed at time `t` (`None` where none moves: the
     /// world's own), built once per time and kept for a few.
-    fn place(&mut self, t: f64) -> Result<Option<usize>, SimError> {
+    ///
+    /// `stop` gives an exact solve of moving bodies up
+    /// ([`FlowError::Interrupted`] in [`SimError::Flow`], see
+    /// [`given_up`]).
+    fn place(&mut self, t: f64, stop: Option<&AtomicBool>) -> Result<Option<usize>, SimError> {
         if !self.moving {
             return Ok(None);
         }
@@ -551,7 +559,11 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         });
         let flow = match same {
             Some(p) => p.flow.clone(),
-            None => self.world.flow.frozen_at(t).map_err(|source| SimError::Flow { time: t, source })?,
+            None => self
+                .world
+                .flow
+                .frozen_at_until(t, stop)
+                .map_err(|source| SimError::Flow { time: t, source })?,
         };
         if self.placed.len() >= PLACED_KEPT {
             self.placed.remove(0);
@@ -793,7 +805,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         let events = self.evaluate(true).inspect_err(|e| self.failed = Some(e.clone()))?;
         self.settle();
         let summary = measure.then(|| self.summary(&events));
-        self.advance(None).inspect_err(|e| self.failed = Some(e.clone()))?;
+        self.advance(None, None).inspect_err(|e| self.failed = Some(e.clone()))?;
         Ok((events, summary))
     }
 
@@ -855,10 +867,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                         }
                         None => StepEvents::default(),
                     };
-                    let summary = observer.wants_summary(self.step, true).then(|| self.summary(&events));
-                    let mut frame = self.frame(true, summary.as_ref());
-                    frame.repeated = true;
-                    let _ = observer.observe(&frame);
+                    self.observe_again(observer, &events);
                     break StopReason::Interrupted;
                 }
             };
@@ -883,9 +892,27 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                     })
                     .events = events;
             }
-            self.advance(previous.as_mut()).inspect_err(|e| self.failed = Some(e.clone()))?;
+            let moved = self
+                .advance(previous.as_mut(), flags.abandon.as_deref())
+                .inspect_err(|e| self.failed = Some(e.clone()))?;
+            if !moved {
+                // Placing the bodies for the move was given up: the state
+                // just observed is the last after all.
+                let events = previous.take().map(|p| p.events).unwrap_or_default();
+                self.observe_again(observer, &events);
+                break StopReason::Interrupted;
+            }
         };
         Ok(self.end(stop))
+    }
+
+    /// The current state, observed already, observed again as the last
+    /// ([`Frame::repeated`]); `events` are its own.
+    fn observe_again(&mut self, observer: &mut dyn Observer, events: &StepEvents) {
+        let summary = observer.wants_summary(self.step, true).then(|| self.summary(events));
+        let mut frame = self.frame(true, summary.as_ref());
+        frame.repeated = true;
+        let _ = observer.observe(&frame);
     }
 
     /// Ends the run at the current state: evaluates it as the last
@@ -1086,7 +1113,28 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         }
         // Agents freeze only here: one look for the whole step.
         let any_frozen = self.frozen.contains(&true);
-        let slot = self.place(t)?;
+        let abandon = if own_pass { cut.abandon } else { None };
+        // Given up: the state's arrivals undone, nothing else of it
+        // recorded (its velocities are not scattered).
+        let undo_state = |sim: &mut Self, undo: Vec<(u32, bool, Option<u64>)>, arrived: &[usize]| {
+            for (i, frozen, arrival) in undo {
+                sim.frozen[i as usize] = frozen;
+                sim.recorder.arrival[i as usize] = arrival;
+            }
+            if retire {
+                for &i in arrived {
+                    sim.retired[i] = false;
+                }
+            }
+            sim.any_retired = any_retired;
+            sim.recorder.last_step = last_step;
+            Ok(Evaluated::Abandoned)
+        };
+        let slot = match self.place(t, abandon) {
+            Ok(slot) => slot,
+            Err(e) if given_up(&e) => return undo_state(self, undo, &arrived),
+            Err(e) => return Err(e),
+        };
         let retired = self.any_retired.then_some(&self.retired[..]);
         let (obstacles, index, frozen_flow) = scene(&self.world, &self.obstacle_index, &self.placed, slot);
         let swarm_on = match self.world.swarm.and_then(|s| s.switching) {
@@ -1123,7 +1171,6 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             let rng = &self.rng;
             let random = self.world.swarm.is_some_and(|s| s.connectivity == Connectivity::Random);
             let order = self.grid.order();
-            let abandon = if own_pass { cut.abandon } else { None };
             // Agents in cell order: neighbours and obstacles stay in cache.
             let chunks: Vec<Option<ChunkEvents>> = self
                 .svx
@@ -1151,20 +1198,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                 })
                 .collect();
             let Some(chunks) = chunks.into_iter().collect::<Option<Vec<ChunkEvents>>>() else {
-                // Given up: the state's arrivals undone, nothing else of
-                // it recorded (its velocities were not scattered).
-                for (i, frozen, arrival) in undo {
-                    self.frozen[i as usize] = frozen;
-                    self.recorder.arrival[i as usize] = arrival;
-                }
-                if retire {
-                    for &i in &arrived {
-                        self.retired[i] = false;
-                    }
-                }
-                self.any_retired = any_retired;
-                self.recorder.last_step = last_step;
-                return Ok(Evaluated::Abandoned);
+                return undo_state(self, undo, &arrived);
             };
             let (svx, svy, spartner) = (&self.svx, &self.svy, &self.spartner);
             gather(self.grid.slots(), &mut self.vx, svx);
@@ -1320,8 +1354,20 @@ impl<F: FlowField + ?Sized> Simulation<F> {
     /// With `keep`, the state moved from is left there (its positions,
     /// path lengths and contacts): the move writes the new numbers into
     /// `keep`'s buffers and swaps them in, as cheap as moving in place.
-    fn advance(&mut self, keep: Option<&mut Previous>) -> Result<(), SimError> {
+    /// False when `stop` gave up placing the bodies at `t_{n+1}` (an exact
+    /// solve of moving bodies): then nothing moved.
+    fn advance(&mut self, keep: Option<&mut Previous>, stop: Option<&AtomicBool>) -> Result<bool, SimError> {
         let dt = self.config.dt;
+        // The bodies where they are at `t_{n+1}`, for the contacts.
+        let contact = if self.config.contact == Contact::Stop && !self.world.obstacles.is_empty() {
+            match self.place((self.step + 1) as f64 * dt, stop) {
+                Ok(slot) => Some(slot),
+                Err(e) if given_up(&e) => return Ok(false),
+                Err(e) => return Err(e),
+            }
+        } else {
+            None
+        };
         let moved = |x: f64, y: f64, path: f64, vx: f64, vy: f64| {
             let (dx, dy) = (dt * vx, dt * vy);
             // The square root of the squares where they neither overflow
@@ -1372,8 +1418,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         }
         self.step += 1;
         self.contacts.clear();
-        if self.config.contact == Contact::Stop && !self.world.obstacles.is_empty() {
-            let slot = self.place(self.step as f64 * dt)?;
+        if let Some(slot) = contact {
             let (obstacles, index, _) = scene(&self.world, &self.obstacle_index, &self.placed, slot);
             let hits: Vec<Vec<u32>> = self
                 .x
@@ -1402,7 +1447,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                 .collect();
             self.contacts = hits.concat();
         }
-        Ok(())
+        Ok(true)
     }
 
     /// RK4's three further stages, `vx, vy` then the step's velocity;
@@ -1431,8 +1476,16 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                 });
             self.grid.build(&rk.sx, &rk.sy, cell);
             let ts = t + c * dt;
-            let slot = match self.place(ts) {
+            if cut.stopped() {
+                self.rk = Some(rk);
+                return Ok(false);
+            }
+            let slot = match self.place(ts, cut.stop.or(cut.abandon)) {
                 Ok(slot) => slot,
+                Err(e) if given_up(&e) => {
+                    self.rk = Some(rk);
+                    return Ok(false);
+                }
                 Err(e) => {
                     self.rk = Some(rk);
                     return Err(e);
@@ -1668,6 +1721,17 @@ fn onto_surface(z: Complex64, b: Complex64, body: f64) -> Complex64 {
 /// common case is that every value is finite), the first bad chunk is
 /// searched for in parallel and the first bad index in it: always the
 /// lowest, on any number of threads.
+/// Whether a failure is a solve given up on purpose ([`PassFlags::abandon`]).
+fn given_up(e: &SimError) -> bool {
+    matches!(
+        e,
+        SimError::Flow {
+            source: crate::error::FlowError::Interrupted,
+            ..
+        }
+    )
+}
+
 fn first_non_finite(columns: &[&[f64]]) -> Option<usize> {
     let n = columns.first().map_or(0, |c| c.len());
     let chunk_bad = |c: usize| {
