@@ -13,9 +13,10 @@
 //! draws its plot.svg (watched too), the first Ctrl-C gives the drawing
 //! up: the run is written without it, marked incomplete.
 //!
-//! A watched phase that has not come to its end two seconds after the
-//! grace period (a step spent outside the passes and solves, or the first
-//! state's pass) ends as everything else does: anywhere
+//! A watched run that then spends two seconds in a row neither ending nor
+//! writing a whole state (a step spent outside the passes and solves, or
+//! the first state's pass, which has no state before it) ends as
+//! everything else does: anywhere
 //! else (loading, the exact solve, writing, `paper`, `bench`, or a second
 //! Ctrl-C) the process ends at once with exit code 130, after removing the
 //! temporary `.NAME.partial` files it was writing: what was already
@@ -34,9 +35,10 @@ pub static STOP: LazyLock<Arc<AtomicBool>> = LazyLock::new(|| Arc::new(AtomicBoo
 /// first Ctrl-C: the velocity pass under way is given up.
 pub static ABANDON: LazyLock<Arc<AtomicBool>> = LazyLock::new(|| Arc::new(AtomicBool::new(false)));
 static WATCHING: AtomicBool = AtomicBool::new(false);
-/// Set once a watched run's passes are over (its last state is being
-/// written): it is not ended for taking long then.
-static ENDING: AtomicBool = AtomicBool::new(false);
+/// Set while a watched run writes a whole state (from the moment it is
+/// observed until the run goes on to the next): it is not ended for
+/// taking long then. The last state's writing never clears it.
+static WRITING: AtomicBool = AtomicBool::new(false);
 
 /// How long, after the first Ctrl-C, a velocity pass under way may take
 /// before it is given up: `SWARMFLOW_INTERRUPT_GRACE_SECONDS` (a number
@@ -56,17 +58,27 @@ pub fn install() {
         if WATCHING.load(Ordering::SeqCst) && !STOP.swap(true, Ordering::SeqCst) {
             // One pass over a huge swarm can outlast the wait a user will
             // give: if it is still under way after the grace period, it
-            // is given up; if the run has still not come to its end two
-            // seconds later, the process ends at once.
+            // is given up; if the run then spends two seconds in a row
+            // neither ending nor writing a whole state, the process ends
+            // at once.
             std::thread::spawn(|| {
                 std::thread::sleep(grace());
                 if !WATCHING.load(Ordering::SeqCst) {
                     return;
                 }
                 ABANDON.store(true, Ordering::SeqCst);
-                std::thread::sleep(Duration::from_secs(2));
-                if WATCHING.load(Ordering::SeqCst) && !ENDING.load(Ordering::SeqCst) {
-                    abort();
+                let tick = Duration::from_millis(50);
+                let mut idle = Duration::ZERO;
+                while WATCHING.load(Ordering::SeqCst) {
+                    idle = if WRITING.load(Ordering::SeqCst) {
+                        Duration::ZERO
+                    } else {
+                        idle + tick
+                    };
+                    if idle >= Duration::from_secs(2) {
+                        abort();
+                    }
+                    std::thread::sleep(tick);
                 }
             });
             return;
@@ -89,10 +101,10 @@ pub fn pass_flags() -> PassFlags {
     }
 }
 
-/// Tells the handler that the watched run's passes are over: it is writing
-/// its last state.
-pub fn ending() {
-    ENDING.store(true, Ordering::SeqCst);
+/// Tells the handler whether the watched run is writing a whole state
+/// (observed, until the run asks whether to go on).
+pub fn writing(now: bool) {
+    WRITING.store(now, Ordering::SeqCst);
 }
 
 /// While the guard lives, Ctrl-C stops the run gracefully ([`STOP`]).
@@ -100,7 +112,7 @@ pub struct Watch(());
 
 /// Starts watching (the stepping loop).
 pub fn watch() -> Watch {
-    ENDING.store(false, Ordering::SeqCst);
+    WRITING.store(false, Ordering::SeqCst);
     WATCHING.store(true, Ordering::SeqCst);
     Watch(())
 }

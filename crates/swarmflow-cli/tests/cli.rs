@@ -693,7 +693,7 @@ fn ctrl_c_gives_up_a_long_pass_and_ends_at_the_state_before() {
         let series = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
         assert_eq!(series.lines().count(), 3, "{series}");
         if seen.contains(&format!(
-            "interrupted at step {steps} of 1000000 (the velocity pass of step {} was given up)",
+            "interrupted at step {steps} of 1000000 (step {} was given up unfinished)",
             steps + 1
         )) {
             given_up = true;

@@ -302,15 +302,18 @@ struct Interruptible<F> {
 
 impl<F: FnMut(&Frame) -> ControlFlow<()>> Observer for Interruptible<F> {
     fn observe(&mut self, frame: &Frame) -> ControlFlow<()> {
-        if frame.last && self.interruptible {
-            // The passes are over: what is left is writing this state.
-            crate::interrupt::ending();
+        if self.interruptible {
+            // A whole state, written next (the last: the passes are over).
+            crate::interrupt::writing(true);
         }
         self.repeated |= frame.repeated;
         (self.observe)(frame)
     }
 
     fn stop_requested(&mut self) -> bool {
+        if self.interruptible {
+            crate::interrupt::writing(false);
+        }
         self.interruptible && crate::interrupt::STOP.load(Ordering::Relaxed)
     }
 
@@ -522,6 +525,8 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>) -> Result {
     // and marks the run incomplete; after an interrupted stepping the
     // drawing is not watched (a second Ctrl-C ends the command at once).
     let stop = (!result.interrupted).then_some(&**crate::interrupt::STOP);
+    // (Ctrl-C while the last state was written: no drawing is begun.)
+    let stopped_before = crate::interrupt::STOP.load(Ordering::Relaxed);
     let drawn = write_outputs_until(s, field, &result, &args.out, Some(Path::new(&args.scenario.scenario)), stop).inspect_err(|_| {
         // This run's trajectory is whole and stays; an earlier animation
         // would pass for this run's.
@@ -535,7 +540,12 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>) -> Result {
     })?;
     if !drawn {
         return Err(Failure::Run(format!(
-            "interrupted while drawing plot.svg: wrote the rest of the run to {} without it (metrics.json says \"complete\": false)",
+            "interrupted while {}: wrote the rest of the run to {} without plot.svg (metrics.json says \"complete\": false)",
+            if stopped_before {
+                "the run wrote its last state"
+            } else {
+                "drawing plot.svg"
+            },
             args.out.display()
         )));
     }
@@ -551,7 +561,7 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>) -> Result {
             result.metrics.steps,
             s.sim.map_or(0, |sim| swarmflow::sim::step_count(sim.duration, sim.dt) as u64),
             if result.gave_up_pass {
-                format!(" (the velocity pass of step {} was given up)", result.metrics.steps + 1)
+                format!(" (step {} was given up unfinished)", result.metrics.steps + 1)
             } else {
                 String::new()
             },
