@@ -1630,9 +1630,9 @@ fn paper_over_seeds_gives_rates_with_intervals() {
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     for f in v["figures"].as_array().unwrap() {
-        // (The robots and robustness rows are judged over seeds always:
-        // over `--seeds`' when given, else their own ten.)
-        let random = ["10", "11", "moving", "robots", "robustness"].contains(&f["figure"].as_str().unwrap());
+        // (The robots and robustness rows judge themselves over their
+        // own seeds, in their metrics.)
+        let random = ["10", "11", "moving"].contains(&f["figure"].as_str().unwrap());
         assert_eq!(f.get("seeds").is_some(), random, "{}", f["figure"]);
         if random {
             assert_eq!(f["seeds"], 2);

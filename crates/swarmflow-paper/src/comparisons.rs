@@ -10,7 +10,7 @@ use serde_json::{Value, json};
 use swarmflow::Complex64;
 use swarmflow::sim::Metrics;
 use swarmflow_scenario::{Scenario, Starts};
-use swarmflow_study::stats::{mean_interval, wilson};
+use swarmflow_study::stats::{mcnemar_exact, mean_interval, paired_rate_difference, wilcoxon_signed_rank, wilson};
 
 use crate::{PaperError, simulate};
 
@@ -123,11 +123,108 @@ fn runs(sides: &[Side], n: usize) -> Result<Vec<Vec<Metrics>>, PaperError> {
 fn comparison(name: &str, question: &str, n: usize, held: Option<usize>, sides: Vec<Value>) -> Value {
     let mut v = json!({"name": name, "question": question, "seeds": n, "sides": sides});
     if let Some(k) = held {
+        v["verdict"] = json!(match k {
+            0 => "no seed",
+            k if k == n => "every seed",
+            _ => "some seeds",
+        });
         v["held"] = json!(k);
         v["holds_fraction"] = json!(k as f64 / n.max(1) as f64);
         v["holds_interval"] = interval(wilson(k, n));
     }
     v
+}
+
+/// How strong a paired test's p-value says a difference is, in words.
+fn strength(p: f64) -> &'static str {
+    if p < 0.01 {
+        "a clear difference"
+    } else if p < 0.05 {
+        "a difference at the 5% level"
+    } else {
+        "not distinguishable on these seeds"
+    }
+}
+
+/// The effect of a paired binary outcome (`outcome`, per seed) between
+/// sides `a` and `b` on the same seeds: both rates, their difference with
+/// Agresti and Min's interval, and McNemar's exact test on the seeds where
+/// they disagree; its `statement` follows from those numbers.
+fn rate_effect(what: &str, a: (&str, &[bool]), b: (&str, &[bool])) -> Value {
+    let n = a.1.len().min(b.1.len());
+    let (ka, kb) = (
+        a.1.iter().take(n).filter(|x| **x).count(),
+        b.1.iter().take(n).filter(|x| **x).count(),
+    );
+    let only_a = (0..n).filter(|&k| a.1[k] && !b.1[k]).count();
+    let only_b = (0..n).filter(|&k| !a.1[k] && b.1[k]).count();
+    let p = mcnemar_exact(only_a, only_b);
+    let (d, lo, hi) = paired_rate_difference(only_a, only_b, n).unwrap_or((f64::NAN, f64::NAN, f64::NAN));
+    let mut statement = format!(
+        "{what}: {} on {ka} of {n} seeds, {} on {kb}; difference {d:+.2} (95% [{lo:+.2}, {hi:+.2}]); they disagree on {} seeds ({only_a} for the first, {only_b} for the second), McNemar exact p = {p:.3}: {}",
+        a.0,
+        b.0,
+        only_a + only_b,
+        strength(p)
+    );
+    if p >= 0.05 && only_a + only_b < 6 {
+        statement.push_str(" (no split of fewer than 6 disagreeing seeds can reach p < 0.05)");
+    }
+    json!({
+        "kind": "paired rates",
+        "measure": what,
+        "sides": [a.0, b.0],
+        "seeds": n,
+        "counts": [ka, kb],
+        "discordant": [only_a, only_b],
+        "difference": num(d),
+        "interval": [num(lo), num(hi)],
+        "test": "McNemar exact",
+        "p": num(p),
+        "statement": statement,
+    })
+}
+
+/// The effect of a paired measure (`metric`, per seed) between sides `a`
+/// and `b`: the mean of the differences `a - b` with its t interval, and
+/// the Wilcoxon signed-rank test; seeds where either is missing are left
+/// out. Its `statement` follows from the numbers.
+fn measure_effect(metric: &str, a: (&str, &[f64]), b: (&str, &[f64])) -> Value {
+    let diffs: Vec<f64> = a.1.iter().zip(b.1).map(|(x, y)| x - y).filter(|d| d.is_finite()).collect();
+    let (mean, lo, hi) = mean_interval(&diffs).map_or((f64::NAN, f64::NAN, f64::NAN), |(m, _, lo, hi)| (m, lo, hi));
+    let (w, m, p) = wilcoxon_signed_rank(&diffs);
+    let direction = if p < 0.05 {
+        if mean > 0.0 {
+            format!(": {} is larger", a.0)
+        } else {
+            format!(": {} is smaller", a.0)
+        }
+    } else {
+        String::new()
+    };
+    json!({
+        "kind": "paired measure",
+        "measure": metric,
+        "sides": [a.0, b.0],
+        "seeds": diffs.len(),
+        "mean_difference": num(mean),
+        "interval": [num(lo), num(hi)],
+        "test": "Wilcoxon signed-rank",
+        "w_plus": w,
+        "nonzero": m,
+        "p": num(p),
+        "statement": format!(
+            "{metric}, {} minus {} paired over {} seeds: {mean:+.3} (95% [{lo:+.3}, {hi:+.3}]); Wilcoxon signed-rank p = {p:.3}: {}{direction}",
+            a.0,
+            b.0,
+            diffs.len(),
+            strength(p)
+        ),
+    })
+}
+
+fn collision_free(runs: &[Metrics]) -> Vec<bool> {
+    runs.iter().map(|m| m.agents_collided.is_empty()).collect()
 }
 
 /// Fig. 8's five starts span x in [-3, -2] and y in [-6, 5]: the random
@@ -179,7 +276,20 @@ pub fn comparisons(n: usize) -> Result<Vec<Value>, PaperError> {
     let held = (0..n)
         .filter(|&k| r[1][k].agents_collided.is_empty() && r[1][k].mean_swarm_radius < r[0][k].mean_swarm_radius)
         .count();
-    out.push(comparison(
+    let radius = |m: &[Metrics]| m.iter().map(|m| m.mean_swarm_radius).collect::<Vec<f64>>();
+    let effects = vec![
+        measure_effect(
+            "mean swarm radius",
+            ("Fig. 8: switching", &radius(&r[0])),
+            ("Fig. 9: repellents", &radius(&r[1])),
+        ),
+        rate_effect(
+            "collision-free",
+            ("Fig. 9: repellents", &collision_free(&r[1])),
+            ("Fig. 8: switching", &collision_free(&r[0])),
+        ),
+    ];
+    out.push(with_effects(comparison(
         "fig09-vs-fig08",
         "Do repellents (Fig. 9) keep the swarm tighter than switching (Fig. 8), without a collision? Per seed: Fig. 9 collision-free and its mean swarm radius below Fig. 8's on the same starts",
         n,
@@ -189,7 +299,7 @@ pub fn comparisons(n: usize) -> Result<Vec<Value>, PaperError> {
             .zip(&r)
             .map(|(s, m)| side_json(s, m, "mean_swarm_radius", |m| m.mean_swarm_radius, None))
             .collect(),
-    ));
+    ), effects));
 
     // Line-of-sight against random connectivity (and all-connected), on the
     // same starts, at the built-in reach and at m = 1.0.
@@ -221,20 +331,40 @@ pub fn comparisons(n: usize) -> Result<Vec<Value>, PaperError> {
         let held = (0..n)
             .filter(|&k| r[0][k].agents_collided.is_empty() && r[1][k].agents_collided.is_empty())
             .count();
+        let effects = vec![
+            rate_effect(
+                "collision-free",
+                ("line-of-sight", &collision_free(&r[0])),
+                ("all connected", &collision_free(&r[2])),
+            ),
+            rate_effect(
+                "collision-free",
+                ("random", &collision_free(&r[1])),
+                ("all connected", &collision_free(&r[2])),
+            ),
+            rate_effect(
+                "collision-free",
+                ("line-of-sight", &collision_free(&r[0])),
+                ("random", &collision_free(&r[1])),
+            ),
+        ];
         let question = match reach {
             None => "Do line-of-sight (Fig. 10) and random (Fig. 11) connectivity both avoid every collision on the same random starts? All-connected is the comparison".to_string(),
             Some(m) => format!("The same at repellent reach m = {m} (inside the paper's 1 <= m <= 1.5)"),
         };
-        out.push(comparison(
-            name,
-            &question,
-            n,
-            Some(held),
-            sides
-                .iter()
-                .zip(&r)
-                .map(|(s, m)| side_json(s, m, "min_clearance", |m| m.min_clearance.unwrap_or(f64::NAN), None))
-                .collect(),
+        out.push(with_effects(
+            comparison(
+                name,
+                &question,
+                n,
+                Some(held),
+                sides
+                    .iter()
+                    .zip(&r)
+                    .map(|(s, m)| side_json(s, m, "min_clearance", |m| m.min_clearance.unwrap_or(f64::NAN), None))
+                    .collect(),
+            ),
+            effects,
         ));
     }
 
@@ -278,8 +408,31 @@ pub fn comparisons(n: usize) -> Result<Vec<Value>, PaperError> {
     );
     cohesion["bound"] = json!(bound);
     cohesion["scenario_toml"] = json!(text);
+    let final_radius = |m: &[Metrics]| m.iter().map(|m| m.final_swarm_radius).collect::<Vec<f64>>();
+    let within_all = |m: &[Metrics]| m.iter().map(within).collect::<Vec<bool>>();
+    let cohesion = with_effects(
+        cohesion,
+        vec![
+            measure_effect(
+                "final swarm radius",
+                ("front view", &final_radius(&r[1])),
+                ("all-to-all", &final_radius(&r[0])),
+            ),
+            rate_effect(
+                "within the bound",
+                ("all-to-all", &within_all(&r[0])),
+                ("front view", &within_all(&r[1])),
+            ),
+        ],
+    );
     out.push(cohesion);
     Ok(out)
+}
+
+/// A comparison with its effects (`effects`: each with its statement).
+fn with_effects(mut c: Value, effects: Vec<Value>) -> Value {
+    c["effects"] = Value::Array(effects);
+    c
 }
 
 /// The comparisons as a section of `summary.md`.
@@ -297,13 +450,16 @@ pub fn markdown(comparisons: &[Value]) -> String {
             c["seeds"],
             c["question"].as_str().unwrap_or("")
         ));
-        if c.get("held").is_some() {
-            md.push_str(&format!(
-                "Held on {} of {} seeds (95% {}).\n\n",
-                c["held"],
-                c["seeds"],
-                pair(&c["holds_interval"])
-            ));
+        if let (Some(k), Some(n)) = (c["held"].as_u64(), c["seeds"].as_u64()) {
+            let verdict = match k {
+                0 => format!("**Holds on no seed** (0 of {n}, 95% {})", pair(&c["holds_interval"])),
+                k if k == n => format!("Holds on every seed ({k} of {n}, 95% {})", pair(&c["holds_interval"])),
+                k => format!(
+                    "**Holds on {k} of {n} seeds** (95% {}): not a claim that holds",
+                    pair(&c["holds_interval"])
+                ),
+            };
+            md.push_str(&format!("{verdict}.\n\n"));
         }
         let cohesion = c.get("bound").is_some();
         md.push_str(if cohesion {
@@ -330,6 +486,9 @@ pub fn markdown(comparisons: &[Value]) -> String {
                 pair(&s["interval"]),
                 within
             ));
+        }
+        for e in c["effects"].as_array().into_iter().flatten() {
+            md.push_str(&format!("- {}\n", e["statement"].as_str().unwrap_or("")));
         }
         md.push('\n');
     }

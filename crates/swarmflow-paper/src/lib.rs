@@ -37,6 +37,55 @@ impl OverSeeds {
     pub fn fraction(&self) -> f64 {
         self.held as f64 / self.seeds.max(1) as f64
     }
+
+    /// The verdict over the seeds: `"every seed"`, `"some seeds"` or
+    /// `"no seed"`.
+    pub fn verdict(&self) -> &'static str {
+        match self.held {
+            0 => "no seed",
+            k if k == self.seeds => "every seed",
+            _ => "some seeds",
+        }
+    }
+
+    /// The verdict in words, with the count and the interval: "on every
+    /// seed (20 of 20, 95% [0.84, 1.00])", "on 7 of 20 seeds (95% [0.18,
+    /// 0.57])", "on no seed (0 of 20, ...)".
+    pub fn words(&self) -> String {
+        let (lo, hi) = self.interval;
+        match self.verdict() {
+            "every seed" => format!("on every seed ({} of {}, 95% [{lo:.2}, {hi:.2}])", self.held, self.seeds),
+            "no seed" => format!("on no seed (0 of {}, 95% [{lo:.2}, {hi:.2}])", self.seeds),
+            _ => format!("on {} of {} seeds (95% [{lo:.2}, {hi:.2}])", self.held, self.seeds),
+        }
+    }
+}
+
+/// The headline of a table: how many claims hold. Without seeds the
+/// verdicts are the built-in starts' (one run each), and it says how to
+/// judge them over seeds; with them, the rows that start at random are
+/// counted by their verdict over the seeds.
+pub fn headline(rows: &[Figure]) -> String {
+    let judged: Vec<&OverSeeds> = rows.iter().filter_map(|r| r.over_seeds.as_ref()).collect();
+    if judged.is_empty() {
+        let held = rows.iter().filter(|r| r.holds).count();
+        return format!(
+            "{held} of {} claims hold for the built-in starts (one run each; `swarmflow paper --seeds 20` judges the rows that start at random over 20 seeds)",
+            rows.len()
+        );
+    }
+    let seeds = judged[0].seeds;
+    let fixed: Vec<&Figure> = rows.iter().filter(|r| r.over_seeds.is_none()).collect();
+    let count = |v: &str| judged.iter().filter(|o| o.verdict() == v).count();
+    format!(
+        "over {seeds} seeds, {} of {} claims that start at random hold on every seed, {} on some, {} on none; {} of {} with fixed starts or judged over their own seeds hold",
+        count("every seed"),
+        judged.len(),
+        count("some seeds"),
+        count("no seed"),
+        fixed.iter().filter(|r| r.holds).count(),
+        fixed.len()
+    )
 }
 
 /// One row of the table: a figure and its claim.
@@ -648,8 +697,11 @@ pub fn over_seeds(rows: &mut [Figure], n: usize) -> Result<(), PaperError> {
         })
         .collect::<Result<_, _>>()?;
     let random: std::collections::BTreeSet<String> = tables.iter().flat_map(|t| t.1.iter().cloned()).collect();
+    let reproduced = tables.first().map_or(0, |t| t.0.len());
     for (i, row) in rows.iter_mut().enumerate() {
-        if !row.scenarios.iter().any(|s| random.contains(*s)) {
+        // Only the paper's rows are made again per seed (ours beyond it,
+        // after them, judge themselves over their own seeds).
+        if i >= reproduced || !row.scenarios.iter().any(|s| random.contains(*s)) {
             continue;
         }
         let held = tables.iter().filter(|t| t.0.get(i).is_some_and(|r| r.holds)).count();
@@ -677,6 +729,11 @@ pub fn summary_json(rows: &[Figure]) -> Value {
                 "files": r.files,
             });
             if let Some(o) = &r.over_seeds {
+                // Judged over the seeds: it holds where it held on every
+                // one; the built-in starts' verdict is kept beside it.
+                v["holds"] = json!(o.held == o.seeds);
+                v["holds_builtin"] = json!(r.holds);
+                v["verdict"] = json!(o.verdict());
                 v["seeds"] = json!(o.seeds);
                 v["holds_fraction"] = json!(o.fraction());
                 v["holds_interval"] = json!([o.interval.0, o.interval.1]);
@@ -684,7 +741,7 @@ pub fn summary_json(rows: &[Figure]) -> Value {
             v
         })
         .collect();
-    json!({ "figures": figures })
+    json!({ "headline": headline(rows), "figures": figures })
 }
 
 /// `summary.md` of a table: one row per figure, its claim, whether it
@@ -693,6 +750,7 @@ pub fn summary_markdown(rows: &[Figure]) -> String {
     let mut md = String::from("# The paper's figures, reproduced by swarmflow\n\n");
     md.push_str("Ye, Wang and Tanaka, \"Coordinated motion control of swarms with dynamic connectivity in potential flows\". ");
     md.push_str("Each row runs a built-in scenario (`swarmflow show paper/figNN` prints it; where the paper gives no value the scenario's description says which are ours).\n\n");
+    md.push_str(&format!("**{}.**\n\n", upper_first(&headline(rows))));
     md.push_str("| Figure | Claim | Holds | Collisions | Min clearance | Files |\n|---|---|---|---|---|---|\n");
     for r in rows {
         let (coll, clear) = summary_numbers(&r.metrics);
@@ -703,14 +761,14 @@ pub fn summary_markdown(rows: &[Figure]) -> String {
             r.claim,
             match &r.over_seeds {
                 None => (if r.holds { "yes" } else { "**no**" }).to_string(),
-                Some(o) => format!(
-                    "{} (over seeds: {} of {}, 95% [{:.2}, {:.2}])",
-                    if r.holds { "yes" } else { "**no**" },
-                    o.held,
-                    o.seeds,
-                    o.interval.0,
-                    o.interval.1
-                ),
+                Some(o) => {
+                    let verdict = match o.verdict() {
+                        "every seed" => format!("yes, {}", o.words()),
+                        "no seed" => format!("**no**, {}", o.words()),
+                        _ => format!("**{}**", o.words()),
+                    };
+                    format!("{verdict}; the built-in starts: {}", if r.holds { "yes" } else { "no" })
+                }
             },
             coll,
             clear,
@@ -719,6 +777,11 @@ pub fn summary_markdown(rows: &[Figure]) -> String {
     }
     md.push_str("\nFull metrics per figure: `summary.json`; each run's trajectory, metrics and resolved scenario: `runs/`.\n");
     md
+}
+
+fn upper_first(s: &str) -> String {
+    let mut c = s.chars();
+    c.next().map_or_else(String::new, |f| f.to_uppercase().chain(c).collect())
 }
 
 fn summary_numbers(m: &Value) -> (String, String) {

@@ -181,10 +181,9 @@ pub fn paper(args: &PaperArgs) -> Result {
         comparisons = swarmflow_paper::comparisons::comparisons(n).map_err(|e| Failure::Run(e.to_string()))?;
     }
     write_summary(&args.out, &rows, &panels, &comparisons)?;
-    let held = rows.iter().filter(|r| r.holds).count();
     tell!(
-        "paper: {held} of {} claims hold; wrote {}",
-        rows.len(),
+        "paper: {}; wrote {}",
+        swarmflow_paper::headline(&rows),
         args.out.join("summary.md").display()
     );
     Ok(())
