@@ -468,13 +468,38 @@ impl PyField {
 #[pymethods]
 impl PyField {
     /// The velocity `(u, v)` at each of the `(N, 2)` points at `time`
-    /// (non-finite at a singularity: a sink, an obstacle centre).
+    /// (non-finite at a singularity: a sink, an obstacle centre). Inside a
+    /// flow cylinder the numbers are the image field's, not a flow: a
+    /// `RuntimeWarning` says how many points lie there (`inside` says
+    /// which).
     #[pyo3(signature = (points, time=0.0))]
     fn velocity<'py>(&self, py: Python<'py>, points: &Bound<'py, PyAny>, time: f64) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let z = points_of(points)?;
         let f = &*self.at(py, time)?;
-        let v = py.detach(|| z.iter().map(|&z| f.velocity(z, time)).collect::<Vec<_>>());
+        let (v, inside) = py.detach(|| {
+            let v = z.iter().map(|&z| f.velocity(z, time)).collect::<Vec<_>>();
+            (v, z.iter().filter(|&&z| f.inside_at(z, time).is_some()).count())
+        });
+        if inside > 0 {
+            let message = format!(
+                "{inside} of {} points lie inside an obstacle's flow cylinder, where the velocity is the image field's, not a flow (Field.inside says which)",
+                z.len()
+            );
+            let message = std::ffi::CString::new(message).unwrap_or_default();
+            PyErr::warn(py, &py.get_type::<pyo3::exceptions::PyRuntimeWarning>(), &message, 1)?;
+        }
         Ok(array_n2(v.iter().map(|v| (v.re, v.im))).into_pyarray(py))
+    }
+
+    /// For each point, the index of the obstacle whose flow cylinder holds
+    /// it at `time` (moving ones where they are then), or -1 where it lies
+    /// in the flow: `probe`'s `obstacle`.
+    #[pyo3(signature = (points, time=0.0))]
+    fn inside<'py>(&self, py: Python<'py>, points: &Bound<'py, PyAny>, time: f64) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        let z = points_of(points)?;
+        check_time(time)?;
+        let a: Array1<i64> = z.iter().map(|&z| self.field.inside_at(z, time).map_or(-1, |k| k as i64)).collect();
+        Ok(a.into_pyarray(py))
     }
 
     /// The stream function `psi` at each point (NaN where the potential is
@@ -1150,7 +1175,7 @@ fn paper<'py>(py: Python<'py>, threads: Option<i64>) -> PyResult<Bound<'py, PyAn
         })
     })?;
     let rows = rows.map_err(|e| SimulationError::new_err(e.to_string()))?;
-    json_to_py(py, &swarmflow_paper::summary_json(&rows)["figures"])
+    json_to_py(py, &swarmflow_paper::summary_json(&rows, &[])["figures"])
 }
 
 /// The benchmarks' synthetic scenario as TOML text (what `swarmflow bench`

@@ -117,11 +117,14 @@ class _Rules:
             return np.stack([np.clip(u[..., 0], -s, s), np.clip(u[..., 1], -w, w)], axis=-1)
         # Scaled back onto the disk (overflow-free: by the larger component).
         big = np.maximum(np.abs(u[..., 0]), np.abs(u[..., 1]))
+        # A length past f64's range is capped like any other, not zeroed.
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
             scaled = np.where(big[..., None] > 0, u / np.where(big > 0, big, 1.0)[..., None], 0.0)
-            speed = big * np.hypot(scaled[..., 0], scaled[..., 1])
+            norm = np.hypot(scaled[..., 0], scaled[..., 1])
+            speed = big * norm
             factor = np.where(speed > self.max_speed, self.max_speed / np.where(speed > 0, speed, 1.0), 1.0)
-        return u * factor[..., None]
+            unit = scaled / np.where(norm > 0, norm, 1.0)[..., None]
+        return np.where(np.isfinite(speed)[..., None], u * factor[..., None], unit * self.max_speed)
 
 
 class SwarmflowParallelEnv(ParallelEnv):

@@ -2,6 +2,7 @@
 bit where the tool prints round-trip decimals) and against closed forms."""
 
 import json
+import warnings
 import threading
 
 import numpy as np
@@ -66,6 +67,18 @@ def test_probe_matches_the_cli(cli):
             assert abs(v[k, 1] - w["v"]) <= 1e-12 * scale
             assert abs(psi[k] - w["psi"]) <= 1e-12 * (1.0 + abs(w["psi"]))
             assert abs(phi[k] - w["phi"]) <= 1e-12 * (1.0 + abs(w["phi"]))
+            assert f.inside(pts[k : k + 1], time=t)[0] == (-1 if w["obstacle"] is None else w["obstacle"])
+
+
+def test_a_point_inside_a_body_is_said():
+    f = swarmflow.Scenario.load("paper/fig01a").field()
+    pts = np.array([[0.5, 0.5], [-3.0, 0.0], [2.0, 0.0]])
+    np.testing.assert_array_equal(f.inside(pts), [0, -1, -1])
+    with pytest.warns(RuntimeWarning, match="1 of 3 points lie inside"):
+        f.velocity(pts)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        f.velocity(pts[1:])
 
 
 def test_stagnation_matches_the_cli_and_eq_9(cli):
@@ -212,6 +225,35 @@ def test_the_gil_is_released_while_stepping():
     th.join()
     # With the GIL held for the whole call this thread could not run.
     assert spins > 1000, spins
+
+
+def test_a_simulation_read_while_it_steps_says_so():
+    # One state, one writer: reading from another thread while step() runs
+    # is refused at once (documented in docs/python.md), never a torn read.
+    s = swarmflow.Scenario.load("paper/fig11", set=["agents.random.count=3000", "sim.duration=1.0"])
+    sim = swarmflow.Simulation(s, threads=1)
+    started = threading.Event()
+    done = threading.Event()
+
+    def work():
+        started.set()
+        sim.step(200)
+        done.set()
+
+    th = threading.Thread(target=work)
+    th.start()
+    started.wait()
+    refused = 0
+    while not done.is_set():
+        try:
+            sim.positions
+        except RuntimeError as e:
+            assert "borrowed" in str(e), e
+            refused += 1
+    th.join()
+    assert refused > 0
+    # Between steps every read works.
+    assert sim.positions.shape == (3000, 2)
 
 
 def test_the_papers_claims_match_the_cli(cli, tmp_path):

@@ -213,3 +213,14 @@ def test_the_readmes_env_line_works_after_import_swarmflow():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "15"
+
+
+def test_an_action_whose_length_overflows_is_capped_not_zeroed():
+    from swarmflow.env import parallel_env
+
+    env = parallel_env("paper/fig08", max_speed=2.0)
+    env.reset(seed=0)
+    u = env._rules.clip(np.array([[1e308, 1e308], [3.0, 4.0], [0.3, 0.4]]), None)
+    np.testing.assert_allclose(u[0], [2.0 / np.sqrt(2.0), 2.0 / np.sqrt(2.0)], rtol=1e-15)
+    np.testing.assert_allclose(u[1], [1.2, 1.6], rtol=1e-15)
+    np.testing.assert_array_equal(u[2], [0.3, 0.4])

@@ -35,7 +35,15 @@ enum Command {
     /// List the built-in scenarios.
     List,
     /// Validate a scenario and print a one-line summary.
-    Check(ScenarioArgs),
+    Check {
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        /// Print JSON instead: the summary's facts and each obstacle with
+        /// its resolved influence radius R_k (thresholded flows, "auto"
+        /// included).
+        #[arg(long)]
+        json: bool,
+    },
     /// Print a scenario resolved (every default written out) as TOML: a
     /// template to start from, which `check` and `run` accept and which
     /// gives the same run.
@@ -114,7 +122,7 @@ fn main() -> ExitCode {
     interrupt::install();
     let result = match cli.command {
         Command::List => commands::check::list(),
-        Command::Check(s) => commands::check::check(&s),
+        Command::Check { scenario, json } => commands::check::check(&scenario, json),
         Command::Show(s) => commands::check::show(&s),
         Command::Probe { scenario, at, time, json } => commands::probe::probe(&scenario, &at, time, json),
         Command::Stagnation { scenario, time, json } => commands::probe::stagnation(&scenario, time, json),

@@ -2,7 +2,7 @@
 //! command, every exit code, the JSON shapes, a corpus of malformed
 //! scenarios, determinism across thread counts, and an interrupted run.
 
-use serde_json::Value;
+use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -239,7 +239,25 @@ fn probe_json_matches_the_single_cylinder() {
         assert!((p["v"].as_f64().unwrap() - vv).abs() < 1e-12);
         assert!((p["psi"].as_f64().unwrap() - psi).abs() < 1e-12);
         assert!(p["phi"].is_number());
+        assert_eq!((&p["inside"], &p["obstacle"]), (&Value::Bool(false), &Value::Null), "{p}");
     }
+    // Inside the cylinder the numbers are the image field's: said, in the
+    // JSON and in the text's column.
+    let o = run(&["probe", "paper/fig01a", "--at", "0.5,0.5", "--at", "2,0", "--json"]);
+    let v = json(&o);
+    assert_eq!(
+        (&v["points"][0]["inside"], &v["points"][0]["obstacle"]),
+        (&Value::Bool(true), &json!(0)),
+        "{v}"
+    );
+    assert_eq!(v["points"][1]["inside"], false, "on the circle is in the flow: {v}");
+    let o = run(&["probe", "paper/fig01a", "--at", "0.5,0.5", "--at", "-3,0"]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.lines().next_back().is_some_and(|l| l.ends_with("  -")), "{text}");
+    assert!(
+        text.lines().any(|l| l.ends_with("obstacle 0")) && text.lines().nth(1).is_some_and(|l| l.ends_with("inside")),
+        "{text}"
+    );
     // At a sink's core the potential has no value, neither part of it.
     let tmp = tempfile::tempdir().unwrap();
     let p = write(
@@ -1289,6 +1307,14 @@ fn moving_obstacles_at_a_time() {
     let v: Value = serde_json::from_slice(&o.stdout).unwrap();
     let u = v["points"][0]["u"].as_f64().unwrap();
     assert!(u.abs() < 1e-9, "normal velocity {u} on a body moving along y");
+    // Inside the body where it is at t = 2, not where it started.
+    let o = run(&["probe", p, "--at", "0,1.5", "--at", "0,-0.5", "--time", "2", "--json"]);
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        (&v["points"][0]["obstacle"], &v["points"][1]["inside"]),
+        (&json!(0), &json!(false)),
+        "{v}"
+    );
     let o = run(&["stagnation", p, "--time", "2", "--json"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v: Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -1626,12 +1652,21 @@ fn a_sweep_is_single_runs_resumable_and_sharded() {
 fn paper_over_seeds_gives_rates_with_intervals() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("p");
-    let o = run(&["paper", "--out", out.to_str().unwrap(), "--no-png", "--seeds", "2"]);
+    let o = run(&[
+        "paper",
+        "--out",
+        out.to_str().unwrap(),
+        "--no-png",
+        "--seeds",
+        "2",
+        "--cohesion-sizes",
+        "50,20",
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     for f in v["figures"].as_array().unwrap() {
-        // (The robots and robustness rows judge themselves over their
-        // own seeds, in their metrics.)
+        // (The robots, robustness and cohesion-vs-N rows judge themselves
+        // over their own seeds, in their metrics.)
         let random = ["10", "11", "moving"].contains(&f["figure"].as_str().unwrap());
         assert_eq!(f.get("seeds").is_some(), random, "{}", f["figure"]);
         if random {
@@ -1639,9 +1674,33 @@ fn paper_over_seeds_gives_rates_with_intervals() {
             let p = f["holds_fraction"].as_f64().unwrap();
             let (lo, hi) = (f["holds_interval"][0].as_f64().unwrap(), f["holds_interval"][1].as_f64().unwrap());
             assert!((0.0..=1.0).contains(&p) && lo <= p && p <= hi && hi <= 1.0, "{f}");
+            // The verdict is over the seeds: it holds only on every seed.
+            let held = f["held"].as_u64().unwrap();
+            assert_eq!(f["holds"], held == 2, "{f}");
+            let want = ["no seed", "some seeds", "every seed"][held as usize];
+            assert_eq!(f["verdict"], want, "{f}");
+            assert!(f["holds_builtin"].is_boolean(), "{f}");
         }
     }
-    assert!(std::fs::read_to_string(out.join("summary.md")).unwrap().contains("over seeds: "));
+    assert!(v["headline"].as_str().unwrap().starts_with("over 2 seeds, "), "{}", v["headline"]);
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(md.contains("; the built-in starts: "), "{md}");
+    // Cohesion against the swarm's size: both views at each size, the
+    // theorem's own case within the bound.
+    let rows = v["figures"].as_array().unwrap();
+    let size = rows.iter().find(|f| f["figure"] == "cohesion-vs-N").expect("the cohesion-vs-N row");
+    assert_eq!(size["metrics"]["sizes"], json!([20, 50]));
+    for view in ["all", "front"] {
+        let curve = size["metrics"][view].as_array().unwrap();
+        assert_eq!(curve.len(), 2);
+        assert_eq!(curve[1]["dt"], 0.002);
+        assert_eq!(curve[1]["duration"], 8.0);
+        assert_eq!(curve[0]["final_swarm_radius"].as_array().unwrap().len(), 2);
+    }
+    assert!(size["metrics"]["all"].as_array().unwrap().iter().all(|p| p["within_bound"] == 2));
+    assert_eq!(size["holds"], true);
+    assert!(size["files"].as_array().unwrap().contains(&json!("cohesion-vs-N.svg")));
+    assert!(out.join("cohesion-vs-N.svg").is_file());
     // Fig. 2 as a fair measure: 2,000 robots by each method; thresholding
     // kept off the other circles lets none touch, as the exact flow, and
     // its circles have no inward flow; the fixed influence does not.
@@ -1671,6 +1730,20 @@ fn paper_over_seeds_gives_rates_with_intervals() {
     );
     for c in comparisons {
         assert_eq!(c["seeds"], 2);
+        // Each effect has its interval, its test and a statement made
+        // from them.
+        let effects = c["effects"].as_array().unwrap();
+        assert!(!effects.is_empty(), "{c}");
+        for e in effects {
+            let p = e["p"].as_f64().unwrap();
+            assert!((0.0..=1.0).contains(&p), "{e}");
+            assert!(
+                ["McNemar exact", "Wilcoxon signed-rank"].contains(&e["test"].as_str().unwrap()),
+                "{e}"
+            );
+            assert!(e["interval"].as_array().is_some_and(|i| i.len() == 2), "{e}");
+            assert!(e["statement"].as_str().unwrap().contains(e["test"].as_str().unwrap()), "{e}");
+        }
         for side in c["sides"].as_array().unwrap() {
             assert_eq!(side["values"].as_array().unwrap().len(), 2, "{side}");
             let (lo, hi) = (&side["collision_free_interval"][0], &side["collision_free_interval"][1]);
@@ -1684,6 +1757,7 @@ fn paper_over_seeds_gives_rates_with_intervals() {
     // Gazi and Passino's theorem: all-to-all, every seed ends within the bound.
     let gp = &comparisons[3];
     let bound = gp["bound"].as_f64().unwrap();
+    assert!((size["metrics"]["bound"].as_f64().unwrap() - bound).abs() < 1e-15);
     assert!((bound - 20.0 * 0.1f64.sqrt() * (-0.5f64).exp()).abs() < 1e-12);
     assert_eq!(gp["sides"][0]["holds"], 2);
     assert!(
@@ -1697,6 +1771,9 @@ fn paper_over_seeds_gives_rates_with_intervals() {
     assert!(md.contains("## Over seeds") && md.contains("gazi-passino-bound"), "{md}");
     let o = run(&["paper", "--out", out.to_str().unwrap(), "--seeds", "0"]);
     assert_eq!(o.status.code(), Some(2));
+    let o = run(&["paper", "--out", out.to_str().unwrap(), "--seeds", "2", "--cohesion-sizes", "20,1"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--cohesion-sizes 1"), "{}", stderr(&o));
 }
 
 /// The built-in scenario file of the source tree.
@@ -1922,4 +1999,52 @@ fn a_retired_robot_hit_by_a_moving_body_counts_alike_with_solid_and_passable_bod
     }
     assert_eq!(stop["collisions"]["agent_obstacle"], 0);
     assert_eq!(stop["arrived"], 2);
+}
+
+/// `check --json` gives each obstacle's influence radius R_k as the flow
+/// uses it: resolved under `influence = "auto"` (half the room to the
+/// nearest other circle), `influence * a_k` for a number, none for the
+/// exact flow.
+#[test]
+fn check_json_lists_each_obstacles_influence_radius() {
+    let o = run(&["check", "paper/fig02", "--json", "--set", "flow.influence=\"auto\""]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    assert_eq!(
+        (&v["ok"], &v["method"], &v["influence"]),
+        (&json!(true), &json!("thresholded"), &json!("auto")),
+        "{v}"
+    );
+    let obs = v["obstacles"].as_array().unwrap();
+    assert_eq!(obs.len(), 3);
+    let at = |k: usize| {
+        (
+            obs[k]["center"][0].as_f64().unwrap(),
+            obs[k]["center"][1].as_f64().unwrap(),
+            obs[k]["radius"].as_f64().unwrap(),
+        )
+    };
+    for k in 0..3 {
+        let (x, y, _) = at(k);
+        // MODEL.md: R_k = min over j of (|c_k - c_j| - a_j) / 2.
+        let want = (0..3)
+            .filter(|&j| j != k)
+            .map(|j| {
+                let (xj, yj, aj) = at(j);
+                0.5 * ((x - xj).hypot(y - yj) - aj)
+            })
+            .fold(f64::INFINITY, f64::min);
+        let got = obs[k]["influence_radius"].as_f64().unwrap();
+        assert!((got - want).abs() < 1e-12, "obstacle {k}: {got} against {want}");
+    }
+    let v = json(&run(&["check", "paper/fig02", "--json"]));
+    assert_eq!(v["influence"], 3.0);
+    for o in v["obstacles"].as_array().unwrap() {
+        assert!(
+            (o["influence_radius"].as_f64().unwrap() - 3.0 * o["radius"].as_f64().unwrap()).abs() < 1e-12,
+            "{o}"
+        );
+    }
+    let v = json(&run(&["check", "paper/fig02", "--json", "--set", "flow.method=\"exact\""]));
+    assert!(v["obstacles"][0]["influence_radius"].is_null(), "{v}");
 }

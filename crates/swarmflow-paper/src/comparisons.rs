@@ -135,6 +135,11 @@ fn comparison(name: &str, question: &str, n: usize, held: Option<usize>, sides: 
     v
 }
 
+/// A p-value as a reader takes it in: `p = 0.062`, `p < 0.001`.
+fn p_text(p: f64) -> String {
+    if p < 0.001 { "p < 0.001".into() } else { format!("p = {p:.3}") }
+}
+
 /// How strong a paired test's p-value says a difference is, in words.
 fn strength(p: f64) -> &'static str {
     if p < 0.01 {
@@ -161,10 +166,11 @@ fn rate_effect(what: &str, a: (&str, &[bool]), b: (&str, &[bool])) -> Value {
     let p = mcnemar_exact(only_a, only_b);
     let (d, lo, hi) = paired_rate_difference(only_a, only_b, n).unwrap_or((f64::NAN, f64::NAN, f64::NAN));
     let mut statement = format!(
-        "{what}: {} on {ka} of {n} seeds, {} on {kb}; difference {d:+.2} (95% [{lo:+.2}, {hi:+.2}]); they disagree on {} seeds ({only_a} for the first, {only_b} for the second), McNemar exact p = {p:.3}: {}",
+        "{what}: {} on {ka} of {n} seeds, {} on {kb}; difference {d:+.2} (95% [{lo:+.2}, {hi:+.2}]); they disagree on {} seeds ({only_a} for the first, {only_b} for the second), McNemar exact {}: {}",
         a.0,
         b.0,
         only_a + only_b,
+        p_text(p),
         strength(p)
     );
     if p >= 0.05 && only_a + only_b < 6 {
@@ -214,10 +220,11 @@ fn measure_effect(metric: &str, a: (&str, &[f64]), b: (&str, &[f64])) -> Value {
         "nonzero": m,
         "p": num(p),
         "statement": format!(
-            "{metric}, {} minus {} paired over {} seeds: {mean:+.3} (95% [{lo:+.3}, {hi:+.3}]); Wilcoxon signed-rank p = {p:.3}: {}{direction}",
+            "{metric}, {} minus {} paired over {} seeds: {mean:+.3} (95% [{lo:+.3}, {hi:+.3}]); Wilcoxon signed-rank {}: {}{direction}",
             a.0,
             b.0,
             diffs.len(),
+            p_text(p),
             strength(p)
         ),
     })
@@ -486,6 +493,9 @@ pub fn markdown(comparisons: &[Value]) -> String {
                 pair(&s["interval"]),
                 within
             ));
+        }
+        if c["effects"].as_array().is_some_and(|e| !e.is_empty()) {
+            md.push('\n');
         }
         for e in c["effects"].as_array().into_iter().flatten() {
             md.push_str(&format!("- {}\n", e["statement"].as_str().unwrap_or("")));

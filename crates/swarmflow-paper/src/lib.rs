@@ -13,6 +13,7 @@
 pub mod comparisons;
 pub mod robots;
 pub mod robustness;
+pub mod scaling;
 
 use serde_json::{Value, json};
 use swarmflow::Complex64;
@@ -64,8 +65,10 @@ impl OverSeeds {
 /// The headline of a table: how many claims hold. Without seeds the
 /// verdicts are the built-in starts' (one run each), and it says how to
 /// judge them over seeds; with them, the rows that start at random are
-/// counted by their verdict over the seeds.
-pub fn headline(rows: &[Figure]) -> String {
+/// counted by their verdict over the seeds, and the comparisons (of
+/// [`comparisons::comparisons`]) by theirs, each that holds on some seeds
+/// only named with its count.
+pub fn headline(rows: &[Figure], comparisons: &[Value]) -> String {
     let judged: Vec<&OverSeeds> = rows.iter().filter_map(|r| r.over_seeds.as_ref()).collect();
     if judged.is_empty() {
         let held = rows.iter().filter(|r| r.holds).count();
@@ -77,7 +80,7 @@ pub fn headline(rows: &[Figure]) -> String {
     let seeds = judged[0].seeds;
     let fixed: Vec<&Figure> = rows.iter().filter(|r| r.over_seeds.is_none()).collect();
     let count = |v: &str| judged.iter().filter(|o| o.verdict() == v).count();
-    format!(
+    let mut line = format!(
         "over {seeds} seeds, {} of {} claims that start at random hold on every seed, {} on some, {} on none; {} of {} with fixed starts or judged over their own seeds hold",
         count("every seed"),
         judged.len(),
@@ -85,7 +88,29 @@ pub fn headline(rows: &[Figure]) -> String {
         count("no seed"),
         fixed.iter().filter(|r| r.holds).count(),
         fixed.len()
-    )
+    );
+    let verdicts: Vec<&Value> = comparisons.iter().filter(|c| c.get("verdict").is_some()).collect();
+    if !verdicts.is_empty() {
+        let of = |v: &str| verdicts.iter().filter(|c| c["verdict"] == v).count();
+        let some: Vec<String> = verdicts
+            .iter()
+            .filter(|c| c["verdict"] == "some seeds")
+            .map(|c| format!("{}: {} of {}", c["name"].as_str().unwrap_or(""), c["held"], c["seeds"]))
+            .collect();
+        line.push_str(&format!(
+            "; of {} comparisons on the same seeds, {} hold on every seed, {} on some{}, {} on none",
+            verdicts.len(),
+            of("every seed"),
+            of("some seeds"),
+            if some.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", some.join("; "))
+            },
+            of("no seed")
+        ));
+    }
+    line
 }
 
 /// One row of the table: a figure and its claim.
@@ -707,15 +732,19 @@ pub fn over_seeds(rows: &mut [Figure], n: usize) -> Result<(), PaperError> {
         let held = tables.iter().filter(|t| t.0.get(i).is_some_and(|r| r.holds)).count();
         let interval = swarmflow_study::stats::wilson(held, n).unwrap_or((0.0, 1.0));
         row.over_seeds = Some(OverSeeds { seeds: n, held, interval });
+        // The claim's numbers are one run's: said so beside a verdict
+        // over the seeds.
+        row.claim.push_str(" (the numbers: the built-in starts)");
     }
     Ok(())
 }
 
-/// `summary.json` of a table: `{"figures": [{"figure", "scenario",
+/// `summary.json` of a table and its comparisons (`comparisons`, where
+/// there are any): `{"headline", "figures": [{"figure", "scenario",
 /// "scenarios", "claim", "holds", "metrics", "files"}, ...]}`; a row
 /// checked over seeds adds `seeds`, `holds_fraction` and `holds_interval`
 /// (`[low, high]`, 95% Wilson).
-pub fn summary_json(rows: &[Figure]) -> Value {
+pub fn summary_json(rows: &[Figure], comparisons: &[Value]) -> Value {
     let figures: Vec<Value> = rows
         .iter()
         .map(|r| {
@@ -735,48 +764,116 @@ pub fn summary_json(rows: &[Figure]) -> Value {
                 v["holds_builtin"] = json!(r.holds);
                 v["verdict"] = json!(o.verdict());
                 v["seeds"] = json!(o.seeds);
+                v["held"] = json!(o.held);
                 v["holds_fraction"] = json!(o.fraction());
                 v["holds_interval"] = json!([o.interval.0, o.interval.1]);
             }
             v
         })
         .collect();
-    json!({ "headline": headline(rows), "figures": figures })
+    let mut summary = json!({ "headline": headline(rows, comparisons), "figures": figures });
+    if !comparisons.is_empty() {
+        summary["comparisons"] = Value::Array(comparisons.to_vec());
+    }
+    summary
 }
 
 /// `summary.md` of a table: one row per figure, its claim, whether it
-/// holds, collisions, the smallest clearance and its files.
-pub fn summary_markdown(rows: &[Figure]) -> String {
+/// holds, collisions, the smallest clearance and its files (rendered from
+/// [`summary_json`], as the docs' tables are by [`docs_section`]).
+pub fn summary_markdown(rows: &[Figure], comparisons: &[Value]) -> String {
     let mut md = String::from("# The paper's figures, reproduced by swarmflow\n\n");
     md.push_str("Ye, Wang and Tanaka, \"Coordinated motion control of swarms with dynamic connectivity in potential flows\". ");
     md.push_str("Each row runs a built-in scenario (`swarmflow show paper/figNN` prints it; where the paper gives no value the scenario's description says which are ours).\n\n");
-    md.push_str(&format!("**{}.**\n\n", upper_first(&headline(rows))));
-    md.push_str("| Figure | Claim | Holds | Collisions | Min clearance | Files |\n|---|---|---|---|---|---|\n");
-    for r in rows {
-        let (coll, clear) = summary_numbers(&r.metrics);
-        let files: Vec<String> = r.files.iter().map(|f| format!("[{f}]({f})")).collect();
-        md.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} |\n",
-            r.figure,
-            r.claim,
-            match &r.over_seeds {
-                None => (if r.holds { "yes" } else { "**no**" }).to_string(),
-                Some(o) => {
-                    let verdict = match o.verdict() {
-                        "every seed" => format!("yes, {}", o.words()),
-                        "no seed" => format!("**no**, {}", o.words()),
-                        _ => format!("**{}**", o.words()),
-                    };
-                    format!("{verdict}; the built-in starts: {}", if r.holds { "yes" } else { "no" })
-                }
-            },
-            coll,
-            clear,
-            files.join(" ")
-        ));
-    }
+    md.push_str(&figures_markdown(&summary_json(rows, comparisons), true));
     md.push_str("\nFull metrics per figure: `summary.json`; each run's trajectory, metrics and resolved scenario: `runs/`.\n");
+    if !comparisons.is_empty() {
+        md.push_str(&comparisons::markdown(comparisons));
+    }
     md
+}
+
+/// The headline and the table of a `summary.json` (`files`: with the
+/// column of each row's files, linked).
+fn figures_markdown(summary: &Value, files: bool) -> String {
+    let mut md = format!("**{}.**\n\n", upper_first(summary["headline"].as_str().unwrap_or("")));
+    md.push_str("| Figure | Claim | Holds | Collisions | Min clearance |");
+    md.push_str(if files {
+        " Files |\n|---|---|---|---|---|---|\n"
+    } else {
+        "\n|---|---|---|---|---|\n"
+    });
+    for r in summary["figures"].as_array().into_iter().flatten() {
+        let (coll, clear) = summary_numbers(&r["metrics"]);
+        let yes = |v: &Value| if v.as_bool() == Some(true) { "yes" } else { "**no**" };
+        let holds = match (r["seeds"].as_u64(), r["held"].as_u64()) {
+            (Some(n), Some(k)) => {
+                let o = OverSeeds {
+                    seeds: n as usize,
+                    held: k as usize,
+                    interval: (
+                        r["holds_interval"][0].as_f64().unwrap_or(0.0),
+                        r["holds_interval"][1].as_f64().unwrap_or(1.0),
+                    ),
+                };
+                let verdict = match o.verdict() {
+                    "every seed" => format!("yes, {}", o.words()),
+                    "no seed" => format!("**no**, {}", o.words()),
+                    _ => format!("**{}**", o.words()),
+                };
+                let builtin = if r["holds_builtin"].as_bool() == Some(true) { "yes" } else { "no" };
+                format!("{verdict}; the built-in starts: {builtin}")
+            }
+            _ => yes(&r["holds"]).to_string(),
+        };
+        md.push_str(&format!(
+            "| {} | {} | {} | {} | {} |",
+            r["figure"].as_str().unwrap_or(""),
+            r["claim"].as_str().unwrap_or(""),
+            holds,
+            coll,
+            clear
+        ));
+        if files {
+            let links: Vec<String> = r["files"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .filter_map(Value::as_str)
+                .map(|f| format!("[{f}]({f})"))
+                .collect();
+            md.push_str(&format!(" {} |", links.join(" ")));
+        }
+        md.push('\n');
+    }
+    md
+}
+
+/// Where the generated part of docs/paper.md begins and ends.
+pub const DOCS_BEGIN: &str = "<!-- BEGIN GENERATED from docs/paper-summary.json: do not edit by hand -->";
+/// See [`DOCS_BEGIN`].
+pub const DOCS_END: &str = "<!-- END GENERATED -->";
+
+/// The generated section of docs/paper.md from a `summary.json` of
+/// `paper --seeds N`: the headline, the table of claims with their
+/// verdicts, and the comparisons with their effects and tests, between
+/// [`DOCS_BEGIN`] and [`DOCS_END`].
+pub fn docs_section(summary: &Value) -> String {
+    let mut md = format!("{DOCS_BEGIN}\n\n");
+    md.push_str(&figures_markdown(summary, false));
+    if let Some(c) = summary["comparisons"].as_array() {
+        md.push_str(&comparisons::markdown(c).replacen("\n## ", "\n### ", 1));
+    }
+    md.push_str(&format!("\n{DOCS_END}"));
+    md
+}
+
+/// `doc` with its generated section (from [`DOCS_BEGIN`] to [`DOCS_END`])
+/// made again from `summary`; `None` where `doc` has no such section.
+pub fn regenerate_docs(doc: &str, summary: &Value) -> Option<String> {
+    let begin = doc.find(DOCS_BEGIN)?;
+    let end = doc[begin..].find(DOCS_END)? + begin + DOCS_END.len();
+    Some(format!("{}{}{}", &doc[..begin], docs_section(summary), &doc[end..]))
 }
 
 fn upper_first(s: &str) -> String {

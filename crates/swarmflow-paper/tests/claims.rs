@@ -38,9 +38,9 @@ fn the_claims_of_the_paper() {
     assert!(plain["agent_obstacle"].as_u64().unwrap() > 0, "{plain}");
     assert_eq!(plain["min_clearance"], 0.0);
     // The tables say the same.
-    let json = summary_json(&rows);
+    let json = summary_json(&rows, &[]);
     assert_eq!(json["figures"].as_array().unwrap().len(), 10);
-    let md = summary_markdown(&rows);
+    let md = summary_markdown(&rows, &[]);
     assert_eq!(md.matches("| yes |").count(), 10);
     assert_eq!(md.matches("| **no** |").count(), 0);
 }

@@ -11,7 +11,7 @@ pub fn list() -> Result {
     Ok(())
 }
 
-pub fn check(args: &ScenarioArgs) -> Result {
+pub fn check(args: &ScenarioArgs, as_json: bool) -> Result {
     let s = swarmflow_scenario::load(&args.scenario, &args.set)?;
     let field = s.field()?;
     if s.agents.is_some() {
@@ -60,8 +60,47 @@ pub fn check(args: &ScenarioArgs) -> Result {
             sim.dt
         ));
     }
-    say!("ok: {}: {}", s.name, parts.join(", "));
+    if as_json {
+        say!("{}", check_json(&s, &field, &parts.join(", ")));
+    } else {
+        say!("ok: {}: {}", s.name, parts.join(", "));
+    }
     Ok(())
+}
+
+/// `check --json`: the summary's facts, and each obstacle as the flow
+/// uses it: its centre, radius and body, and its `influence_radius` `R_k`
+/// where the method is thresholded (resolved under `influence = "auto"`;
+/// null for the other methods, which have none).
+fn check_json(s: &swarmflow_scenario::Scenario, field: &swarmflow::flow::Field, summary: &str) -> serde_json::Value {
+    use serde_json::json;
+    let influence = match s.flow.method {
+        swarmflow::flow::Method::Thresholded { influence } => Some(influence),
+        _ => None,
+    };
+    let obstacles: Vec<serde_json::Value> = field
+        .obstacles()
+        .iter()
+        .map(|o| {
+            json!({
+                "center": [o.center.re, o.center.im],
+                "radius": o.radius,
+                "body": o.body,
+                "influence_radius": influence.map(|i| o.threshold_radius(i)).filter(|r| r.is_finite()),
+            })
+        })
+        .collect();
+    json!({
+        "ok": true,
+        "name": s.name,
+        "method": s.flow.method.name(),
+        "influence": if s.flow.influence_auto { json!("auto") } else { json!(influence) },
+        "obstacles": obstacles,
+        "sinks": s.flow.sinks.len(),
+        "agents": s.agent_count(),
+        "steps": s.sim.map(|sim| swarmflow::sim::step_count(sim.duration, sim.dt)),
+        "summary": summary,
+    })
 }
 
 /// `swarmflow show`: the resolved scenario on standard output.

@@ -24,6 +24,10 @@ pub struct PaperArgs {
     /// two more).
     #[arg(long, value_name = "N")]
     pub seeds: Option<usize>,
+    /// With `--seeds`: the swarm sizes of the cohesion-against-N row,
+    /// comma-separated (each from 2 to 100000 agents).
+    #[arg(long, value_name = "N,N,...", value_delimiter = ',', default_values_t = swarmflow_paper::scaling::SIZES)]
+    pub cohesion_sizes: Vec<usize>,
 }
 
 /// The command-line runner: each run's folder under `runs/` and each
@@ -163,6 +167,9 @@ pub fn paper(args: &PaperArgs) -> Result {
     {
         return Err(Failure::Input(format!("--seeds {n}: from 1 to 10000")));
     }
+    if let Some(n) = args.cohesion_sizes.iter().find(|n| !(2..=100_000).contains(*n)) {
+        return Err(Failure::Input(format!("--cohesion-sizes {n}: each from 2 to 100000 agents")));
+    }
     // One writer at a time (held to the end; the system drops it however
     // the process ends).
     let _dir = swarmflow_run::RunDir::create(&args.out, "--out")?;
@@ -179,11 +186,17 @@ pub fn paper(args: &PaperArgs) -> Result {
         swarmflow_paper::over_seeds(&mut rows, n).map_err(|e| Failure::Run(e.to_string()))?;
         swarmflow_paper::dense_release(&mut rows, DENSE_RELEASE).map_err(|e| Failure::Run(e.to_string()))?;
         comparisons = swarmflow_paper::comparisons::comparisons(n).map_err(|e| Failure::Run(e.to_string()))?;
+        let mut sizes = args.cohesion_sizes.clone();
+        sizes.sort_unstable();
+        sizes.dedup();
+        if !sizes.is_empty() {
+            rows.push(swarmflow_paper::scaling::cohesion_vs_size(&mut ctx, n, &sizes)?);
+        }
     }
     write_summary(&args.out, &rows, &panels, &comparisons)?;
     tell!(
         "paper: {}; wrote {}",
-        swarmflow_paper::headline(&rows),
+        swarmflow_paper::headline(&rows, &comparisons),
         args.out.join("summary.md").display()
     );
     Ok(())
@@ -192,24 +205,17 @@ pub fn paper(args: &PaperArgs) -> Result {
 /// Writes `summary.json` and `summary.md` (with `--seeds`, the
 /// comparisons over seeds in both).
 fn write_summary(dir: &Path, rows: &[Figure], panels: &[String], comparisons: &[serde_json::Value]) -> Result {
-    let mut json = swarmflow_paper::summary_json(rows);
-    if !comparisons.is_empty() {
-        json["comparisons"] = serde_json::Value::Array(comparisons.to_vec());
-    }
-    let text = swarmflow_run::json_text(&json)?;
+    let text = swarmflow_run::json_text(&swarmflow_paper::summary_json(rows, comparisons))?;
     let p = dir.join("summary.json");
     write_atomic(&p, text.as_bytes()).map_err(|e| io(&p, e))?;
     let p = dir.join("summary.md");
-    let mut md = swarmflow_paper::summary_markdown(rows);
+    let mut md = swarmflow_paper::summary_markdown(rows, comparisons);
     if !panels.is_empty() {
         md.push_str("\nMulti-panel figures (the figures above side by side):\n\n");
         for l in panels {
             md.push_str(l);
             md.push('\n');
         }
-    }
-    if !comparisons.is_empty() {
-        md.push_str(&swarmflow_paper::comparisons::markdown(comparisons));
     }
     write_atomic(&p, md.as_bytes()).map_err(|e| io(&p, e))
 }

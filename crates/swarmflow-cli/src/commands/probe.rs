@@ -76,14 +76,25 @@ pub fn probe(args: &ScenarioArgs, at: &[String], time: f64, as_json: bool) -> Re
             } else {
                 (finite(w.im), finite(w.re))
             };
-            json!({"x": z.re, "y": z.im, "u": u, "v": vv, "psi": psi, "phi": phi})
+            // Inside a flow cylinder the numbers are the image field's, not
+            // a flow: said, not left to pass for one.
+            let inside = field.inside_at(z, time);
+            json!({"x": z.re, "y": z.im, "u": u, "v": vv, "psi": psi, "phi": phi, "inside": inside.is_some(), "obstacle": inside})
         })
         .collect();
     if as_json {
         say!("{}", json!({"time": time, "points": rows}));
     } else {
         say!("flow at t = {}:", short(time));
-        say!("{:>12} {:>12} {:>14} {:>14} {:>14} {:>14}", "x", "y", "u", "v", "psi", "phi");
+        say!(
+            "{:>12} {:>12} {:>14} {:>14} {:>14} {:>14}  inside",
+            "x",
+            "y",
+            "u",
+            "v",
+            "psi",
+            "phi"
+        );
         // Eight decimals, and no "-0.00000000" for what rounds to zero.
         let show = |v: &Value| {
             v.as_f64().map_or("null".to_string(), |f| {
@@ -97,13 +108,14 @@ pub fn probe(args: &ScenarioArgs, at: &[String], time: f64, as_json: bool) -> Re
         };
         for r in &rows {
             say!(
-                "{:>12} {:>12} {:>14} {:>14} {:>14} {:>14}",
+                "{:>12} {:>12} {:>14} {:>14} {:>14} {:>14}  {}",
                 show(&r["x"]),
                 show(&r["y"]),
                 show(&r["u"]),
                 show(&r["v"]),
                 show(&r["psi"]),
-                show(&r["phi"])
+                show(&r["phi"]),
+                r["obstacle"].as_u64().map_or("-".to_string(), |k| format!("obstacle {k}"))
             );
         }
     }

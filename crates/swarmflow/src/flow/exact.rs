@@ -15,7 +15,15 @@
 //! geometrically for separated disks. `P_k` comes from the distance of disk
 //! `k`'s centre to the nearest other disk (where the series' singularities
 //! lie), and is doubled until the largest normal velocity on any boundary,
-//! measured on points between the collocation points, is below `1e-10 S`.
+//! measured on points between the collocation points, is below `TARGET`,
+//! `1e-11 S` (`S` the speed scale of MODEL.md section 9). MODEL.md
+//! promises `1e-10 S` ([`TOLERANCE`], exported as `EXACT_TOLERANCE`): the
+//! solve aims ten times below it, so that evaluation's round-off cannot
+//! carry a solved flow past the promise. A solve that cannot get there
+//! (round-off's floor, `MAX_TERMS`) is an error, never a looser flow.
+//! From `FAST_MIN` (128) still bodies, the sweeps give way to GMRES on
+//! the same equations through the multipole tree, to a relative residual
+//! of `1e-14`; the boundary test above is the same.
 //!
 //! Everything here is linear in the free stream and the circulations, so the
 //! escape vortex's time-varying part is a second set of coefficients for

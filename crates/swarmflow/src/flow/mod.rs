@@ -779,6 +779,18 @@ impl Field {
             .iter()
             .any(|o| (z - o.center_at(t)).norm_sqr() < o.radius * o.radius)
     }
+
+    /// The first obstacle whose flow cylinder holds `z` at time `t`, every
+    /// body where it is then, deeper than round-off (by more than `1e-12`
+    /// of its radius: a point computed on the circle is on it): there the
+    /// formulas give the image field's numbers, not a flow the robots
+    /// could be in.
+    pub fn inside_at(&self, z: Complex64, t: f64) -> Option<usize> {
+        self.spec.obstacles.iter().position(|o| {
+            let r = o.radius * (1.0 - 1e-12);
+            (z - o.center_at(t)).norm_sqr() < r * r
+        })
+    }
 }
 
 impl FlowField for Field {
