@@ -439,7 +439,22 @@ pub fn svg(scene: &Scene) -> String {
     } else {
         scene.field
     };
-    // Streamlines.
+    streamlines(&mut s, scene, &map, field);
+    bodies(&mut s, scene, &map, field, scale);
+    let colour_range = scene.run.as_ref().and_then(|run| colour_range(run, scene.colouring));
+    run_layer(&mut s, scene, &map, colour_range);
+    stagnation_marks(&mut s, scene, &map);
+    let _ = writeln!(s, "</g>");
+    frame(&mut s, scene, &map, height);
+    legend(&mut s, scene, field, has_legend, colour_range, height);
+    let _ = writeln!(s, "</g>");
+    s.push_str("</svg>\n");
+    s
+}
+
+/// The streamlines (traced here unless the scene has them), with arrowheads at the middle of the longer ones.
+fn streamlines(s: &mut String, scene: &Scene, map: &Map, field: &Field) {
+    let r = scene.region;
     let traced;
     let lines = match &scene.streamlines {
         Some(l) => l,
@@ -478,6 +493,11 @@ pub fn svg(scene: &Scene) -> String {
         );
     }
     let _ = writeln!(s, "</g>");
+}
+
+/// The goal line, the moving bodies' paths and snapshots, every obstacle (flow cylinder dashed, body filled) and the sinks.
+fn bodies(s: &mut String, scene: &Scene, map: &Map, field: &Field, scale: f64) {
+    let r = scene.region;
     // Goal line.
     if let Some(g) = scene.goal {
         let d = g.direction;
@@ -568,8 +588,10 @@ pub fn svg(scene: &Scene) -> String {
             );
         }
     }
-    // The run.
-    let colour_range = scene.run.as_ref().and_then(|run| colour_range(run, scene.colouring));
+}
+
+/// The run: each agent's path (coloured by agent, group or a measure), its start and end, the robots' bodies.
+fn run_layer(s: &mut String, scene: &Scene, map: &Map, colour_range: Option<(f64, f64)>) {
     if let Some(run) = &scene.run {
         let agent_colour = |i: usize| match scene.colouring {
             Colouring::Agent => PALETTE[i % 10],
@@ -696,7 +718,10 @@ pub fn svg(scene: &Scene) -> String {
             );
         }
     }
-    // Stagnation points.
+}
+
+/// The stagnation points, as diamonds.
+fn stagnation_marks(s: &mut String, scene: &Scene, map: &Map) {
     for &z in &scene.stagnation {
         let (x, y) = map.p(z);
         if !map.reaches((x, y), 8.0) {
@@ -715,8 +740,11 @@ pub fn svg(scene: &Scene) -> String {
             y
         );
     }
-    let _ = writeln!(s, "</g>");
-    // Frame and ticks.
+}
+
+/// The frame and its ticks.
+fn frame(s: &mut String, scene: &Scene, map: &Map, height: f64) {
+    let r = scene.region;
     let _ = writeln!(
         s,
         r##"<rect x="{LEFT}" y="{TOP}" width="{:.3}" height="{height:.3}" fill="none" stroke="#000" stroke-width="1"/>"##,
@@ -763,7 +791,10 @@ pub fn svg(scene: &Scene) -> String {
         TOP + height / 2.0
     );
     let _ = writeln!(s, "</g>");
-    // Legend.
+}
+
+/// The legend (and the colour bar of a measure).
+fn legend(s: &mut String, scene: &Scene, field: &Field, has_legend: bool, colour_range: Option<(f64, f64)>, height: f64) {
     let mut items: Vec<String> = Vec::new();
     let item = |sym: &str, text: &str| format!(r#"{sym}<text x="20" y="4">{}</text>"#, escape(text));
     if let Some(run) = &scene.run {
@@ -915,9 +946,6 @@ pub fn svg(scene: &Scene) -> String {
             );
         }
     }
-    let _ = writeln!(s, "</g>");
-    s.push_str("</svg>\n");
-    s
 }
 
 #[cfg(test)]

@@ -84,3 +84,10 @@ pub mod swarm;
 
 pub use error::{ExactCulprit, FlowError, SimError};
 pub use num_complex::Complex64;
+
+/// The architecture guide, docs/architecture.md: its examples (a new
+/// robot model, swarm law, flow element and pass backend) run as this
+/// crate's doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../../../docs/architecture.md")]
+pub struct ArchitectureGuide;
