@@ -50,23 +50,6 @@ impl Sink {
     }
 }
 
-/// A point vortex `i C ln(z - b)`; clockwise for `C > 0`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Vortex {
-    /// Position `b`.
-    pub at: Complex64,
-    /// Strength `C`.
-    pub strength: f64,
-}
-
-impl Vortex {
-    /// `w'(z) = i C / (z - b)`.
-    #[inline]
-    pub fn dw(&self, z: Complex64) -> Complex64 {
-        Complex64::new(0.0, self.strength) / (z - self.at)
-    }
-}
-
 /// The free stream `f(z)`: the uniform flow plus the sinks (MODEL.md section 2).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct FreeStream {

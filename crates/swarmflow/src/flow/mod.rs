@@ -11,16 +11,22 @@
 
 pub mod circle_theorem;
 pub mod elements;
+mod escape;
 mod exact;
 mod fmm;
 pub mod motion;
 pub mod obstacle;
 pub mod stagnation;
+mod threshold;
+mod validate;
 
-pub use elements::{FreeStream, Sink, Uniform, Vortex};
+pub use elements::{FreeStream, Sink, Uniform};
+pub use escape::Escape;
 pub use exact::{ExactReport, TOLERANCE as EXACT_TOLERANCE, feasible as exact_feasible};
 pub use motion::{Motion, PathPoint};
 pub use obstacle::Obstacle;
+pub use threshold::threshold_weight;
+use validate::{check_geometry, validate};
 
 use crate::error::FlowError;
 use crate::geometry::DiskIndex;
@@ -61,22 +67,6 @@ impl Method {
             Method::Thresholded { .. } => "thresholded",
             Method::Exact => "exact",
         }
-    }
-}
-
-/// The time-varying escape vortex of the paper's section 4:
-/// `C_k(t) = C_k + K_k sin(omega t)` with `K_k = gain * a_k * U`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Escape {
-    /// `K_k / (a_k U)`; the paper uses 1.5.
-    pub gain: f64,
-    /// Angular frequency in rad/s.
-    pub omega: f64,
-}
-
-impl Default for Escape {
-    fn default() -> Self {
-        Escape { gain: 1.5, omega: 1.0 }
     }
 }
 
@@ -241,19 +231,6 @@ impl Clone for Snapshot {
 impl std::fmt::Debug for Snapshot {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str("Snapshot")
-    }
-}
-
-/// The value of a term's weight in the thresholded method, `s(r)`.
-#[inline]
-pub fn threshold_weight(r: f64, big_r: f64) -> f64 {
-    if r <= big_r {
-        1.0
-    } else if r >= 2.0 * big_r {
-        0.0
-    } else {
-        let t = (r - big_r) / big_r;
-        1.0 - (3.0 * t * t - 2.0 * t * t * t)
     }
 }
 
@@ -553,37 +530,6 @@ impl Field {
         self.exact.as_ref().map(|c| c.report)
     }
 
-    /// Circulation of obstacle `k` at time `t`: `C_k + K_k sin(omega t)`.
-    #[inline]
-    pub fn circulation(&self, k: usize, t: f64) -> f64 {
-        self.circulation_at(k, self.escape_factor(t))
-    }
-
-    /// Circulation of obstacle `k` for the escape factor `sin(omega t)`.
-    #[inline]
-    fn circulation_at(&self, k: usize, escape_factor: f64) -> f64 {
-        let c = self.spec.obstacles[k].circulation;
-        match self.spec.escape {
-            Some(_) => c + self.escape_amplitude[k] * escape_factor,
-            None => c,
-        }
-    }
-
-    /// The escape factor at `t`, once per evaluation; `None` when no
-    /// obstacle can circulate (then no vortex term is evaluated at all).
-    #[inline]
-    fn spin(&self, t: f64) -> Option<f64> {
-        self.circulating.then(|| self.escape_factor(t))
-    }
-
-    #[inline]
-    fn escape_factor(&self, t: f64) -> f64 {
-        match self.spec.escape {
-            Some(e) => (e.omega * t).sin(),
-            None => 0.0,
-        }
-    }
-
     /// The complex velocity `w'(z) = u - i v` at time `t`.
     #[inline]
     ///
@@ -848,128 +794,4 @@ fn free_stream_speed_scale(free: &FreeStream, obstacles: &[Obstacle]) -> Option<
         return None;
     }
     Some(obstacles.iter().map(|o| free.dw(o.center).norm()).fold(0.0, f64::max))
-}
-
-fn validate(spec: &FieldSpec) -> Result<(), FlowError> {
-    for (k, o) in spec.obstacles.iter().enumerate() {
-        if let Some(m) = &o.motion {
-            m.check().map_err(|message| FlowError::InvalidParameter {
-                what: format!("obstacle {k} motion"),
-                message,
-            })?;
-        }
-        if !(o.velocity.re.is_finite() && o.velocity.im.is_finite()) {
-            return Err(FlowError::InvalidParameter {
-                what: format!("obstacle {k}"),
-                message: "velocity must be finite".into(),
-            });
-        }
-    }
-    validate_parameters(spec)
-}
-
-/// Every parameter in its range (the geometry apart).
-fn validate_parameters(spec: &FieldSpec) -> Result<(), FlowError> {
-    let finite = |z: Complex64| z.re.is_finite() && z.im.is_finite();
-    if let Some(u) = spec.free.uniform
-        && !(u.speed.is_finite() && u.speed >= 0.0 && u.angle.is_finite())
-    {
-        return Err(FlowError::InvalidParameter {
-            what: "uniform flow".into(),
-            message: format!("speed must be finite and >= 0, angle finite (got {} and {})", u.speed, u.angle),
-        });
-    }
-    for (i, s) in spec.free.sinks.iter().enumerate() {
-        if !(finite(s.at) && s.strength.is_finite() && s.capture >= 0.0 && s.capture.is_finite()) {
-            return Err(FlowError::InvalidParameter {
-                what: format!("sink {i}"),
-                message: "position and strength must be finite and capture >= 0".into(),
-            });
-        }
-    }
-    for (k, o) in spec.obstacles.iter().enumerate() {
-        if !finite(o.center) || !o.circulation.is_finite() {
-            return Err(FlowError::InvalidParameter {
-                what: format!("obstacle {k}"),
-                message: "centre and circulation must be finite".into(),
-            });
-        }
-        if !(o.radius > 0.0 && o.radius.is_finite()) {
-            return Err(FlowError::InvalidParameter {
-                what: format!("obstacle {k}"),
-                message: format!("radius must be > 0 and finite, got {}", o.radius),
-            });
-        }
-        if !(o.body > 0.0 && o.body <= o.radius) {
-            return Err(FlowError::InvalidParameter {
-                what: format!("obstacle {k}"),
-                message: format!("body must be in (0, radius = {}], got {}", o.radius, o.body),
-            });
-        }
-        sink_outside(spec, k, o)?;
-        if let Some(r) = o.threshold
-            && !(r > 0.0)
-        {
-            return Err(FlowError::InvalidParameter {
-                what: format!("obstacle {k}"),
-                message: format!("threshold radius must be > 0, got {r}"),
-            });
-        }
-    }
-    no_overlap(spec)?;
-    if let Method::Thresholded { influence } = spec.method
-        && !(influence > 0.0 && influence.is_finite())
-    {
-        return Err(FlowError::InvalidParameter {
-            what: "thresholded method".into(),
-            message: format!("influence must be > 0, got {influence}"),
-        });
-    }
-    if let Some(e) = spec.escape
-        && !(e.gain.is_finite() && e.omega.is_finite())
-    {
-        return Err(FlowError::InvalidParameter {
-            what: "escape".into(),
-            message: "gain and omega must be finite".into(),
-        });
-    }
-    Ok(())
-}
-
-/// The geometry at one instant: no sink inside or on a circle, no two
-/// circles overlapping or touching.
-fn check_geometry(spec: &FieldSpec) -> Result<(), FlowError> {
-    for (k, o) in spec.obstacles.iter().enumerate() {
-        sink_outside(spec, k, o)?;
-    }
-    no_overlap(spec)
-}
-
-fn sink_outside(spec: &FieldSpec, k: usize, o: &Obstacle) -> Result<(), FlowError> {
-    for (i, s) in spec.free.sinks.iter().enumerate() {
-        let d = (s.at - o.center).norm();
-        if d <= o.radius {
-            return Err(FlowError::SinkInsideObstacle {
-                sink: i,
-                obstacle: k,
-                distance: d,
-                radius: o.radius,
-            });
-        }
-    }
-    Ok(())
-}
-
-fn no_overlap(spec: &FieldSpec) -> Result<(), FlowError> {
-    let disks: Vec<(Complex64, f64)> = spec.obstacles.iter().map(|o| (o.center, o.radius)).collect();
-    if let Some((j, k)) = crate::geometry::first_overlap(&disks) {
-        let (o, p) = (&spec.obstacles[k], &spec.obstacles[j]);
-        return Err(FlowError::Overlap {
-            first: j,
-            second: k,
-            distance: crate::geometry::abs(o.center - p.center),
-            radii: o.radius + p.radius,
-        });
-    }
-    Ok(())
 }
