@@ -185,7 +185,14 @@ impl Scenario {
     /// Builds the flow field (the exact method's solve happens here).
     /// Numbers so large that the flow overflows `f64` are refused.
     pub fn field(&self) -> Result<Field, ScenarioError> {
-        let field = self.build_field()?;
+        self.field_with(None)
+    }
+
+    /// [`Scenario::field`], saying how far the exact solve has got in
+    /// `progress` as it goes (`check` and `run` show it during long
+    /// solves).
+    pub fn field_with(&self, progress: Option<&swarmflow::flow::SolveProgress>) -> Result<Field, ScenarioError> {
+        let field = self.build_field(progress)?;
         self.check_moving_field(&field)?;
         let r = self.region();
         // A region narrower than f64 resolves where it lies cannot be drawn
@@ -299,8 +306,8 @@ impl Scenario {
         }
     }
 
-    fn build_field(&self) -> Result<Field, ScenarioError> {
-        Field::build(self.field_spec()).map_err(|e| {
+    fn build_field(&self, progress: Option<&swarmflow::flow::SolveProgress>) -> Result<Field, ScenarioError> {
+        Field::build_with(self.field_spec(), progress).map_err(|e| {
             let (origin, key) = self.flow_error_key(&e);
             self.error(origin, &key, e.to_string())
         })

@@ -13,7 +13,7 @@ pub fn list() -> Result {
 
 pub fn check(args: &ScenarioArgs, as_json: bool) -> Result {
     let s = swarmflow_scenario::load(&args.scenario, &args.set)?;
-    let field = s.field()?;
+    let field = super::solve::field_showing_progress(&s, true)?;
     if s.agents.is_some() {
         s.starts_in(&field)?;
     }

@@ -8,6 +8,7 @@ pub mod plot;
 pub mod probe;
 pub mod run;
 pub mod serve;
+pub mod solve;
 pub mod sweep;
 
 /// The most worker threads a command takes: far past any machine's cores,

@@ -195,7 +195,7 @@ pub fn run(args: &RunArgs) -> Result {
         if let Some(a) = &args.animate {
             super::animate::check_folder(a)?;
         }
-        let field = Arc::new(s.field()?);
+        let field = Arc::new(super::solve::field_showing_progress(&s, !args.quiet)?);
         let starts = s.starts_in(&field)?;
         jump_warning(&s, &field, &starts);
         // An earlier run's `metrics.json` (written last, the mark of a

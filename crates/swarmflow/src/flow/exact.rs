@@ -37,7 +37,7 @@ use num_complex::Complex64;
 use rayon::prelude::*;
 use std::f64::consts::TAU;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 
 /// The tolerance on boundary normal velocity, relative to the speed scale.
 pub const TOLERANCE: f64 = 1e-10;
@@ -362,6 +362,77 @@ struct Problem<'a> {
     circ: Vec<f64>,
     /// Scale of the coefficients: speed scale times radius.
     scale: f64,
+    /// Where the solve says how far it has got, if anyone looks.
+    progress: Option<&'a SolveProgress>,
+}
+
+/// How far an exact solve has got, for a front end that shows it while
+/// the solve runs on another thread: the bodies, the terms of the
+/// current round, the sweeps (or the solver's products) so far and the
+/// last sweep's change. Updated as the solve goes; reading it costs the
+/// solve nothing.
+#[derive(Debug, Default)]
+pub struct SolveProgress {
+    bodies: AtomicUsize,
+    terms: AtomicUsize,
+    rounds: AtomicUsize,
+    iterations: AtomicUsize,
+    change: AtomicU64,
+    tree: AtomicBool,
+}
+
+/// What [`SolveProgress::snapshot`] reads.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolveSnapshot {
+    /// The bodies solved for.
+    pub bodies: usize,
+    /// The Laurent terms of the current round, over every body.
+    pub terms: usize,
+    /// The round (the terms double from one to the next).
+    pub round: usize,
+    /// Gauss-Seidel sweeps, or GMRES products through the multipole tree,
+    /// of this round so far.
+    pub iterations: usize,
+    /// Whether the solve goes through the tree (GMRES).
+    pub tree: bool,
+    /// The last sweep's largest change of a coefficient, relative to the
+    /// speed scale (the sweeps stop below 1e-16); NaN for GMRES.
+    pub change: f64,
+}
+
+impl SolveProgress {
+    /// Nothing solved yet.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Where the solve is; `None` before it has started (or where the
+    /// field needs none).
+    pub fn snapshot(&self) -> Option<SolveSnapshot> {
+        let round = self.rounds.load(Ordering::Relaxed);
+        (round > 0).then(|| SolveSnapshot {
+            bodies: self.bodies.load(Ordering::Relaxed),
+            terms: self.terms.load(Ordering::Relaxed),
+            round,
+            iterations: self.iterations.load(Ordering::Relaxed),
+            tree: self.tree.load(Ordering::Relaxed),
+            change: f64::from_bits(self.change.load(Ordering::Relaxed)),
+        })
+    }
+
+    fn round(&self, bodies: usize, terms: usize, tree: bool) {
+        self.bodies.store(bodies, Ordering::Relaxed);
+        self.terms.store(terms, Ordering::Relaxed);
+        self.tree.store(tree, Ordering::Relaxed);
+        self.iterations.store(0, Ordering::Relaxed);
+        self.change.store(f64::NAN.to_bits(), Ordering::Relaxed);
+        self.rounds.fetch_add(1, Ordering::Relaxed);
+    }
+
+    fn iteration(&self, change: f64) {
+        self.iterations.fetch_add(1, Ordering::Relaxed);
+        self.change.store(change.to_bits(), Ordering::Relaxed);
+    }
 }
 
 /// Solves for the coefficients at given term counts; returns them and the sweeps.
@@ -494,6 +565,9 @@ fn gauss_seidel(p: &Problem, terms: &[usize], truncation: f64) -> Result<(Vec<us
                 *slot = v;
             }
             bound[k] = series_bound(own);
+        }
+        if let Some(progress) = p.progress {
+            progress.iteration(change);
         }
         if !change.is_finite() {
             return Err(FlowError::ExactDiverged {
@@ -669,6 +743,9 @@ fn reflections_by_tree(
     let rhs: Vec<Complex64> = reflect(&zero, true).iter().zip(&unit).map(|(v, u)| v / u).collect();
     let solution = gmres(
         |y| {
+            if let Some(progress) = p.progress {
+                progress.iteration(f64::NAN);
+            }
             let t = reflect(&to_c(y), false);
             y.iter().zip(&t).zip(&unit).map(|((a, b), u)| a - b / u).collect()
         },
@@ -1239,6 +1316,7 @@ pub(super) fn solve(
     field: &Field,
     tree: Option<&Arc<Tree>>,
     stop: Option<&AtomicBool>,
+    progress: Option<&SolveProgress>,
 ) -> Result<(Corrections, Option<Arc<super::Fast>>), FlowError> {
     let obstacles = field.obstacles();
     let speed = field.speed_scale().filter(|s| *s > 0.0).unwrap_or_else(|| {
@@ -1283,11 +1361,15 @@ pub(super) fn solve(
         if stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
             return Err(FlowError::Interrupted);
         }
+        if let Some(progress) = progress {
+            progress.round(obstacles.len(), terms.iter().sum(), tree.is_some());
+        }
         let base = Problem {
             obstacles,
             free: Some(field.free_stream()),
             circ: obstacles.iter().map(|o| o.circulation).collect(),
             scale: speed,
+            progress,
         };
         let (offsets, c0, sweeps) = coefficients(&base, &terms, tree, stop).map_err(|e| match e {
             FlowError::Interrupted => e,
@@ -1301,6 +1383,7 @@ pub(super) fn solve(
                 free: None,
                 circ: field.escape_amplitude.clone(),
                 scale: speed,
+                progress,
             };
             coefficients(&esc, &terms, tree, stop)?.1
         };
@@ -1557,6 +1640,7 @@ mod tests {
                 free: Some(&free),
                 circ: (0..obstacles.len()).map(|k| 0.1 * k as f64).collect(),
                 scale: 2.0,
+                progress: None,
             };
             let terms: Vec<usize> = decay(&obstacles, &[]).0.iter().map(|&r| terms_for(r, 37.0)).collect();
             let (_, cut, _) = gauss_seidel(&p, &terms, TRUNCATION).unwrap();
@@ -1627,6 +1711,7 @@ mod tests {
             free: Some(&free),
             circ: obstacles.iter().map(|o| o.circulation).collect(),
             scale: 1.5,
+            progress: None,
         };
         let terms: Vec<usize> = decay(&obstacles, &[]).0.iter().map(|&r| terms_for(r, 37.0)).collect();
         let tree = Tree::new(&obstacles, false);
@@ -1671,6 +1756,7 @@ mod tests {
                 free: Some(&free),
                 circ: obstacles.iter().map(|o| o.circulation).collect(),
                 scale: speed,
+                progress: None,
             };
             let terms: Vec<usize> = decay(&obstacles, &[]).0.iter().map(|&r| terms_for(r, 37.0)).collect();
             let (offsets, c, _) = reflections_by_tree(&p, &terms, &Tree::new(&obstacles, false), None).unwrap();

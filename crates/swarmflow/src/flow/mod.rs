@@ -22,7 +22,7 @@ mod validate;
 
 pub use elements::{FreeStream, Sink, Uniform};
 pub use escape::Escape;
-pub use exact::{ExactReport, TOLERANCE as EXACT_TOLERANCE, feasible as exact_feasible};
+pub use exact::{ExactReport, SolveProgress, SolveSnapshot, TOLERANCE as EXACT_TOLERANCE, feasible as exact_feasible};
 pub use motion::{Motion, PathPoint};
 pub use obstacle::Obstacle;
 pub use threshold::threshold_weight;
@@ -239,7 +239,14 @@ impl Field {
     ///
     /// Fails when an obstacle has a non-positive radius, obstacles overlap,
     /// a sink lies inside an obstacle, or the exact method cannot converge.
-    pub fn build(mut spec: FieldSpec) -> Result<Field, FlowError> {
+    pub fn build(spec: FieldSpec) -> Result<Field, FlowError> {
+        Field::build_with(spec, None)
+    }
+
+    /// [`Field::build`], saying how far the exact solve has got in
+    /// `progress` as it goes (for a front end that shows it; the field is
+    /// the same either way).
+    pub fn build_with(mut spec: FieldSpec, progress: Option<&exact::SolveProgress>) -> Result<Field, FlowError> {
         // A path says where its body is at t = 0.
         for o in &mut spec.obstacles {
             if let Some(m) = &o.motion {
@@ -262,7 +269,7 @@ impl Field {
                 })
                 .collect(),
         };
-        Field::assemble(spec, escape_amplitude, speed_scale, true, None)
+        Field::assemble(spec, escape_amplitude, speed_scale, true, None, progress)
     }
 
     /// The field of a validated spec, with its escape amplitudes and speed
@@ -273,6 +280,7 @@ impl Field {
         speed_scale: Option<f64>,
         fine: bool,
         stop: Option<&AtomicBool>,
+        progress: Option<&exact::SolveProgress>,
     ) -> Result<Field, FlowError> {
         let a2 = spec.obstacles.iter().map(|o| o.radius * o.radius).collect();
         let moving = spec.obstacles.iter().any(|o| o.motion.is_some());
@@ -309,7 +317,7 @@ impl Field {
         let tree = (!moving && analytic && field.spec.obstacles.len() >= FAST_MIN)
             .then(|| Arc::new(fmm::Tree::new(&field.spec.obstacles, field.fine)));
         if !moving && matches!(field.spec.method, Method::Exact) && field.spec.obstacles.len() > 1 {
-            let (corrections, fast) = exact::solve(&field, tree.as_ref(), stop)?;
+            let (corrections, fast) = exact::solve(&field, tree.as_ref(), stop, progress)?;
             field.exact = Some(corrections);
             field.fast = fast;
         }
@@ -474,7 +482,7 @@ impl Field {
             ..self.spec.clone()
         };
         check_geometry(&spec)?;
-        Field::assemble(spec, self.escape_amplitude.clone(), self.speed_scale, false, stop)
+        Field::assemble(spec, self.escape_amplitude.clone(), self.speed_scale, false, stop, None)
     }
 
     /// The frozen field at `t` through the one-entry cache (`None` where
