@@ -468,7 +468,7 @@ fn streamlines(s: &mut String, scene: &Scene, map: &Map, field: &Field) {
         r##"<g fill="none" stroke="#7fa7d9" stroke-width="0.9" stroke-linejoin="round" stroke-linecap="round">"##
     );
     for l in lines {
-        let _ = writeln!(s, r#"<path d="{}"/>"#, path_d(&map, &l.points));
+        let _ = writeln!(s, r#"<path d="{}"/>"#, path_d(map, &l.points));
     }
     let _ = writeln!(s, "</g>");
     // Arrowheads at the middle of the longer lines.
@@ -504,7 +504,7 @@ fn bodies(s: &mut String, scene: &Scene, map: &Map, field: &Field, scale: f64) {
         let n = Complex64::new(-d.im, d.re);
         let p = d * g.x;
         let reach = r.diagonal() * 2.0;
-        let d = path_d(&map, &[p - n * reach, p + n * reach]);
+        let d = path_d(map, &[p - n * reach, p + n * reach]);
         if !d.is_empty() {
             let _ = writeln!(s, r##"<path d="{d}" stroke="#2ca02c" stroke-width="1.5" stroke-dasharray="6 4"/>"##);
         }
@@ -519,7 +519,7 @@ fn bodies(s: &mut String, scene: &Scene, map: &Map, field: &Field, scale: f64) {
         }
         times.sort_by(f64::total_cmp);
         let pts: Vec<Complex64> = times.iter().map(|&t| o.center_at(t)).collect();
-        let d = path_d(&map, &pts);
+        let d = path_d(map, &pts);
         if !d.is_empty() && t1 > t0 {
             let _ = writeln!(
                 s,
@@ -611,7 +611,7 @@ fn run_layer(s: &mut String, scene: &Scene, map: &Map, colour_range: Option<(f64
                         while e + 1 < p.len() && bin(value(e)) == b {
                             e += 1;
                         }
-                        let d = path_d(&map, &p[k..=e]);
+                        let d = path_d(map, &p[k..=e]);
                         if !d.is_empty() {
                             let _ = writeln!(
                                 s,
@@ -626,7 +626,7 @@ fn run_layer(s: &mut String, scene: &Scene, map: &Map, colour_range: Option<(f64
                     let _ = writeln!(
                         s,
                         r#"<path d="{}" fill="none" stroke="{}" stroke-width="{}" stroke-linejoin="round"/>"#,
-                        path_d(&map, p),
+                        path_d(map, p),
                         agent_colour(i),
                         if scene.colouring == Colouring::Agent { "1.6" } else { "1.1" }
                     );
