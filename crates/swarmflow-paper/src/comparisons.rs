@@ -263,7 +263,14 @@ duration = 20.0
 /// `comparisons` has them.
 pub fn comparisons(n: usize) -> Result<Vec<Value>, PaperError> {
     let mut out = Vec::new();
+    fig09_vs_fig08(n, &mut out)?;
+    connectivity(n, &mut out)?;
+    gazi_passino(n, &mut out)?;
+    Ok(out)
+}
 
+/// Fig. 9 against Fig. 8 on the same random starts.
+fn fig09_vs_fig08(n: usize, out: &mut Vec<Value>) -> Result<(), PaperError> {
     // Fig. 9 against Fig. 8: the same random starts for both.
     let sides = [
         Side {
@@ -307,7 +314,11 @@ pub fn comparisons(n: usize) -> Result<Vec<Value>, PaperError> {
             .map(|(s, m)| side_json(s, m, "mean_swarm_radius", |m| m.mean_swarm_radius, None))
             .collect(),
     ), effects));
+    Ok(())
+}
 
+/// Line-of-sight against random connectivity (and all-connected) on the same starts, at the built-in reach and at m = 1.0.
+fn connectivity(n: usize, out: &mut Vec<Value>) -> Result<(), PaperError> {
     // Line-of-sight against random connectivity (and all-connected), on the
     // same starts, at the built-in reach and at m = 1.0.
     for (name, reach) in [("random-vs-line-of-sight", None), ("random-vs-line-of-sight-reach-1", Some(1.0))] {
@@ -374,7 +385,11 @@ pub fn comparisons(n: usize) -> Result<Vec<Value>, PaperError> {
             effects,
         ));
     }
+    Ok(())
+}
 
+/// Gazi-Passino's bound under all-to-all, front view and a limited range.
+fn gazi_passino(n: usize, out: &mut Vec<Value>) -> Result<(), PaperError> {
     // Gazi-Passino's bound under front view and a limited range.
     let text = cohesion_toml();
     let law = swarmflow_scenario::parse(&text, "cohesion", &[])?
@@ -433,7 +448,7 @@ pub fn comparisons(n: usize) -> Result<Vec<Value>, PaperError> {
         ],
     );
     out.push(cohesion);
-    Ok(out)
+    Ok(())
 }
 
 /// A comparison with its effects (`effects`: each with its statement).

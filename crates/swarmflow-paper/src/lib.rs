@@ -311,7 +311,18 @@ pub(crate) fn finite_or_null(v: f64) -> Value {
 /// Every figure of the paper with its claim, computed by `runner`.
 pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
     let mut rows: Vec<Figure> = Vec::new();
+    fig01(runner, &mut rows)?;
+    fig02(runner, &mut rows)?;
+    fig03(runner, &mut rows)?;
+    fig04(runner, &mut rows)?;
+    figs07_09(runner, &mut rows)?;
+    figs10_11(runner, &mut rows)?;
+    moving(runner, &mut rows)?;
+    Ok(rows)
+}
 
+/// Fig. 1: the stagnation points A and C of a cylinder in a uniform and in a sink flow.
+fn fig01<R: Runner>(runner: &mut R, rows: &mut Vec<Figure>) -> Result<(), R::Error> {
     // Fig. 1: stagnation points A and C.
     let (pa, fa) = runner.flow("paper/fig01a", "fig01a")?;
     let (pb, fb) = runner.flow("paper/fig01b", "fig01b")?;
@@ -327,7 +338,11 @@ pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
         files: [fa, fb].concat(),
         over_seeds: None,
     });
+    Ok(())
+}
 
+/// Fig. 2: robots released upstream reach the goal around three obstacles (thresholded as the paper means it, the fixed influence and the exact method beside it).
+fn fig02<R: Runner>(runner: &mut R, rows: &mut Vec<Figure>) -> Result<(), R::Error> {
     // Fig. 2: streamlines from upstream reach the goal around three obstacles.
     let seeds: Vec<String> = (0..25).map(|k| format!("[-8.9, {}]", -5.5 + 11.0 * k as f64 / 24.0)).collect();
     let over = vec![
@@ -391,7 +406,11 @@ pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
         files: [f2, f2f, f2x].concat(),
         over_seeds: None,
     });
+    Ok(())
+}
 
+/// Fig. 3: a robot stuck on a stagnation point, freed by the escape vortex.
+fn fig03<R: Runner>(runner: &mut R, rows: &mut Vec<Figure>) -> Result<(), R::Error> {
     // Fig. 3: stuck on a stagnation point, freed by the escape vortex.
     let PaperRun {
         metrics: ra,
@@ -415,7 +434,11 @@ pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
         files: [fa, fb].concat(),
         over_seeds: None,
     });
+    Ok(())
+}
 
+/// Fig. 4: the three cases of eq. 9.
+fn fig04<R: Runner>(runner: &mut R, rows: &mut Vec<Figure>) -> Result<(), R::Error> {
     // Fig. 4: the three cases of eq. 9.
     let (u, a) = (1.0f64, 1.0f64);
     let mut m4 = serde_json::Map::new();
@@ -452,7 +475,11 @@ pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
         files: f4,
         over_seeds: None,
     });
+    Ok(())
+}
 
+/// Figs. 7-9: simple superposition, switching, repellents.
+fn figs07_09<R: Runner>(runner: &mut R, rows: &mut Vec<Figure>) -> Result<(), R::Error> {
     // Figs. 7-9.
     let PaperRun {
         metrics: r7,
@@ -505,7 +532,11 @@ pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
         files: f9,
         over_seeds: None,
     });
+    Ok(())
+}
 
+/// Figs. 10-11 and the all-connected comparison on the same starts.
+fn figs10_11<R: Runner>(runner: &mut R, rows: &mut Vec<Figure>) -> Result<(), R::Error> {
     // Figs. 10-11 and the all-connected comparison on the same starts.
     let PaperRun {
         metrics: rall,
@@ -549,7 +580,11 @@ pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
             over_seeds: None,
         });
     }
+    Ok(())
+}
 
+/// Ours: moving obstacles (the paper's problem statement allows them).
+fn moving<R: Runner>(runner: &mut R, rows: &mut Vec<Figure>) -> Result<(), R::Error> {
     // Ours: moving obstacles (the paper's problem statement allows them).
     let PaperRun {
         metrics: rm,
@@ -587,7 +622,7 @@ pub fn reproduce<R: Runner>(runner: &mut R) -> Result<Vec<Figure>, R::Error> {
         files: fm,
         over_seeds: None,
     });
-    Ok(rows)
+    Ok(())
 }
 
 /// Seeds of the rows of ours that are statistics from the start (robots,

@@ -793,8 +793,8 @@ fn frame(s: &mut String, scene: &Scene, map: &Map, height: f64) {
     let _ = writeln!(s, "</g>");
 }
 
-/// The legend (and the colour bar of a measure).
-fn legend(s: &mut String, scene: &Scene, field: &Field, has_legend: bool, colour_range: Option<(f64, f64)>, height: f64) {
+/// The legend's entries, each a symbol and its words, in order.
+fn legend_items(scene: &Scene, field: &Field, has_legend: bool, colour_range: Option<(f64, f64)>) -> Vec<String> {
     let mut items: Vec<String> = Vec::new();
     let item = |sym: &str, text: &str| format!(r#"{sym}<text x="20" y="4">{}</text>"#, escape(text));
     if let Some(run) = &scene.run {
@@ -891,6 +891,12 @@ fn legend(s: &mut String, scene: &Scene, field: &Field, has_legend: bool, colour
             ));
         }
     }
+    items
+}
+
+/// The legend (and the colour bar of a measure).
+fn legend(s: &mut String, scene: &Scene, field: &Field, has_legend: bool, colour_range: Option<(f64, f64)>, height: f64) {
+    let items = legend_items(scene, field, has_legend, colour_range);
     if !items.is_empty() {
         let lh = 17.0;
         let bw = 150.0;

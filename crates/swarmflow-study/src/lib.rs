@@ -131,10 +131,6 @@ impl Sweep {
             key: (!key.is_empty()).then(|| key.to_string()),
             message,
         };
-        let line_of = |n: &Node| match n.origin {
-            swarmflow_scenario::Origin::Line(l) => Some(l),
-            _ => None,
-        };
         let doc = parse_document(text).map_err(|e| err(e.line, "", format!("not valid TOML: {}", e.message)))?;
         let Value::Table(top) = &doc.value else {
             return Err(err(None, "", "not a table".into()));
@@ -222,101 +218,10 @@ impl Sweep {
                 }
             },
         };
-        let mut vary = Vec::new();
-        if let Some(n) = get("vary") {
-            let Value::Table(keys) = &n.value else {
-                return Err(err(line_of(n), "vary", "expected a table of dotted keys to lists of values".into()));
-            };
-            let mut seen: Vec<String> = Vec::new();
-            for (key, list) in keys {
-                let name = format!("vary.\"{key}\"");
-                let canonical = canonical_key(key.trim());
-                if seen.contains(&canonical) {
-                    return Err(err(
-                        line_of(list),
-                        &name,
-                        format!("varies `{canonical}` a second time (spelled another way)"),
-                    ));
-                }
-                // A table and one of its keys: the same key set twice in
-                // some combinations (and the table's value drops the keys
-                // it does not name).
-                let within = |outer: &str, inner: &str| {
-                    inner
-                        .strip_prefix(outer)
-                        .is_some_and(|rest| rest.starts_with('.') || rest.starts_with('['))
-                };
-                if let Some(other) = seen.iter().find(|o| within(o, &canonical) || within(&canonical, o)) {
-                    let (table, inner) = if within(other, &canonical) {
-                        (other, &canonical)
-                    } else {
-                        (&canonical, other)
-                    };
-                    return Err(err(
-                        line_of(list),
-                        &name,
-                        format!(
-                            "varies `{inner}` inside `{table}`, which is varied too: vary the table's keys one by one (`{inner}`), or the table alone"
-                        ),
-                    ));
-                }
-                seen.push(canonical.clone());
-                if canonical == "sim.seed" {
-                    return Err(err(line_of(list), &name, "the seeds are `seeds`, not a varied key".into()));
-                }
-                let Value::Array(items) = &list.value else {
-                    return Err(err(
-                        line_of(list),
-                        &name,
-                        format!("expected a list of values, got {}", list.value.type_name()),
-                    ));
-                };
-                if items.is_empty() {
-                    return Err(err(line_of(list), &name, "an empty list: give at least one value".into()));
-                }
-                let values: Vec<String> = items.iter().map(|v| toml_text(&v.value)).collect();
-                let number = |v: &Value| match v {
-                    Value::Int(i) => Some(*i as f64),
-                    Value::Float(f) => Some(*f),
-                    _ => None,
-                };
-                for (i, v) in values.iter().enumerate() {
-                    // The same text, or the same number written two ways
-                    // (`1` and `1.0`): the same run twice.
-                    let twin =
-                        (0..i).find(|&j| values[j] == *v || number(&items[j].value).is_some_and(|a| Some(a) == number(&items[i].value)));
-                    if let Some(j) = twin {
-                        let what = if values[j] == *v {
-                            format!("{v} is listed twice")
-                        } else {
-                            format!("{v} is {} again (the same number): the same runs twice", values[j])
-                        };
-                        return Err(err(line_of(&items[i]), &format!("{name}[{i}]"), what));
-                    }
-                }
-                let labels = items
-                    .iter()
-                    .map(|v| match &v.value {
-                        Value::Str(s) => s.clone(),
-                        other => toml_text(other),
-                    })
-                    .collect();
-                let numbers = items
-                    .iter()
-                    .map(|v| match v.value {
-                        Value::Int(i) => Some(i as f64),
-                        Value::Float(f) if f.is_finite() => Some(f),
-                        _ => None,
-                    })
-                    .collect();
-                vary.push(Varied {
-                    key: key.clone(),
-                    values,
-                    labels,
-                    numbers,
-                });
-            }
-        }
+        let vary = match get("vary") {
+            Some(n) => parse_vary(n, &err)?,
+            None => Vec::new(),
+        };
         let combos = vary.iter().try_fold(1usize, |a, v| a.checked_mul(v.values.len()));
         let runs = combos.and_then(|c| c.checked_mul(seeds.len()));
         if runs.is_none_or(|r| r > MAX_RUNS) {
@@ -576,6 +481,112 @@ pub fn write_error(out: &Path, spec: &RunSpec, message: &str) -> std::io::Result
     let dir = run_dir(out, spec);
     std::fs::create_dir_all(&dir)?;
     swarmflow_io::write_atomic(&dir.join("error.txt"), format!("{message}\n").as_bytes())
+}
+
+/// The line a node of the sweep file is on.
+fn line_of(n: &Node) -> Option<usize> {
+    match n.origin {
+        swarmflow_scenario::Origin::Line(l) => Some(l),
+        _ => None,
+    }
+}
+
+/// The `vary` table: each dotted key with its values, their labels and
+/// (where all are numbers) their numbers, refused with key and line.
+fn parse_vary(n: &Node, err: &dyn Fn(Option<usize>, &str, String) -> StudyError) -> Result<Vec<Varied>, StudyError> {
+    let mut vary = Vec::new();
+    let Value::Table(keys) = &n.value else {
+        return Err(err(line_of(n), "vary", "expected a table of dotted keys to lists of values".into()));
+    };
+    let mut seen: Vec<String> = Vec::new();
+    for (key, list) in keys {
+        let name = format!("vary.\"{key}\"");
+        let canonical = canonical_key(key.trim());
+        if seen.contains(&canonical) {
+            return Err(err(
+                line_of(list),
+                &name,
+                format!("varies `{canonical}` a second time (spelled another way)"),
+            ));
+        }
+        // A table and one of its keys: the same key set twice in
+        // some combinations (and the table's value drops the keys
+        // it does not name).
+        let within = |outer: &str, inner: &str| {
+            inner
+                .strip_prefix(outer)
+                .is_some_and(|rest| rest.starts_with('.') || rest.starts_with('['))
+        };
+        if let Some(other) = seen.iter().find(|o| within(o, &canonical) || within(&canonical, o)) {
+            let (table, inner) = if within(other, &canonical) {
+                (other, &canonical)
+            } else {
+                (&canonical, other)
+            };
+            return Err(err(
+                line_of(list),
+                &name,
+                format!(
+                    "varies `{inner}` inside `{table}`, which is varied too: vary the table's keys one by one (`{inner}`), or the table alone"
+                ),
+            ));
+        }
+        seen.push(canonical.clone());
+        if canonical == "sim.seed" {
+            return Err(err(line_of(list), &name, "the seeds are `seeds`, not a varied key".into()));
+        }
+        let Value::Array(items) = &list.value else {
+            return Err(err(
+                line_of(list),
+                &name,
+                format!("expected a list of values, got {}", list.value.type_name()),
+            ));
+        };
+        if items.is_empty() {
+            return Err(err(line_of(list), &name, "an empty list: give at least one value".into()));
+        }
+        let values: Vec<String> = items.iter().map(|v| toml_text(&v.value)).collect();
+        let number = |v: &Value| match v {
+            Value::Int(i) => Some(*i as f64),
+            Value::Float(f) => Some(*f),
+            _ => None,
+        };
+        for (i, v) in values.iter().enumerate() {
+            // The same text, or the same number written two ways
+            // (`1` and `1.0`): the same run twice.
+            let twin = (0..i).find(|&j| values[j] == *v || number(&items[j].value).is_some_and(|a| Some(a) == number(&items[i].value)));
+            if let Some(j) = twin {
+                let what = if values[j] == *v {
+                    format!("{v} is listed twice")
+                } else {
+                    format!("{v} is {} again (the same number): the same runs twice", values[j])
+                };
+                return Err(err(line_of(&items[i]), &format!("{name}[{i}]"), what));
+            }
+        }
+        let labels = items
+            .iter()
+            .map(|v| match &v.value {
+                Value::Str(s) => s.clone(),
+                other => toml_text(other),
+            })
+            .collect();
+        let numbers = items
+            .iter()
+            .map(|v| match v.value {
+                Value::Int(i) => Some(i as f64),
+                Value::Float(f) if f.is_finite() => Some(f),
+                _ => None,
+            })
+            .collect();
+        vary.push(Varied {
+            key: key.clone(),
+            values,
+            labels,
+            numbers,
+        });
+    }
+    Ok(vary)
 }
 
 #[cfg(test)]

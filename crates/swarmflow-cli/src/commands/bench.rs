@@ -238,7 +238,17 @@ fn ceiling(threads: &[usize]) -> Vec<(usize, f64)> {
     threads.iter().zip(&best).map(|(&t, &b)| (t, b / best[0])).collect()
 }
 
-pub fn bench(args: &BenchArgs) -> Result {
+/// What `bench` measures, its arguments checked (before anything is
+/// measured): the swarm sizes, connectivities, thread counts and robots.
+struct Plan {
+    agents: Vec<usize>,
+    conns: Vec<String>,
+    threads: Vec<usize>,
+    robots: Vec<String>,
+}
+
+/// The arguments of `bench`, checked.
+fn plan(args: &BenchArgs) -> Result<Plan> {
     let agents = if args.agents.is_empty() {
         vec![1_000, 10_000, 100_000, 1_000_000]
     } else {
@@ -294,6 +304,21 @@ pub fn bench(args: &BenchArgs) -> Result {
         o.extend(args.set.iter().cloned());
         swarmflow_scenario::parse(&constant_density(10, "all", &args.method, STEPS, 1), "bench", &o)?;
     }
+    Ok(Plan {
+        agents,
+        conns,
+        threads,
+        robots,
+    })
+}
+
+pub fn bench(args: &BenchArgs) -> Result {
+    let Plan {
+        agents,
+        conns,
+        threads,
+        robots,
+    } = plan(args)?;
     let mut rows = Vec::new();
     if !args.json {
         say!(
