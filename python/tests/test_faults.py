@@ -66,8 +66,12 @@ def test_a_sweep_on_dask_writes_each_run_as_it_finishes_and_keeps_them_on_failur
     "swarmflow.paper()",
 ])
 def test_ctrl_c_stops_a_long_call_with_keyboard_interrupt(call):
+    # The child takes Ctrl-C as an interactive Python does, even where
+    # this test runs with SIGINT ignored (a background job inherits that,
+    # and Python then installs no handler of its own).
     code = textwrap.dedent(f"""
-        import sys, time
+        import signal, sys, time
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         import swarmflow
         print("ready", flush=True)
         try:
@@ -96,6 +100,7 @@ def test_an_interrupt_pending_when_the_core_first_makes_an_array_is_no_panic():
     # on the pending interrupt and panicked.
     code = textwrap.dedent("""
         import os, signal, threading
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         import swarmflow
         s = swarmflow.Scenario.load("paper/fig10", set=["agents.random.count=3000000"])
         threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT)).start()
