@@ -178,7 +178,9 @@ impl TrajectoryCsv {
     }
 }
 
-fn num(v: f64) -> serde_json::Value {
+/// A number as JSON, `null` where it is not finite (JSON has no NaN or
+/// infinity): the one rule of every output file and front end.
+pub fn finite_or_null(v: f64) -> serde_json::Value {
     if v.is_finite() {
         serde_json::json!(v)
     } else {
@@ -187,7 +189,7 @@ fn num(v: f64) -> serde_json::Value {
 }
 
 fn opt(v: Option<f64>) -> serde_json::Value {
-    v.map_or(serde_json::Value::Null, num)
+    v.map_or(serde_json::Value::Null, finite_or_null)
 }
 
 /// `metrics.json` as SCENARIO.md gives it, plus `agents_stuck` and
@@ -198,23 +200,23 @@ pub fn metrics_json(scenario: &str, m: &Metrics, dt: f64, wall_seconds: f64) -> 
         "complete": m.complete,
         "agents": m.agents,
         "steps": m.steps,
-        "time": num(m.time),
+        "time": finite_or_null(m.time),
         "collisions": { "agent_obstacle": m.agents_collided.len(), "agent_agent": m.agent_agent_collisions },
         "agents_collided": m.agents_collided,
         "min_clearance": opt(m.min_clearance),
         "min_agent_distance": opt(m.min_agent_distance),
         "arrived": m.arrived,
-        "arrived_fraction": num(m.arrived_fraction()),
+        "arrived_fraction": finite_or_null(m.arrived_fraction()),
         "arrival_time_mean": opt(m.arrival_time_mean),
         "stuck": m.stuck_agents.len(),
         "agents_stuck": m.stuck_agents,
-        "max_swarm_radius": num(m.max_swarm_radius),
-        "final_swarm_radius": num(m.final_swarm_radius),
-        "mean_swarm_radius": num(m.mean_swarm_radius),
+        "max_swarm_radius": finite_or_null(m.max_swarm_radius),
+        "final_swarm_radius": finite_or_null(m.final_swarm_radius),
+        "mean_swarm_radius": finite_or_null(m.mean_swarm_radius),
         "final_components": m.final_components,
-        "path_length_mean": num(m.path_length_mean),
+        "path_length_mean": finite_or_null(m.path_length_mean),
         "first_collisions": m.first_collisions.iter().map(|&(a, s, x, y)| serde_json::json!({"agent": a, "t": s as f64 * dt, "x": x, "y": y})).collect::<Vec<_>>(),
-        "wall_seconds": num(wall_seconds),
+        "wall_seconds": finite_or_null(wall_seconds),
     });
     if let Some(t) = &m.tracking
         && let Some(o) = json.as_object_mut()

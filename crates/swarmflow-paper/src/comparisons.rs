@@ -12,7 +12,7 @@ use swarmflow::sim::Metrics;
 use swarmflow_scenario::{Scenario, Starts};
 use swarmflow_study::stats::{mcnemar_exact, mean_interval, paired_rate_difference, wilcoxon_signed_rank, wilson};
 
-use crate::{PaperError, simulate};
+use crate::{PaperError, finite_or_null, simulate};
 
 /// One side of a comparison: a scenario (built in, or TOML text), its
 /// overrides, and the starts drawn from each seed.
@@ -78,16 +78,16 @@ fn side_json(
     v["metric"] = json!(metric);
     match mean_interval(&finite) {
         Some((mean, sd, lo, hi)) => {
-            v["mean"] = num(mean);
-            v["sd"] = num(sd);
-            v["interval"] = json!([num(lo), num(hi)]);
+            v["mean"] = finite_or_null(mean);
+            v["sd"] = finite_or_null(sd);
+            v["interval"] = json!([finite_or_null(lo), finite_or_null(hi)]);
         }
         None => {
             v["mean"] = Value::Null;
             v["interval"] = Value::Null;
         }
     }
-    v["values"] = json!(values.iter().map(|&x| num(x)).collect::<Vec<_>>());
+    v["values"] = json!(values.iter().map(|&x| finite_or_null(x)).collect::<Vec<_>>());
     if let Some(h) = holds {
         let k = runs.iter().filter(|m| h(m)).count();
         v["holds"] = json!(k);
@@ -95,10 +95,6 @@ fn side_json(
         v["holds_interval"] = interval(wilson(k, n));
     }
     v
-}
-
-fn num(v: f64) -> Value {
-    if v.is_finite() { json!(v) } else { Value::Null }
 }
 
 fn interval(w: Option<(f64, f64)>) -> Value {
@@ -183,10 +179,10 @@ fn rate_effect(what: &str, a: (&str, &[bool]), b: (&str, &[bool])) -> Value {
         "seeds": n,
         "counts": [ka, kb],
         "discordant": [only_a, only_b],
-        "difference": num(d),
-        "interval": [num(lo), num(hi)],
+        "difference": finite_or_null(d),
+        "interval": [finite_or_null(lo), finite_or_null(hi)],
         "test": "McNemar exact",
-        "p": num(p),
+        "p": finite_or_null(p),
         "statement": statement,
     })
 }
@@ -213,12 +209,12 @@ fn measure_effect(metric: &str, a: (&str, &[f64]), b: (&str, &[f64])) -> Value {
         "measure": metric,
         "sides": [a.0, b.0],
         "seeds": diffs.len(),
-        "mean_difference": num(mean),
-        "interval": [num(lo), num(hi)],
+        "mean_difference": finite_or_null(mean),
+        "interval": [finite_or_null(lo), finite_or_null(hi)],
         "test": "Wilcoxon signed-rank",
         "w_plus": w,
         "nonzero": m,
-        "p": num(p),
+        "p": finite_or_null(p),
         "statement": format!(
             "{metric}, {} minus {} paired over {} seeds: {mean:+.3} (95% [{lo:+.3}, {hi:+.3}]); Wilcoxon signed-rank {}: {}{direction}",
             a.0,

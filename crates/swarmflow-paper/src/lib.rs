@@ -19,6 +19,7 @@ use serde_json::{Value, json};
 use swarmflow::Complex64;
 use swarmflow::flow::stagnation;
 use swarmflow::sim::Metrics;
+pub(crate) use swarmflow_io::finite_or_null;
 use swarmflow_io::metrics_json;
 use swarmflow_scenario::{Scenario, ScenarioError};
 
@@ -302,10 +303,6 @@ fn max_error(found: &[Complex64], expected: &[Complex64]) -> f64 {
 
 fn points(p: &[Complex64]) -> Value {
     Value::Array(p.iter().map(|z| json!([z.re, z.im])).collect())
-}
-
-pub(crate) fn finite_or_null(v: f64) -> Value {
-    if v.is_finite() { json!(v) } else { Value::Null }
 }
 
 /// Every figure of the paper with its claim, computed by `runner`.

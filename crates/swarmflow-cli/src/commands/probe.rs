@@ -5,6 +5,7 @@ use crate::failure::{Failure, Result, say};
 use serde_json::{Value, json};
 use swarmflow::Complex64;
 use swarmflow::flow::{Field, stagnation};
+use swarmflow_io::finite_or_null;
 use swarmflow_scenario::{MAX_MAGNITUDE, short};
 
 /// Parses `X,Y`: two numbers within the scenario files' magnitude limit
@@ -23,10 +24,6 @@ pub fn parse_point(s: &str) -> std::result::Result<Complex64, Failure> {
         )));
     }
     Ok(Complex64::new(x, y))
-}
-
-fn finite(v: f64) -> Value {
-    if v.is_finite() { json!(v) } else { Value::Null }
 }
 
 fn check_time(time: f64) -> Result {
@@ -64,7 +61,7 @@ pub fn probe(args: &ScenarioArgs, at: &[String], time: f64, as_json: bool) -> Re
             let v = field.velocity(z, time);
             let w = field.w(z, time);
             let (u, vv) = if v.re.is_finite() && v.im.is_finite() {
-                (finite(v.re), finite(v.im))
+                (finite_or_null(v.re), finite_or_null(v.im))
             } else {
                 (Value::Null, Value::Null)
             };
@@ -74,7 +71,7 @@ pub fn probe(args: &ScenarioArgs, at: &[String], time: f64, as_json: bool) -> Re
             let (psi, phi) = if singular {
                 (Value::Null, Value::Null)
             } else {
-                (finite(w.im), finite(w.re))
+                (finite_or_null(w.im), finite_or_null(w.re))
             };
             // Inside a flow cylinder the numbers are the image field's, not
             // a flow: said, not left to pass for one.
