@@ -144,8 +144,10 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             }
         };
         out.par_chunks_mut(CHUNK * width).enumerate().for_each(|(c, rows)| {
-            let mut found: Vec<(f64, u32, Complex64)> = Vec::new();
-            let mut nearest: Vec<(f64, usize)> = Vec::new();
+            let mut found: Vec<Candidate> = Vec::new();
+            let mut top: Vec<Candidate> = Vec::new();
+            let mut nearest: Vec<(f64, u32, Complex64)> = Vec::new();
+            let mut closest: Vec<(f64, u32, Complex64)> = Vec::new();
             let mut hiders: Vec<&Obstacle> = Vec::new();
             for (r, row) in rows.chunks_mut(width).enumerate() {
                 let i = c * CHUNK + r;
@@ -162,7 +164,8 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                 let mut o = 4;
                 // The neighbours it follows, as it senses them.
                 found.clear();
-                if let (Some(l), false) = (laws, gone) {
+                top.clear();
+                if let (Some(l), false, true) = (laws, gone, k > 0) {
                     let heading = match l.view {
                         View::Front if still => None,
                         View::Front => neighbors::heading(if moved { flow_at(p) } else { v }),
@@ -180,71 +183,51 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                                 .filter(|ob| super::robot::norm(ob.center - p) < ob.radius + range),
                         );
                     }
-                    let mut visit = |j: u32, qx: f64, qy: f64| {
-                        if j as usize == i || !qx.is_finite() {
-                            return;
-                        }
+                    // Each candidate as this robot senses it, and whether
+                    // it is one it follows (in range, in front); written
+                    // whether or not, so that no branch depends on it.
+                    let (hx, hy, any_way) = heading.map_or((0.0, 0.0, true), |h| (h.re, h.im, false));
+                    let sense = |j: u32, qx: f64, qy: f64| -> (bool, Candidate) {
                         let mut q = Complex64::new(qx, qy);
+                        let mut here = true;
                         if let Some(o) = &observer {
-                            if threshold > 0 && o.missing(j, threshold) {
-                                return;
-                            }
+                            here = !(threshold > 0 && o.missing(j, threshold));
                             if noise > 0.0 {
                                 q += noise * o.noise(j);
                             }
                         }
                         let d = q - p;
                         let d2 = d.re * d.re + d.im * d.im;
-                        if d2 > range * range || !neighbors::in_front(p, q, heading) {
-                            return;
-                        }
-                        found.push((d2, j, d));
+                        let keep =
+                            (j as usize != i) & qx.is_finite() & here & !(d2 > range * range) & (any_way | (d.re * hx + d.im * hy > 0.0));
+                        (keep, (d2, j, d))
                     };
+                    let mut m = 0;
                     if direct {
+                        found.resize(n, (0.0, 0, Complex64::new(0.0, 0.0)));
                         for j in 0..n {
-                            if !(any_retired && retired[j]) {
-                                visit(j as u32, sx[j], sy[j]);
-                            }
+                            let (keep, c) = sense(j as u32, sx[j], sy[j]);
+                            found[m] = c;
+                            m += usize::from(keep & !(any_retired && retired[j]));
                         }
                     } else {
-                        grid.for_each_candidate(p.re, p.im, visit);
-                    }
-                    let by_distance = |a: &(f64, u32, Complex64), b: &(f64, u32, Complex64)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
-                    // The nearest few first (all of them where some may be
-                    // hidden and the few do not hold `k` in sight).
-                    let few = if hiders.is_empty() { k } else { 2 * k + 2 };
-                    let mut sorted = found.len().min(few);
-                    if found.len() > few {
-                        found.select_nth_unstable_by(few, by_distance);
-                    }
-                    found[..sorted].sort_unstable_by(by_distance);
-                    if !hiders.is_empty() {
-                        // In sight: tested nearest first, until `k` are found.
-                        let mut kept = 0;
-                        let mut next = 0;
-                        loop {
-                            while next < sorted && kept < k {
-                                let d = found[next].2;
-                                if !line_of_sight::blocked(hiders.iter().copied(), p, p + d) {
-                                    found[kept] = found[next];
-                                    kept += 1;
-                                }
-                                next += 1;
+                        let rows = grid.rows(p.re, p.im);
+                        found.resize(rows.iter().map(|r| r.len()).sum(), (0.0, 0, Complex64::new(0.0, 0.0)));
+                        let (order, xs, ys) = (grid.order(), grid.xs(), grid.ys());
+                        for r in rows {
+                            for s in r {
+                                let (keep, c) = sense(order[s], xs[s], ys[s]);
+                                found[m] = c;
+                                m += usize::from(keep);
                             }
-                            if kept >= k || sorted == found.len() {
-                                break;
-                            }
-                            // Not enough in sight among the few: the rest, in order.
-                            found[sorted..].sort_unstable_by(by_distance);
-                            sorted = found.len();
                         }
-                        found.truncate(kept);
-                    } else {
-                        found.truncate(sorted);
                     }
+                    found.truncate(m);
+                    let kept = nearest_in_sight(&mut found, &mut top, k, &hiders, p);
+                    top.truncate(kept);
                 }
                 for s in 0..k {
-                    let (dx, dy, on) = found.get(s).map_or((0.0, 0.0, 0.0), |f| (f.2.re, f.2.im, 1.0));
+                    let (dx, dy, on) = top.get(s).map_or((0.0, 0.0, 0.0), |f| (f.2.re, f.2.im, 1.0));
                     row[o + 2 * s] = T::of(dx);
                     row[o + 2 * s + 1] = T::of(dy);
                     row[o + 2 * k + s] = T::of(on);
@@ -252,25 +235,20 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                 o += 3 * k;
                 // The nearest obstacles, by clearance to their circles.
                 nearest.clear();
-                nearest.extend(
-                    at.obstacles
-                        .iter()
-                        .enumerate()
-                        .map(|(j, ob)| (super::robot::norm(ob.center - body) - ob.radius, j)),
-                );
-                let take = m.min(nearest.len());
-                if take > 0 && take < nearest.len() {
-                    nearest.select_nth_unstable_by(take - 1, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                if m > 0 {
+                    nearest.extend(
+                        at.obstacles
+                            .iter()
+                            .enumerate()
+                            .map(|(j, ob)| (super::robot::norm(ob.center - body) - ob.radius, j as u32, Complex64::new(0.0, 0.0))),
+                    );
                 }
-                nearest[..take].sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                smallest(&nearest, m, &mut closest);
                 for s in 0..m {
-                    let (d, a, on) = nearest
-                        .get(s)
-                        .filter(|_| s < take)
-                        .map_or((Complex64::new(0.0, 0.0), 0.0, 0.0), |&(_, j)| {
-                            let ob = &at.obstacles[j];
-                            (ob.center - body, ob.radius, 1.0)
-                        });
+                    let (d, a, on) = closest.get(s).map_or((Complex64::new(0.0, 0.0), 0.0, 0.0), |&(_, j, _)| {
+                        let ob = &at.obstacles[j as usize];
+                        (ob.center - body, ob.radius, 1.0)
+                    });
                     row[o + 3 * s] = T::of(d.re);
                     row[o + 3 * s + 1] = T::of(d.im);
                     row[o + 3 * s + 2] = T::of(a);
@@ -286,6 +264,82 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         });
         Ok(())
     }
+}
+
+/// A neighbour found: its squared distance as sensed, its index and its
+/// offset; or an obstacle: its clearance and index.
+type Candidate = (f64, u32, Complex64);
+
+/// Whether `a` comes before `b`: nearer, or as near and of a lower index.
+#[inline(always)]
+fn before(a: &Candidate, b: &Candidate) -> bool {
+    a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)) == std::cmp::Ordering::Less
+}
+
+/// The `few` first of `all` in the order of [`before`] into `top`, in that
+/// order: one insertion into a short sorted list per candidate that beats
+/// its last (the few are a handful, the candidates a few tens: no sort of
+/// them all).
+#[inline]
+fn smallest(all: &[Candidate], few: usize, top: &mut Vec<Candidate>) {
+    top.clear();
+    if few == 0 {
+        return;
+    }
+    for c in all {
+        // The slot freed: a new last one, or the last one's, dropped.
+        if top.len() < few {
+            top.push(*c);
+        } else if !before(c, &top[few - 1]) {
+            continue;
+        }
+        let mut at = top.len() - 1;
+        while at > 0 && before(c, &top[at - 1]) {
+            top[at] = top[at - 1];
+            at -= 1;
+        }
+        top[at] = *c;
+    }
+}
+
+/// The `k` nearest of `found` (in the order of [`before`]) that no
+/// obstacle of `hiders` hides from `p`, into `top[..kept]`; returns
+/// `kept`. The nearest `2k + 2` are tested first, nearest first; all of
+/// them, sorted, only where those do not hold `k` in sight.
+#[inline]
+fn nearest_in_sight(found: &mut [Candidate], top: &mut Vec<Candidate>, k: usize, hiders: &[&Obstacle], p: Complex64) -> usize {
+    if hiders.is_empty() {
+        smallest(found, k, top);
+        return top.len();
+    }
+    let few = 2 * k + 2;
+    smallest(found, few, top);
+    let in_sight = |c: &Candidate| !line_of_sight::blocked(hiders.iter().copied(), p, p + c.2);
+    let mut kept = 0;
+    for n in 0..top.len() {
+        if kept == k {
+            return kept;
+        }
+        if in_sight(&top[n]) {
+            top[kept] = top[n];
+            kept += 1;
+        }
+    }
+    if kept < k && found.len() > few {
+        // Not enough in sight among the few: the rest, in order.
+        found.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        top.truncate(kept);
+        for c in &found[few..] {
+            if kept == k {
+                break;
+            }
+            if in_sight(c) {
+                top.push(*c);
+                kept += 1;
+            }
+        }
+    }
+    kept
 }
 
 impl<F: FlowField + ?Sized> Simulation<F> {
@@ -325,5 +379,58 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                     || self.world.goal.is_some_and(|g| g.reached(z))
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small deterministic generator of uniforms in [0, 1).
+    fn uniforms(mut s: u64) -> impl FnMut() -> f64 {
+        move || {
+            s = s.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// The selections against sorting everything: the few first, and the
+    /// `k` nearest in sight (ties in distance broken by index), over many
+    /// random sets with repeated distances and obstacles that hide some.
+    #[test]
+    fn selections_agree_with_sorting_everything() {
+        let mut u = uniforms(3);
+        let sort = |v: &mut Vec<Candidate>| v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        for trial in 0..2_000 {
+            let n = (u() * 40.0) as usize;
+            let found: Vec<Candidate> = (0..n)
+                .map(|j| {
+                    // Offsets on a coarse lattice: equal distances happen.
+                    let d = Complex64::new((u() * 10.0).floor() - 5.0, (u() * 10.0).floor() - 5.0);
+                    (d.norm_sqr(), (j * 7 % 41) as u32, d)
+                })
+                .collect();
+            let mut all = found.clone();
+            sort(&mut all);
+            let few = trial % 12;
+            let mut top = Vec::new();
+            smallest(&found, few, &mut top);
+            assert_eq!(top, all[..few.min(n)].to_vec(), "trial {trial}: the {few} first");
+            let hiders: Vec<Obstacle> = (0..(trial % 4))
+                .map(|_| Obstacle::new(Complex64::new(u() * 8.0 - 4.0, u() * 8.0 - 4.0), 0.3 + u()))
+                .collect();
+            let refs: Vec<&Obstacle> = hiders.iter().collect();
+            let p = Complex64::new(0.0, 0.0);
+            let k = trial % 7;
+            let want: Vec<Candidate> = all
+                .iter()
+                .filter(|c| !line_of_sight::blocked(refs.iter().copied(), p, p + c.2))
+                .take(k)
+                .copied()
+                .collect();
+            let mut found = found.clone();
+            let kept = nearest_in_sight(&mut found, &mut top, k, &refs, p);
+            assert_eq!(top[..kept].to_vec(), want, "trial {trial}: the {k} nearest in sight");
+        }
     }
 }
