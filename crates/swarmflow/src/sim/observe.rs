@@ -148,7 +148,8 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             let mut top: Vec<Candidate> = Vec::new();
             let mut nearest: Vec<(f64, u32, Complex64)> = Vec::new();
             let mut closest: Vec<(f64, u32, Complex64)> = Vec::new();
-            let mut hiders: Vec<&Obstacle> = Vec::new();
+            let mut hiders: Vec<(&Obstacle, f64)> = Vec::new();
+            let mut dists: Vec<f64> = Vec::new();
             for (r, row) in rows.chunks_mut(width).enumerate() {
                 let i = c * CHUNK + r;
                 let body = Complex64::new(state.x[i], state.y[i]);
@@ -162,6 +163,14 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                 row[2] = T::of(goal.re);
                 row[3] = T::of(goal.im);
                 let mut o = 4;
+                // Each obstacle's distance from where the robot senses (its
+                // body too, where that is the same point), for the hiders
+                // and the nearest obstacles.
+                let hiding = laws.is_some_and(|l| l.connectivity != Connectivity::All) && !gone && k > 0;
+                dists.clear();
+                if hiding || (m > 0 && !moved) {
+                    dists.extend(at.obstacles.iter().map(|ob| super::robot::norm(ob.center - p)));
+                }
                 // The neighbours it follows, as it senses them.
                 found.clear();
                 top.clear();
@@ -180,7 +189,9 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                         hiders.extend(
                             at.obstacles
                                 .iter()
-                                .filter(|ob| super::robot::norm(ob.center - p) < ob.radius + range),
+                                .zip(&dists)
+                                .filter(|&(ob, &dist)| dist < ob.radius + range)
+                                .map(|(ob, &dist)| (ob, dist)),
                         );
                     }
                     // Each candidate as this robot senses it, and whether
@@ -236,12 +247,10 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                 // The nearest obstacles, by clearance to their circles.
                 nearest.clear();
                 if m > 0 {
-                    nearest.extend(
-                        at.obstacles
-                            .iter()
-                            .enumerate()
-                            .map(|(j, ob)| (super::robot::norm(ob.center - body) - ob.radius, j as u32, Complex64::new(0.0, 0.0))),
-                    );
+                    nearest.extend(at.obstacles.iter().enumerate().map(|(j, ob)| {
+                        let dist = if moved { super::robot::norm(ob.center - body) } else { dists[j] };
+                        (dist - ob.radius, j as u32, Complex64::new(0.0, 0.0))
+                    }));
                 }
                 smallest(&nearest, m, &mut closest);
                 for s in 0..m {
@@ -307,14 +316,21 @@ fn smallest(all: &[Candidate], few: usize, top: &mut Vec<Candidate>) {
 /// `kept`. The nearest `2k + 2` are tested first, nearest first; all of
 /// them, sorted, only where those do not hold `k` in sight.
 #[inline]
-fn nearest_in_sight(found: &mut [Candidate], top: &mut Vec<Candidate>, k: usize, hiders: &[&Obstacle], p: Complex64) -> usize {
+fn nearest_in_sight(found: &mut [Candidate], top: &mut Vec<Candidate>, k: usize, hiders: &[(&Obstacle, f64)], p: Complex64) -> usize {
     if hiders.is_empty() {
         smallest(found, k, top);
         return top.len();
     }
     let few = 2 * k + 2;
     smallest(found, few, top);
-    let in_sight = |c: &Candidate| !line_of_sight::blocked(hiders.iter().copied(), p, p + c.2);
+    // Each hider tested exactly unless it surely hides nothing this near
+    // (most of them: the swarm's neighbours are nearer than its bodies).
+    let in_sight = |c: &Candidate| {
+        let len = c.0.sqrt();
+        !hiders
+            .iter()
+            .any(|&(o, dist)| !line_of_sight::surely_clear(o, p, dist, len) && line_of_sight::blocks(o, p, p + c.2))
+    };
     let mut kept = 0;
     for n in 0..top.len() {
         if kept == k {
@@ -419,12 +435,12 @@ mod tests {
             let hiders: Vec<Obstacle> = (0..(trial % 4))
                 .map(|_| Obstacle::new(Complex64::new(u() * 8.0 - 4.0, u() * 8.0 - 4.0), 0.3 + u()))
                 .collect();
-            let refs: Vec<&Obstacle> = hiders.iter().collect();
             let p = Complex64::new(0.0, 0.0);
+            let refs: Vec<(&Obstacle, f64)> = hiders.iter().map(|o| (o, (o.center - p).norm())).collect();
             let k = trial % 7;
             let want: Vec<Candidate> = all
                 .iter()
-                .filter(|c| !line_of_sight::blocked(refs.iter().copied(), p, p + c.2))
+                .filter(|c| !line_of_sight::blocked(hiders.iter(), p, p + c.2))
                 .take(k)
                 .copied()
                 .collect();

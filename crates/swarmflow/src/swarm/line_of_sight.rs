@@ -18,6 +18,19 @@ pub fn blocked<'a>(obstacles: impl IntoIterator<Item = &'a Obstacle>, xi: Comple
     obstacles.into_iter().any(|o| blocks(o, xi, xj))
 }
 
+/// Whether obstacle `o`, `dist` from `xi` (its centre's distance,
+/// computed to a few ulps), surely does not hide from `xi` any point at
+/// most `len` away: every point of such a segment is at least
+/// `dist - len` from the centre, and that is farther than the radius by a
+/// margin (`1e-9` of the coordinates' and lengths' sizes) that dwarfs any
+/// rounding of [`blocks`], so that `blocks` would say `false` too. Not
+/// finite: never sure.
+#[inline]
+pub fn surely_clear(o: &Obstacle, xi: Complex64, dist: f64, len: f64) -> bool {
+    let scale = xi.re.abs() + xi.im.abs() + o.center.re.abs() + o.center.im.abs() + dist + len + o.radius;
+    dist - o.radius - len > 1e-9 * scale
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -43,5 +56,38 @@ mod tests {
         // The paper's Fig. 5 situation: two robots on either side of an obstacle.
         assert!(blocked([&o, &Obstacle::new(c(10.0, 0.0), 1.0)], c(0.0, -2.0), c(0.0, 2.0)));
         assert!(!blocked([&Obstacle::new(c(10.0, 0.0), 1.0)], c(0.0, -2.0), c(0.0, 2.0)));
+    }
+
+    /// What `surely_clear` calls clear, `blocks` never hides: random
+    /// segments and obstacles near and far from the origin (to 1e12, where
+    /// rounding is largest), many of them grazing.
+    #[test]
+    fn surely_clear_never_contradicts_blocks() {
+        let mut s = 11u64;
+        let mut u = move || {
+            s = s.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut clear, mut grazing) = (0, 0);
+        for trial in 0..200_000 {
+            let far = [0.0, 1.0, 1e3, 1e6, 1e9, 1e12][trial % 6];
+            let xi = c(far * (u() - 0.5), far * (u() - 0.5));
+            let d = c(u() * 6.0 - 3.0, u() * 6.0 - 3.0);
+            let len = d.norm();
+            let a = 0.01 + u() * 2.0;
+            // Centres from well inside reach to just past it.
+            let dist = len + a + (u() - 0.3) * [1.0, 1e-6, 1e-9, 1e-12][trial % 4];
+            let angle = u() * std::f64::consts::TAU;
+            let o = Obstacle::new(xi + dist * c(angle.cos(), angle.sin()), a);
+            let measured = (o.center - xi).norm();
+            if surely_clear(&o, xi, measured, len) {
+                clear += 1;
+                assert!(!blocks(&o, xi, xi + d), "trial {trial}: called clear, but hidden");
+            } else if dist > len + a {
+                grazing += 1;
+            }
+        }
+        // Both kinds occur: the test looks at the margin from both sides.
+        assert!(clear > 20_000 && grazing > 10_000, "clear {clear}, grazing {grazing}");
     }
 }
