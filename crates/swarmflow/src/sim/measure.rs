@@ -285,9 +285,16 @@ fn swarm_radius(x: &[f64], y: &[f64]) -> f64 {
             .collect();
         (mx, my) = scaled.iter().fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
     }
-    x.par_iter()
-        .zip(y.par_iter())
-        .map(|(&x, &y)| crate::geometry::length(x - mx, y - my))
+    // A chunk at a time (one task for a small swarm: a batch's worlds are
+    // parallel already); the maximum is the same in any order.
+    x.par_chunks(CHUNK)
+        .zip(y.par_chunks(CHUNK))
+        .map(|(x, y)| {
+            x.iter()
+                .zip(y)
+                .map(|(&x, &y)| crate::geometry::length(x - mx, y - my))
+                .fold(0.0, f64::max)
+        })
         .reduce(|| 0.0, f64::max)
 }
 
