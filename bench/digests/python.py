@@ -78,6 +78,37 @@ try:
     out.append(f"env fig10 {h(json.dumps(total), *[obs[a] for a in sorted(obs)])}")
 except ImportError:
     out.append("env (no pettingzoo)")
-out.append(f"paper {h(swarmflow.paper(threads=2))}")
+rows = swarmflow.paper(threads=2)
+out.append(f"paper {h(rows)}")
+# The same figure by figure (a new row adds a line, the others stay).
+for row in rows:
+    out.append(f"paper[{row['figure']}] {h(row)}")
+
+# Observations for learning: every slot count, robots, sensing, the grid
+# path past 64 robots, and a batch of worlds (taken on b009ed2).
+observed = [
+    ("paper/fig10", ["agents.random.count=16", 'flow.method="thresholded"']),
+    ("paper/fig10", ["agents.random.count=200", 'flow.method="thresholded"']),
+    ("paper/fig10", ["agents.random.count=100", 'flow.method="thresholded"', "sense.dropout=0.3",
+                     "sense.position_noise=0.2", "sense.delay=0.002"]),
+    ("paper/fig10", ["agents.random.count=30", 'flow.method="thresholded"', 'robot.model="unicycle"']),
+    ("paper/fig10all", []),
+    ("paper/fig11", []),
+    ("paper/fig07", []),
+    ("paper/fig08", []),
+    ("paper/moving", []),
+    ("paper/fig09", []),
+    ("paper/fig03a", []),
+]
+for name, over in observed:
+    s = swarmflow.Scenario.load(name, set=over)
+    sim = swarmflow.Simulation(s)
+    seen = []
+    for _ in range(6):
+        seen += [sim.observe(k, m) for k, m in [(4, 2), (0, 0), (1, 7), (12, 1), (40, 3)]]
+        sim.step(37)
+    b = swarmflow.Batch(s, worlds=3)
+    b.step(25)
+    out.append(f"observe {name} {over} {h(*seen, b.observe(5, 3))}")
 open(sys.argv[1], "w").write("\n".join(out) + "\n")
 print(len(out))
