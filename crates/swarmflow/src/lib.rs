@@ -81,6 +81,8 @@ pub mod flow;
 pub mod geometry;
 pub mod sim;
 pub mod swarm;
+#[cfg(test)]
+mod testing;
 
 pub use error::{ExactCulprit, FlowError, SimError};
 pub use num_complex::Complex64;

@@ -564,11 +564,7 @@ mod tests {
 
     #[test]
     fn components_match_brute_force() {
-        let mut s = 99u64;
-        let mut r = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut r = crate::testing::uniforms(99);
         // Dense and sparse fields, and a few far-flung agents that make the
         // grid coarsen its cells (the agent-by-agent path).
         for &(n, side, range, outliers) in &[(400, 30.0, 1.5, 0), (400, 60.0, 2.0, 0), (300, 20.0, 1.0, 3), (50, 10.0, 0.8, 0)] {
@@ -597,11 +593,7 @@ mod tests {
     #[test]
     fn the_parallel_build_is_the_serial_one() {
         let n = 3 * PARALLEL_MIN;
-        let mut s = 7u64;
-        let mut r = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut r = crate::testing::uniforms(7);
         // Clumped (cells hold agents of every block, some bands none),
         // spread, and all on one row of cells.
         let clumped: (Vec<f64>, Vec<f64>) = (

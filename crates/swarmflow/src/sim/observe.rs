@@ -109,6 +109,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         };
         let laws = self.world.swarm;
         let noise = self.sensing.as_ref().map_or(0.0, |s| s.spec.position_noise);
+        let threshold = self.sensing.as_ref().map_or(0, |s| super::sense::dropout_threshold(s.spec.dropout));
         let range = laws.map_or(0.0, |l| l.sensor_range);
         // A small world's robots look at every other one directly (a grid
         // of one cell or a few would only cost its building).
@@ -146,8 +147,8 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         out.par_chunks_mut(CHUNK * width).enumerate().for_each(|(c, rows)| {
             let mut found: Vec<Candidate> = Vec::new();
             let mut top: Vec<Candidate> = Vec::new();
-            let mut nearest: Vec<(f64, u32, Complex64)> = Vec::new();
-            let mut closest: Vec<(f64, u32, Complex64)> = Vec::new();
+            let mut nearest: Vec<Candidate> = Vec::new();
+            let mut closest: Vec<Candidate> = Vec::new();
             let mut hiders: Vec<(&Obstacle, f64)> = Vec::new();
             let mut dists: Vec<f64> = Vec::new();
             for (r, row) in rows.chunks_mut(width).enumerate() {
@@ -183,7 +184,6 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                     let observer = sensing
                         .filter(|s| s.spec.dropout > 0.0 || noise > 0.0)
                         .map(|s| s.rng.observer(i, step));
-                    let threshold = sensing.map_or(0, |s| super::sense::dropout_threshold(s.spec.dropout));
                     hiders.clear();
                     if l.connectivity != Connectivity::All {
                         hiders.extend(
@@ -224,13 +224,11 @@ impl<F: FlowField + ?Sized> Simulation<F> {
                     } else {
                         let rows = grid.rows(p.re, p.im);
                         found.resize(rows.iter().map(|r| r.len()).sum(), (0.0, 0, Complex64::new(0.0, 0.0)));
-                        let (order, xs, ys) = (grid.order(), grid.xs(), grid.ys());
-                        for r in rows {
-                            for s in r {
-                                let (keep, c) = sense(order[s], xs[s], ys[s]);
-                                found[m] = c;
-                                m += usize::from(keep);
-                            }
+                        for s in rows.into_iter().flatten() {
+                            let (j, qx, qy) = grid.slot(s);
+                            let (keep, c) = sense(j, qx, qy);
+                            found[m] = c;
+                            m += usize::from(keep);
                         }
                     }
                     found.truncate(m);
@@ -279,10 +277,17 @@ impl<F: FlowField + ?Sized> Simulation<F> {
 /// offset; or an obstacle: its clearance and index.
 type Candidate = (f64, u32, Complex64);
 
-/// Whether `a` comes before `b`: nearer, or as near and of a lower index.
+/// The order of candidates: nearer first, and of those as near the lower
+/// index.
+#[inline(always)]
+fn order(a: &Candidate, b: &Candidate) -> std::cmp::Ordering {
+    a.0.total_cmp(&b.0).then(a.1.cmp(&b.1))
+}
+
+/// Whether `a` comes before `b` in [`order`].
 #[inline(always)]
 fn before(a: &Candidate, b: &Candidate) -> bool {
-    a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)) == std::cmp::Ordering::Less
+    order(a, b) == std::cmp::Ordering::Less
 }
 
 /// The `few` first of `all` in the order of [`before`] into `top`, in that
@@ -343,7 +348,7 @@ fn nearest_in_sight(found: &mut [Candidate], top: &mut Vec<Candidate>, k: usize,
     }
     if kept < k && found.len() > few {
         // Not enough in sight among the few: the rest, in order.
-        found.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        found.sort_unstable_by(order);
         top.truncate(kept);
         for c in &found[few..] {
             if kept == k {
@@ -401,14 +406,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// A small deterministic generator of uniforms in [0, 1).
-    fn uniforms(mut s: u64) -> impl FnMut() -> f64 {
-        move || {
-            s = s.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
+    use crate::testing::uniforms;
 
     /// The selections against sorting everything: the few first, and the
     /// `k` nearest in sight (ties in distance broken by index), over many

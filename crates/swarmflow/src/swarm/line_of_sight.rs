@@ -63,11 +63,7 @@ mod tests {
     /// rounding is largest), many of them grazing.
     #[test]
     fn surely_clear_never_contradicts_blocks() {
-        let mut s = 11u64;
-        let mut u = move || {
-            s = s.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut u = crate::testing::uniforms(11);
         let (mut clear, mut grazing) = (0, 0);
         for trial in 0..200_000 {
             let far = [0.0, 1.0, 1e3, 1e6, 1e9, 1e12][trial % 6];

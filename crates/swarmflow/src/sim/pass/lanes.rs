@@ -808,13 +808,7 @@ mod tests {
     use crate::flow::Obstacle;
     use crate::swarm::line_of_sight;
 
-    fn rng(seed: u64) -> impl FnMut() -> f64 {
-        let mut s = seed;
-        move || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
+    use crate::testing::uniforms as rng;
 
     /// The lane test of a hider agrees with
     /// `line_of_sight::blocks` on random segments, grazing ones among them.

@@ -1,0 +1,12 @@
+//! What the unit tests share.
+
+/// A small deterministic generator of uniforms in `[0, 1)` (a 64-bit LCG's
+/// top 53 bits), for tests that need many random cases and the same ones
+/// every run.
+pub(crate) fn uniforms(seed: u64) -> impl FnMut() -> f64 {
+    let mut s = seed;
+    move || {
+        s = s.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
