@@ -95,24 +95,43 @@ def test_ctrl_c_stops_a_long_call_with_keyboard_interrupt(call):
 
 def test_an_interrupt_pending_when_the_core_first_makes_an_array_is_no_panic():
     # The Ctrl-C comes while the core is busy without looking at signals
-    # (placing three million random starts); the array it then hands back
+    # (placing millions of random starts); the array it then hands back
     # was NumPy's first from the core, whose lookup of NumPy's C API failed
-    # on the pending interrupt and panicked.
+    # on the pending interrupt and panicked. The signal is sent 20 ms after
+    # the call begins; a machine fast enough to finish before it gets a
+    # larger swarm (the run says "late" when the signal was sent after the call
+    # had returned).
     code = textwrap.dedent("""
-        import os, signal, threading
+        import os, signal, sys, threading, time
         signal.signal(signal.SIGINT, signal.default_int_handler)
         import swarmflow
-        s = swarmflow.Scenario.load("paper/fig10", set=["agents.random.count=3000000"])
-        threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT)).start()
+        s = swarmflow.Scenario.load("paper/fig10", set=[f"agents.random.count={sys.argv[1]}"])
+        sent = []
+        def fire():
+            sent.append(time.monotonic())
+            os.kill(os.getpid(), signal.SIGINT)
+        threading.Timer(0.02, fire).start()
         try:
             s.starts()
-            s.starts()
+            done = time.monotonic()
         except KeyboardInterrupt:
             print("interrupted")
+            sys.exit(0)
+        try:
+            time.sleep(30)
+        except KeyboardInterrupt:
+            print("interrupted" if sent[0] < done else "late")
     """)
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
-    assert "PanicException" not in r.stderr and "panicked" not in r.stderr, r.stderr
-    assert r.returncode == 0 and "interrupted" in r.stdout, (r.stdout, r.stderr)
+    outcomes = []
+    for count in (3_000_000, 12_000_000):
+        r = subprocess.run([sys.executable, "-c", code, str(count)], capture_output=True, text=True, timeout=300)
+        assert "PanicException" not in r.stderr and "panicked" not in r.stderr, r.stderr
+        assert r.returncode == 0, (r.stdout, r.stderr)
+        outcomes.append(r.stdout.strip())
+        if outcomes[-1] == "interrupted":
+            return
+        assert outcomes[-1] == "late", (r.stdout, r.stderr)
+    pytest.fail(f"the interrupt never came while the core was busy: {outcomes}")
 
 
 # 4. Unbounded reads.
