@@ -241,3 +241,77 @@ fn the_scalar_twin_senses_as_the_lane_pass() {
         }
     }
 }
+
+/// With a delay the commands come from where the others were, but the
+/// state's events are where the agents are: the closest pair, the close
+/// pairs and the body hits of a run are those of its states counted
+/// pair by pair, however far the agents moved in the delay (a short
+/// sensor range and a long delay send the pass back to a count of its
+/// own: a delayed neighbour may then lie outside the window where a
+/// present pair is sought).
+#[test]
+fn a_delayed_run_counts_its_events_where_the_agents_are() {
+    for (range, delay_steps) in [(1.5, 4), (0.25, 30)] {
+        for spec in [
+            SenseSpec {
+                delay_steps,
+                ..SenseSpec::default()
+            },
+            SenseSpec {
+                delay_steps,
+                ..every_knob()
+            },
+        ] {
+            let (_, mut starts) = crowd(Connectivity::LineOfSight);
+            // Some start inside the bodies, and some next to them.
+            let obstacles = vec![Obstacle::new(c(0.0, 1.5), 1.0), Obstacle::new(c(0.5, -1.8), 0.8)];
+            for (k, o) in obstacles.iter().enumerate() {
+                for m in 0..6 {
+                    let th = m as f64 + k as f64;
+                    starts.push(o.center + Complex64::from_polar(o.radius * (0.7 + 0.1 * m as f64), th));
+                }
+            }
+            let world =
+                World::of_field(Arc::new(uniform(obstacles.clone()))).with_swarm(Some(laws(Connectivity::LineOfSight, View::Front, range)));
+            let mut cfg = config(Integrator::Euler, 400);
+            cfg.contact = Contact::Pass;
+            let mut sim = Simulation::new(world, cfg, &starts).unwrap().with_sensing(spec).unwrap();
+            let (mut closest, mut pairs, mut hit) = (f64::INFINITY, std::collections::BTreeSet::new(), std::collections::BTreeSet::new());
+            let mut frames = 0;
+            let out = sim
+                .run(&mut |f: &swarmflow::sim::Frame| {
+                    frames += 1;
+                    let n = f.x.len();
+                    for i in 0..n {
+                        for o in &obstacles {
+                            let (px, py) = (o.center.re - f.x[i], o.center.im - f.y[i]);
+                            if px * px + py * py < o.body * o.body {
+                                hit.insert(i);
+                            }
+                        }
+                        for j in (i + 1)..n {
+                            let (dx, dy) = (f.x[j] - f.x[i], f.y[j] - f.y[i]);
+                            let d2 = dx * dx + dy * dy;
+                            closest = closest.min(d2.sqrt());
+                            if d2 < 4.0 * cfg.agent_radius * cfg.agent_radius {
+                                pairs.insert((i, j));
+                            }
+                        }
+                    }
+                    std::ops::ControlFlow::Continue(())
+                })
+                .unwrap();
+            assert_eq!(frames, 401);
+            let m = out.metrics;
+            assert!(
+                !pairs.is_empty() && !hit.is_empty(),
+                "a crowd that meets itself and the bodies: {} pairs, {} hit",
+                pairs.len(),
+                hit.len()
+            );
+            assert_eq!(m.min_agent_distance, Some(closest), "range {range}, {spec:?}");
+            assert_eq!(m.agent_agent_collisions, pairs.len(), "range {range}, {spec:?}");
+            assert_eq!(m.agents_collided, hit.into_iter().collect::<Vec<_>>(), "range {range}, {spec:?}");
+        }
+    }
+}

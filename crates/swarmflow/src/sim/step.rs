@@ -506,13 +506,23 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             vy: &mut stages.rate.y,
             partner: Some(partner),
         };
-        if !pass.run(&input, work, out, on_body.then_some(&mut chunks)) {
+        // Commands at the body centres from where the others were (a
+        // delay): the pass takes the pairs where they are now.
+        let pairs_now = events_world.is_some() && !dynamics.moves_reference();
+        if !pass.run(&input, work, out, (on_body || pairs_now).then_some(&mut chunks)) {
             return Err(Halt::GivenUp);
         }
-        if let Some(events_world) = events_world {
+        let mut searched = work.searched;
+        // Unless it saw every pair that could be the closest or close.
+        let pairs_seen = pairs_now && {
+            let closest = chunks.iter().map(|c| c.min_pair).fold(f64::INFINITY, f64::min);
+            closest <= searched && 2.0 * config.agent_radius <= searched
+        };
+        if let Some(events_world) = events_world.as_ref().filter(|_| !pairs_seen) {
             // The commands were computed at the reference points or from
             // where the others were: the events are the body centres' (no
             // swarm, no draw).
+            chunks.clear();
             let input = PassInput {
                 world: events_world,
                 x: &state.x,
@@ -532,11 +542,12 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             if !pass.run(&input, work, out, Some(&mut chunks)) {
                 return Err(Halt::GivenUp);
             }
+            searched = work.searched;
         }
         debug_assert_eq!(stages.rate.x.len(), n);
         std::mem::swap(&mut self.rate.x, &mut self.stages.rate.x);
         std::mem::swap(&mut self.rate.y, &mut self.stages.rate.y);
-        Ok((chunks, self.work.grid.search_radius(), swarm_on, slot))
+        Ok((chunks, searched, swarm_on, slot))
     }
 
     /// The state's events recorded: collisions (the pass's, and the

@@ -30,7 +30,7 @@
 use super::{ChunkEvents, NO_PARTNER, Partners, PassInput, PassOutput, PassWork, Seen, VelocityPass};
 use crate::flow::{FlowField, Obstacle};
 use crate::geometry::DiskIndex;
-use crate::sim::grid::{NeighborGrid, Rows};
+use crate::sim::grid::{NeighborGrid, PAD, Rows};
 use crate::sim::sense::{NOISE_REACH, Observer};
 use crate::sim::state::CHUNK;
 use crate::sim::world::World;
@@ -64,21 +64,39 @@ impl<F: FlowField + ?Sized> VelocityPass<F> for LanePass {
         // cell order (one gather here instead of a scattered load per
         // agent in the pass).
         let delayed = input.seen.is_some_and(|s| s.delayed);
-        if delayed {
+        work.searched = work.grid.search_radius();
+        if let Some(seen) = input.seen.filter(|_| delayed) {
+            // The present positions are also the state's pairs' (the
+            // events): padded like the grid's, and a retired agent's
+            // infinitely far as the grid hides it.
             let order = work.grid.order();
-            work.px.resize(n, 0.0);
-            work.py.resize(n, 0.0);
-            work.px
+            for v in [&mut work.px, &mut work.py] {
+                v.truncate(n);
+                v.resize(n + PAD, f64::NAN);
+            }
+            work.px[..n]
                 .par_chunks_mut(CHUNK)
-                .zip(work.py.par_chunks_mut(CHUNK))
+                .zip(work.py[..n].par_chunks_mut(CHUNK))
                 .enumerate()
                 .for_each(|(c, (px, py))| {
                     for k in 0..px.len() {
                         let i = order[c * CHUNK + k] as usize;
-                        px[k] = input.x[i];
-                        py[k] = input.y[i];
+                        (px[k], py[k]) = if input.retired.is_some_and(|r| r[i]) {
+                            (f64::INFINITY, f64::INFINITY)
+                        } else {
+                            (input.x[i], input.y[i])
+                        };
                     }
                 });
+            if events.is_some() {
+                // Every pair at most `search - shift` apart now is among
+                // the grid's candidates (each of the two was seen within
+                // `shift` of where it is); the margin covers the rounding
+                // of the distances.
+                let shift = largest_shift(input.x, input.y, seen.x, seen.y, input.retired);
+                let search = work.grid.search_radius();
+                work.searched = (search - shift) - 1e-9 * (search + shift);
+            }
         }
         let PassWork {
             grid,
@@ -87,6 +105,7 @@ impl<F: FlowField + ?Sized> VelocityPass<F> for LanePass {
             spartner,
             px,
             py,
+            ..
         } = work;
         let grid: &NeighborGrid = grid;
         let lanes = Lanes {
@@ -112,6 +131,9 @@ impl<F: FlowField + ?Sized> VelocityPass<F> for LanePass {
         let (rng, step, cancelled) = (input.rng, input.step, input.cancelled);
         let order = grid.order();
         let want_events = events.is_some();
+        // Where the grid holds the others where they were sensed, the
+        // state's pairs are taken where the agents are.
+        let pairs_apart = want_events && delayed;
         let fixed = match input.partners {
             Partners::Draw => None,
             Partners::Fixed(p) => Some(p),
@@ -146,6 +168,16 @@ impl<F: FlowField + ?Sized> VelocityPass<F> for LanePass {
                         vy[k] = v.im;
                     }
                 });
+                if pairs_apart {
+                    // The agents' own events (the bodies') are `agent`'s;
+                    // the pairs it saw where the others were seen are
+                    // replaced by those where they are.
+                    let mut now = ChunkEvents::new();
+                    for k in 0..vx.len() {
+                        lanes.pairs_now(c * CHUNK + k, &mut now);
+                    }
+                    (ev.min_pair, ev.pairs) = (now.min_pair, now.pairs);
+                }
                 Some(ev)
             })
             .collect();
@@ -165,6 +197,17 @@ impl<F: FlowField + ?Sized> VelocityPass<F> for LanePass {
         }
         true
     }
+}
+
+/// The largest distance between an agent's present position `(x, y)` and
+/// where it is seen `(sx, sy)`, over the agents not retired (0 for none).
+fn largest_shift(x: &[f64], y: &[f64], sx: &[f64], sy: &[f64], retired: Option<&[bool]>) -> f64 {
+    (0..x.len())
+        .into_par_iter()
+        .with_min_len(CHUNK)
+        .filter(|&i| !retired.is_some_and(|r| r[i]))
+        .map(|i| crate::geometry::length(x[i] - sx[i], y[i] - sy[i]))
+        .reduce(|| 0.0, f64::max)
 }
 
 /// `out[i] = from[slot[i]]` for every agent `i`, in parallel: results in
@@ -784,12 +827,62 @@ impl<F: FlowField + ?Sized> Lanes<'_, F> {
         m
     }
 
+    /// Where the grid holds the others where they were sensed (a delay):
+    /// the closest pair and the close pairs of the agent in slot `slot`
+    /// among the grid's candidates around where it is, at their present
+    /// positions (cell order, padded like the grid's; a retired agent's
+    /// infinitely far), with the arithmetic of [`scan`](Self::scan).
+    fn pairs_now(&self, slot: usize, ev: &mut ChunkEvents) {
+        let Some(now) = self.present else { return };
+        let i = self.grid.order()[slot];
+        if self.retired.is_some_and(|r| r[i as usize]) {
+            return;
+        }
+        let (x, y) = (now.0[slot], now.1[slot]);
+        let rows = self.grid.rows(x, y);
+        let zero = f64x4::ZERO;
+        let (xv, yv) = (f64x4::splat(x), f64x4::splat(y));
+        let two_r2 = f64x4::splat(4.0 * self.agent_radius * self.agent_radius);
+        let step = f64x4::splat(LANES as f64);
+        let lane = f64x4::new([0.0, 1.0, 2.0, 3.0]);
+        let mut best = f64x4::splat(f64::INFINITY);
+        let mut close = zero;
+        for r in &rows {
+            let rel = |k: usize| (k as i64 - slot as i64) as f64;
+            let mut off = f64x4::splat(rel(r.start)) + lane;
+            let end = f64x4::splat(rel(r.end));
+            let mut k = r.start;
+            while k < r.end {
+                let dx = lanes(&now.0[k..k + LANES]) - xv;
+                let dy = lanes(&now.1[k..k + LANES]) - yv;
+                let d2 = dx * dx + dy * dy;
+                let other = off.simd_ne(zero) & off.simd_lt(end);
+                best = best.fast_min(other.select(d2, f64x4::splat(f64::INFINITY)));
+                close |= other & d2.simd_lt(two_r2);
+                off += step;
+                k += LANES;
+            }
+        }
+        let b = best.to_array();
+        ev.min_pair = ev.min_pair.min(b[0].min(b[1]).min(b[2].min(b[3])).sqrt());
+        if close.any() {
+            let n = self.grid.order().len();
+            self.close_pairs_at(i, x, y, &rows, (&now.0[..n], &now.1[..n]), ev);
+        }
+    }
+
     /// The pairs `(i, j)`, `j > i`, closer than twice the agent radius
     /// (rare: a second look at the candidates, in candidate order).
     #[cold]
     fn close_pairs(&self, i: u32, x: f64, y: f64, rows: &[Range<usize>], ev: &mut ChunkEvents) {
+        self.close_pairs_at(i, x, y, rows, (self.grid.xs(), self.grid.ys()), ev);
+    }
+
+    /// [`close_pairs`](Self::close_pairs) at `xs, ys` (cell order).
+    #[cold]
+    fn close_pairs_at(&self, i: u32, x: f64, y: f64, rows: &[Range<usize>], (xs, ys): (&[f64], &[f64]), ev: &mut ChunkEvents) {
         let two_r2 = 4.0 * self.agent_radius * self.agent_radius;
-        let (xs, ys, index) = (self.grid.xs(), self.grid.ys(), self.grid.order());
+        let index = self.grid.order();
         for r in rows {
             for k in r.clone() {
                 let (dx, dy) = (xs[k] - x, ys[k] - y);

@@ -177,6 +177,12 @@ pub struct PassWork {
     /// delayed positions).
     pub(crate) px: Vec<f64>,
     pub(crate) py: Vec<f64>,
+    /// The radius within which the last pass saw every pair of agents (at
+    /// their present positions): its closest pair is exact when below it,
+    /// and its close pairs complete when twice the agent radius is. A
+    /// pass sets it (0, nothing known, leaves the closest pair to a full
+    /// count).
+    pub searched: f64,
 }
 
 /// Computes every agent's command at one state or stage.

@@ -17,10 +17,12 @@ use rayon::prelude::*;
 pub struct ScalarPass;
 
 impl<F: FlowField + ?Sized> VelocityPass<F> for ScalarPass {
-    fn run(&self, input: &PassInput<F>, _work: &mut PassWork, out: PassOutput, events: Option<&mut Vec<ChunkEvents>>) -> bool {
+    fn run(&self, input: &PassInput<F>, work: &mut PassWork, out: PassOutput, events: Option<&mut Vec<ChunkEvents>>) -> bool {
         if (input.cancelled)() {
             return false;
         }
+        // Every pair, at the positions given.
+        work.searched = f64::INFINITY;
         let n = input.x.len();
         let gone = |i: usize| input.retired.is_some_and(|r| r[i]);
         let at = |i: usize| Complex64::new(input.x[i], input.y[i]);
