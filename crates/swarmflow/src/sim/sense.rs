@@ -103,6 +103,7 @@ impl SenseRng {
         Observer {
             dropout: self.base(Stream::Dropout, i, n),
             position: self.base(Stream::Position, i, n),
+            ziggurat: ziggurat(),
         }
     }
 
@@ -119,6 +120,8 @@ impl SenseRng {
 pub struct Observer {
     dropout: u64,
     position: u64,
+    /// The ziggurat's tables, looked up once per observer.
+    ziggurat: &'static Ziggurat,
 }
 
 impl Observer {
@@ -146,7 +149,7 @@ impl Observer {
     /// The noise `(n_1, n_2)` on `i`'s sight of `j`, each standard normal.
     #[inline]
     pub fn noise(&self, j: u32) -> Complex64 {
-        normal_pair(mix(self.position ^ (j as u64).wrapping_mul(GOLDEN)))
+        self.ziggurat.pair(mix(self.position ^ (j as u64).wrapping_mul(GOLDEN)))
     }
 }
 
@@ -165,10 +168,7 @@ pub fn dropout_threshold(p: f64) -> u64 {
 /// key alone).
 #[inline]
 pub fn normal_pair(h: u64) -> Complex64 {
-    let z = ziggurat();
-    let a = z.normal((h >> 32) as u32 as i32, h, 1);
-    let b = z.normal(h as u32 as i32, h, 2);
-    Complex64::new(a, b)
+    ziggurat().pair(h)
 }
 
 /// The ziggurat's layers: `k` (the box's integer bound), `w` (the integer's
@@ -177,6 +177,12 @@ struct Ziggurat {
     k: [u32; 128],
     w: [f64; 128],
     f: [f64; 128],
+}
+
+impl std::fmt::Debug for Ziggurat {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Ziggurat(128 layers)")
+    }
 }
 
 /// The base strip's right edge, `r`.
@@ -213,6 +219,14 @@ fn ziggurat() -> &'static Ziggurat {
 }
 
 impl Ziggurat {
+    /// [`normal_pair`] from these tables.
+    #[inline]
+    fn pair(&self, h: u64) -> Complex64 {
+        let a = self.normal((h >> 32) as u32 as i32, h, 1);
+        let b = self.normal(h as u32 as i32, h, 2);
+        Complex64::new(a, b)
+    }
+
     /// One standard normal from the 32-bit draw `j`; `key` and `lane`
     /// give the further draws of a rejection.
     #[inline]
