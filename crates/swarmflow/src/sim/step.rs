@@ -516,7 +516,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         // Unless it saw every pair that could be the closest or close.
         let pairs_seen = pairs_now && {
             let closest = chunks.iter().map(|c| c.min_pair).fold(f64::INFINITY, f64::min);
-            closest <= searched && 2.0 * config.agent_radius <= searched
+            closest < searched && 2.0 * config.agent_radius <= searched
         };
         if let Some(events_world) = events_world.as_ref().filter(|_| !pairs_seen) {
             // The commands were computed at the reference points or from

@@ -95,7 +95,12 @@ impl<F: FlowField + ?Sized> VelocityPass<F> for LanePass {
                 // of the distances.
                 let shift = largest_shift(input.x, input.y, seen.x, seen.y, input.retired);
                 let search = work.grid.search_radius();
-                work.searched = (search - shift) - 1e-9 * (search + shift);
+                // Not finite (a grid of one cell, a shift that overflowed):
+                // nothing known, and the step counts the pairs apart.
+                work.searched = ((search - shift) - 1e-9 * (search + shift)).max(0.0);
+                if !work.searched.is_finite() {
+                    work.searched = 0.0;
+                }
             }
         }
         let PassWork {
@@ -133,7 +138,7 @@ impl<F: FlowField + ?Sized> VelocityPass<F> for LanePass {
         let want_events = events.is_some();
         // Where the grid holds the others where they were sensed, the
         // state's pairs are taken where the agents are.
-        let pairs_apart = want_events && delayed;
+        let pairs_apart = want_events && delayed && work.searched > 0.0;
         let fixed = match input.partners {
             Partners::Draw => None,
             Partners::Fixed(p) => Some(p),
@@ -200,13 +205,17 @@ impl<F: FlowField + ?Sized> VelocityPass<F> for LanePass {
 }
 
 /// The largest distance between an agent's present position `(x, y)` and
-/// where it is seen `(sx, sy)`, over the agents not retired (0 for none).
+/// where it is seen `(sx, sy)`, over the agents not retired (0 for none;
+/// infinity where one is not a number).
 fn largest_shift(x: &[f64], y: &[f64], sx: &[f64], sy: &[f64], retired: Option<&[bool]>) -> f64 {
     (0..x.len())
         .into_par_iter()
         .with_min_len(CHUNK)
         .filter(|&i| !retired.is_some_and(|r| r[i]))
-        .map(|i| crate::geometry::length(x[i] - sx[i], y[i] - sy[i]))
+        .map(|i| {
+            let d = crate::geometry::length(x[i] - sx[i], y[i] - sy[i]);
+            if d.is_nan() { f64::INFINITY } else { d }
+        })
         .reduce(|| 0.0, f64::max)
 }
 

@@ -191,5 +191,13 @@ pub trait VelocityPass<F: FlowField + ?Sized>: Send + Sync {
     /// state's events, pushed as one or more [`ChunkEvents`]. Returns
     /// `false` when [`PassInput::cancelled`] gave it up; then `out` and
     /// `events` are left as they were.
+    ///
+    /// The events are always those of the positions `input.x, input.y`
+    /// (the present), also where [`PassInput::seen`] holds the others
+    /// where they were (a delay), and the pass sets
+    /// [`PassWork::searched`] to the radius within which it saw every
+    /// pair: the stepper keeps the pairs only where the closest is
+    /// nearer than that, and counts them again otherwise (a pass that
+    /// leaves it at 0 always has them counted again).
     fn run(&self, input: &PassInput<F>, work: &mut PassWork, out: PassOutput, events: Option<&mut Vec<ChunkEvents>>) -> bool;
 }
