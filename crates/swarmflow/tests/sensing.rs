@@ -245,10 +245,12 @@ fn the_scalar_twin_senses_as_the_lane_pass() {
 /// With a delay the commands come from where the others were, but the
 /// state's events are where the agents are: the closest pair, the close
 /// pairs and the body hits of a run are those of its states counted
-/// pair by pair, however far the agents moved in the delay (a short
-/// sensor range and a long delay send the pass back to a count of its
-/// own: a delayed neighbour may then lie outside the window where a
-/// present pair is sought).
+/// pair by pair, however far the agents moved in the delay. The short
+/// sensor range and long delay are there for the stepper's second count
+/// of the pairs (a delayed neighbour may then lie outside the window
+/// where a present pair is sought): when this test was written, 200 of
+/// its 1,604 states took that path and the rest the pass's own count.
+/// The test asserts the outcome only, not which path was taken.
 #[test]
 fn a_delayed_run_counts_its_events_where_the_agents_are() {
     for (range, delay_steps) in [(1.5, 4), (0.25, 30)] {

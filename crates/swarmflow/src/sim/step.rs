@@ -512,11 +512,10 @@ impl<F: FlowField + ?Sized> Simulation<F> {
         if !pass.run(&input, work, out, (on_body || pairs_now).then_some(&mut chunks)) {
             return Err(Halt::GivenUp);
         }
-        let mut searched = work.searched;
         // Unless it saw every pair that could be the closest or close.
         let pairs_seen = pairs_now && {
             let closest = chunks.iter().map(|c| c.min_pair).fold(f64::INFINITY, f64::min);
-            closest < searched && 2.0 * config.agent_radius <= searched
+            closest < work.searched && 2.0 * config.agent_radius <= work.searched
         };
         if let Some(events_world) = events_world.as_ref().filter(|_| !pairs_seen) {
             // The commands were computed at the reference points or from
@@ -542,12 +541,12 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             if !pass.run(&input, work, out, Some(&mut chunks)) {
                 return Err(Halt::GivenUp);
             }
-            searched = work.searched;
         }
         debug_assert_eq!(stages.rate.x.len(), n);
         std::mem::swap(&mut self.rate.x, &mut self.stages.rate.x);
         std::mem::swap(&mut self.rate.y, &mut self.stages.rate.y);
-        Ok((chunks, searched, swarm_on, slot))
+        // The last pass's: the one whose pairs these are.
+        Ok((chunks, self.work.searched, swarm_on, slot))
     }
 
     /// The state's events recorded: collisions (the pass's, and the

@@ -875,8 +875,7 @@ impl<F: FlowField + ?Sized> Lanes<'_, F> {
         let b = best.to_array();
         ev.min_pair = ev.min_pair.min(b[0].min(b[1]).min(b[2].min(b[3])).sqrt());
         if close.any() {
-            let n = self.grid.order().len();
-            self.close_pairs_at(i, x, y, &rows, (&now.0[..n], &now.1[..n]), ev);
+            self.close_pairs_at(i, x, y, &rows, now, ev);
         }
     }
 
