@@ -121,6 +121,13 @@ pub struct DiskIndex {
 /// Below this many disks the index lists them all.
 const INDEX_MIN_DISKS: usize = 12;
 
+/// The index's cell against the median disk's radius (a finer grid lists
+/// fewer disks that a point's cell meets but the point does not).
+const CELL_PER_RADIUS: f64 = 0.25;
+
+/// At most about this many cells per disk (a coarser grid past it).
+const CELLS_PER_DISK: usize = 64;
+
 impl DiskIndex {
     /// An index over disks `(centre, radius)`.
     pub fn new(disks: &[(Complex64, f64)]) -> Self {
@@ -150,29 +157,41 @@ impl DiskIndex {
         }
         radii.sort_by(f64::total_cmp);
         let (w, h) = ((hi.re - lo.re).max(1e-300), (hi.im - lo.im).max(1e-300));
-        let mut cell = (0.5 * radii[radii.len() / 2]).max(1e-300);
-        // Keep the grid at most a few cells per disk.
-        let max_cells = 16 * disks.len() + 64;
+        let mut cell = (CELL_PER_RADIUS * radii[radii.len() / 2]).max(1e-300);
+        // Keep the grid at most a few tens of cells per disk.
+        let max_cells = CELLS_PER_DISK * disks.len() + 64;
         while ((w / cell).ceil() + 1.0) * ((h / cell).ceil() + 1.0) > max_cells as f64 {
             cell *= 1.5;
         }
         let nx = (w / cell).ceil() as usize + 1;
         let ny = (h / cell).ceil() as usize + 1;
         let inv_cell = 1.0 / cell;
-        let span = |c: Complex64, r: f64| {
+        // Where a point lands is rounded (`near`'s `(z - min) / cell`), so
+        // a disk is listed in every cell that it meets grown by a margin
+        // far above that rounding: still a superset of the disks that
+        // contain a point of the cell, by any test of the caller's.
+        let margin = 1e-9 * (w + h + lo.re.abs() + lo.im.abs() + cell);
+        let cells = |c: Complex64, r: f64| {
+            let r = r + margin;
             let i0 = (((c.re - r - lo.re) * inv_cell).floor().max(0.0) as usize).min(nx - 1);
             let i1 = (((c.re + r - lo.re) * inv_cell).floor().max(0.0) as usize).min(nx - 1);
             let j0 = (((c.im - r - lo.im) * inv_cell).floor().max(0.0) as usize).min(ny - 1);
             let j1 = (((c.im + r - lo.im) * inv_cell).floor().max(0.0) as usize).min(ny - 1);
-            (i0, i1, j0, j1)
+            (j0..=j1).flat_map(move |j| {
+                (i0..=i1).filter_map(move |i| {
+                    // The cell's nearest point to the centre (the corner
+                    // cells of the span may miss the disk).
+                    let (x0, y0) = (lo.re + i as f64 * cell, lo.im + j as f64 * cell);
+                    let dx = (x0 - c.re).max(c.re - (x0 + cell)).max(0.0);
+                    let dy = (y0 - c.im).max(c.im - (y0 + cell)).max(0.0);
+                    (dx * dx + dy * dy <= r * r).then_some(j * nx + i)
+                })
+            })
         };
         let mut count = vec![0u32; nx * ny + 1];
         for &(c, r) in disks {
-            let (i0, i1, j0, j1) = span(c, r);
-            for j in j0..=j1 {
-                for i in i0..=i1 {
-                    count[j * nx + i + 1] += 1;
-                }
+            for k in cells(c, r) {
+                count[k + 1] += 1;
             }
         }
         for k in 1..count.len() {
@@ -182,13 +201,10 @@ impl DiskIndex {
         let mut fill = count;
         let mut items = vec![0u32; *start.last().unwrap() as usize];
         for (d, &(c, r)) in disks.iter().enumerate() {
-            let (i0, i1, j0, j1) = span(c, r);
-            for j in j0..=j1 {
-                for i in i0..=i1 {
-                    let slot = &mut fill[j * nx + i];
-                    items[*slot as usize] = d as u32;
-                    *slot += 1;
-                }
+            for k in cells(c, r) {
+                let slot = &mut fill[k];
+                items[*slot as usize] = d as u32;
+                *slot += 1;
             }
         }
         DiskIndex {

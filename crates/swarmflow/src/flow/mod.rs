@@ -26,6 +26,7 @@ pub use exact::{ExactReport, SolveProgress, SolveSnapshot, TOLERANCE as EXACT_TO
 pub use motion::{Motion, PathPoint};
 pub use obstacle::Obstacle;
 pub use threshold::threshold_weight;
+use threshold::threshold_weight_select;
 use validate::{check_geometry, validate};
 
 use crate::error::FlowError;
@@ -132,6 +133,9 @@ pub struct Field {
     speed_scale: Option<f64>,
     /// For `thresholded`: the obstacles whose band `2 R_k` may reach a point.
     threshold_index: Option<DiskIndex>,
+    /// For `thresholded`: each obstacle's band and image coefficient, in
+    /// the order of the obstacles (read together in the velocity's loop).
+    bands: Vec<Band>,
     /// `U e^{-i alpha}` (0 without a uniform flow), computed once.
     uniform_coef: Complex64,
     /// Whether any obstacle has circulation or an escape vortex.
@@ -218,6 +222,36 @@ impl Fast {
     }
 }
 
+/// What the thresholded velocity reads of one obstacle, computed once:
+/// the same numbers as from the obstacle itself, without its other fields
+/// between them in memory.
+#[derive(Debug, Clone, Copy)]
+struct Band {
+    /// `b_k`.
+    center: Complex64,
+    /// `R_k`: the weight is 1 within it.
+    big_r: f64,
+    /// `R_k^2 (1 - 1e-12)`: below it the weight is 1 without a square root.
+    inner2: f64,
+    /// `(2 R_k)^2`: at or past it the weight is 0.
+    band2: f64,
+    /// `-a_k^2 conj(U e^{-i alpha})`: the image term's numerator without sinks.
+    image: Complex64,
+}
+
+impl Band {
+    fn new(center: Complex64, big_r: f64, a2: f64, uniform_coef: Complex64) -> Self {
+        let band = 2.0 * big_r;
+        Band {
+            center,
+            big_r,
+            inner2: big_r * big_r * (1.0 - 1e-12),
+            band2: band * band,
+            image: -a2 * uniform_coef.conj(),
+        }
+    }
+}
+
 /// The last frozen field of a moving one, keyed by the time's bits.
 #[derive(Default)]
 struct Snapshot(Mutex<Option<(u64, Arc<Field>)>>);
@@ -296,6 +330,15 @@ impl Field {
             )),
             _ => None,
         };
+        let bands = match spec.method {
+            Method::Thresholded { influence } if !moving => spec
+                .obstacles
+                .iter()
+                .zip(&a2)
+                .map(|(o, &a2)| Band::new(o.center, o.threshold_radius(influence), a2, spec_uniform_coef))
+                .collect(),
+            _ => Vec::new(),
+        };
         let circulating = spec.escape.is_some() || spec.obstacles.iter().any(|o| o.circulation != 0.0);
         let mut field = Field {
             spec,
@@ -304,6 +347,7 @@ impl Field {
             exact: None,
             speed_scale,
             threshold_index,
+            bands,
             uniform_coef: spec_uniform_coef,
             circulating,
             moving,
@@ -555,32 +599,51 @@ impl Field {
         }
         let spin = self.spin(t);
         match self.spec.method {
-            Method::Thresholded { influence } => {
+            Method::Thresholded { .. } => {
                 let near = self.threshold_index.as_ref().map_or(&[][..], |i| i.near(z));
+                let plain = self.spec.free.sinks.is_empty();
+                if plain && !self.translating && spin.is_none() {
+                    // Uniform flow and still bodies (the common field):
+                    // every listed obstacle's term computed and kept by a
+                    // select, not a branch (whether a point is in a band
+                    // is a coin's toss), with the loop's arithmetic below.
+                    for &k in near {
+                        let b = &self.bands[k as usize];
+                        let r = z - b.center;
+                        let r2 = r.norm_sqr();
+                        let s = if r2 < b.inner2 {
+                            1.0
+                        } else {
+                            threshold_weight_select(r2.sqrt(), b.big_r)
+                        };
+                        let next = d + s * (b.image / (r * r));
+                        d = if !(r2 >= b.band2) & (s > 0.0) { next } else { d };
+                    }
+                    return d;
+                }
                 for &k in near {
                     let k = k as usize;
-                    let o = &self.spec.obstacles[k];
-                    let big_r = o.threshold_radius(influence);
-                    let band = 2.0 * big_r;
-                    let r2 = (z - o.center).norm_sqr();
-                    if r2 >= band * band {
+                    let b = &self.bands[k];
+                    let r = z - b.center;
+                    let r2 = r.norm_sqr();
+                    if r2 >= b.band2 {
                         continue;
                     }
                     // Well inside the inner disk the weight is 1: no square root.
-                    let s = if r2 < big_r * big_r * (1.0 - 1e-12) {
-                        1.0
-                    } else {
-                        threshold_weight(r2.sqrt(), big_r)
-                    };
+                    let s = if r2 < b.inner2 { 1.0 } else { threshold_weight(r2.sqrt(), b.big_r) };
                     if s > 0.0 {
-                        let mut term = self.image_dw(z, o.center, self.a2[k]);
+                        let mut term = if plain {
+                            b.image / (r * r)
+                        } else {
+                            circle_theorem::image_dw_from(f, r, b.center, self.a2[k])
+                        };
                         if self.translating {
-                            term += translating_dw(o, self.a2[k], z - o.center);
+                            term += translating_dw(&self.spec.obstacles[k], self.a2[k], r);
                         }
                         if let Some(e) = spin {
                             let c = self.circulation_at(k, e);
                             if c != 0.0 {
-                                term += I * c / (z - o.center);
+                                term += I * c / r;
                             }
                         }
                         d += s * term;
@@ -607,13 +670,8 @@ impl Field {
         d
     }
 
-    /// `I[f]'(z)` with the uniform coefficient precomputed.
-    #[inline]
-    fn image_dw(&self, z: Complex64, b: Complex64, a2: f64) -> Complex64 {
-        self.image_dw_from(z - b, b, a2)
-    }
-
-    /// [`Field::image_dw`] at `z = b + r`, from the offset `r`.
+    /// `I[f]'(z)` at `z = b + r`, from the offset `r`, with the uniform
+    /// coefficient precomputed.
     #[inline]
     fn image_dw_from(&self, r: Complex64, b: Complex64, a2: f64) -> Complex64 {
         if self.spec.free.sinks.is_empty() {

@@ -15,3 +15,42 @@ pub fn threshold_weight(r: f64, big_r: f64) -> f64 {
         1.0 - (3.0 * t * t - 2.0 * t * t * t)
     }
 }
+
+/// [`threshold_weight`] with every branch computed and one kept: the same
+/// value for every `r` (NaN included), for loops where a branch on the
+/// band would mispredict.
+#[inline(always)]
+pub fn threshold_weight_select(r: f64, big_r: f64) -> f64 {
+    let t = (r - big_r) / big_r;
+    let blend = 1.0 - (3.0 * t * t - 2.0 * t * t * t);
+    let outer = if r >= 2.0 * big_r { 0.0 } else { blend };
+    if r <= big_r { 1.0 } else { outer }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The select form gives the branches' bits, at the band's edges, in
+    /// it, past it and for NaN.
+    #[test]
+    fn the_select_form_is_the_weight() {
+        let mut r = crate::testing::uniforms(5);
+        for big_r in [1.0, 3.0, 0.7, 1e-3, 2.5e7] {
+            let mut at = vec![0.0, big_r, 2.0 * big_r, f64::NAN, f64::INFINITY, -1.0];
+            for k in [-3i64, -1, 1, 3] {
+                for edge in [big_r, 2.0 * big_r] {
+                    at.push(f64::from_bits((edge.to_bits() as i64 + k) as u64));
+                }
+            }
+            at.extend((0..10_000).map(|_| 2.5 * big_r * r()));
+            for x in at {
+                let (a, b) = (threshold_weight(x, big_r), threshold_weight_select(x, big_r));
+                assert!(
+                    a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
+                    "r = {x:e}, R = {big_r}: {a:e} against {b:e}"
+                );
+            }
+        }
+    }
+}

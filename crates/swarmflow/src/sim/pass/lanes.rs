@@ -302,6 +302,7 @@ struct HiderLanes {
 }
 
 impl HiderLanes {
+    #[inline]
     fn new(h: &Hider) -> Self {
         HiderLanes {
             cx: f64x4::splat(h.cx),
@@ -339,9 +340,9 @@ struct Scratch {
     d2: Vec<f64>,
     /// Their slots.
     k: Vec<u32>,
-    hiders: Vec<Hider>,
-    /// `hiders`, each in every lane.
-    lane_hiders: Vec<HiderLanes>,
+    /// The obstacles that can hide a neighbour of the agent, each in every
+    /// lane (made as they are found).
+    hiders: Vec<HiderLanes>,
     /// The random partner's candidates: their agents in candidate order,
     /// then their agents and distances in agent order.
     agents: Vec<u32>,
@@ -534,14 +535,14 @@ impl<F: FlowField + ?Sized> Lanes<'_, F> {
                 let reach = o.radius + range;
                 if d2 < reach * reach {
                     let a2 = o.radius * o.radius;
-                    s.hiders.push(Hider {
+                    s.hiders.push(HiderLanes::new(&Hider {
                         cx: o.center.re,
                         cy: o.center.im,
                         px,
                         py,
                         a2,
                         inside: d2 < a2,
-                    });
+                    }));
                 }
             }
         }
@@ -775,8 +776,6 @@ impl<F: FlowField + ?Sized> Lanes<'_, F> {
     /// hides from `(x, y)`, four lanes at a time.
     #[inline]
     fn sum(&self, x: f64, y: f64, kept: usize, g: &Interaction, s: &mut Scratch) -> Complex64 {
-        s.lane_hiders.clear();
-        s.lane_hiders.extend(s.hiders.iter().map(HiderLanes::new));
         let zero = f64x4::ZERO;
         let (xv, yv) = (f64x4::splat(x), f64x4::splat(y));
         let (k1, k2, k3) = (f64x4::splat(g.attraction), f64x4::splat(g.repulsion), f64x4::splat(g.spread));
@@ -788,7 +787,7 @@ impl<F: FlowField + ?Sized> Lanes<'_, F> {
             let d2 = dx * dx + dy * dy;
             // Not NaN: a kept lane.
             let mut keep = d2.simd_eq(d2);
-            for h in &s.lane_hiders {
+            for h in &s.hiders {
                 keep &= !h.blocks(xv, yv, dx, dy, d2);
             }
             // g(x_i - x_j) = (x_j - x_i) (k1 - k2 exp(-d^2 / k3)).
@@ -808,8 +807,6 @@ impl<F: FlowField + ?Sized> Lanes<'_, F> {
         if s.hiders.is_empty() {
             return kept;
         }
-        s.lane_hiders.clear();
-        s.lane_hiders.extend(s.hiders.iter().map(HiderLanes::new));
         let (xv, yv) = (f64x4::splat(x), f64x4::splat(y));
         let (kdx, kdy, kd2, kk) = (&mut s.dx[..], &mut s.dy[..], &mut s.d2[..], &mut s.k[..]);
         let mut m = 0;
@@ -820,7 +817,7 @@ impl<F: FlowField + ?Sized> Lanes<'_, F> {
             let k: [u32; LANES] = kk[n..n + LANES].try_into().expect("four lanes");
             // Not NaN: a kept lane.
             let mut keep = d2.simd_eq(d2);
-            for h in &s.lane_hiders {
+            for h in &s.hiders {
                 keep &= !h.blocks(xv, yv, dx, dy, d2);
             }
             // The seen lanes moved to the front and written at `m <= n`:
