@@ -24,6 +24,7 @@ struct Placed {
     t: u64,
     obstacles: Vec<Obstacle>,
     index: DiskIndex,
+    bodies: DiskIndex,
     flow: Option<Arc<dyn FlowField>>,
 }
 
@@ -33,6 +34,8 @@ pub(crate) struct At<'a> {
     pub obstacles: &'a [Obstacle],
     /// Their index.
     pub index: &'a DiskIndex,
+    /// Their bodies' index (each disk the body alone: the contacts').
+    pub bodies: &'a DiskIndex,
     /// The flow frozen at that time, where the world's flow gave one.
     pub flow: Option<&'a dyn FlowField>,
 }
@@ -42,6 +45,8 @@ pub(crate) struct Scene {
     /// The obstacles' index (each disk as far as anything acting on an
     /// agent reaches), where they are at `t = 0`.
     index: DiskIndex,
+    /// The bodies' own disks, for the contacts after a move.
+    bodies: DiskIndex,
     /// `min_k (index radius_k - body_k)`: below it the culled clearance is exact.
     pub clearance_exact_below: f64,
     /// The index radius of each obstacle (about its centre at any time).
@@ -96,6 +101,7 @@ impl Scene {
         };
         Scene {
             index: DiskIndex::new(&radii),
+            bodies: bodies_index(&world.obstacles),
             clearance_exact_below,
             reach: radii.iter().map(|r| r.1).collect(),
             moving: world.obstacles.iter().any(|o| o.moves()),
@@ -136,10 +142,12 @@ impl Scene {
         if self.placed.len() >= PLACED_KEPT {
             self.placed.remove(0);
         }
+        let bodies = bodies_index(&obstacles);
         self.placed.push(Placed {
             t: t.to_bits(),
             obstacles,
             index: DiskIndex::new(&disks),
+            bodies,
             flow,
         });
         Ok(Some(self.placed.len() - 1))
@@ -151,6 +159,7 @@ impl Scene {
             None => At {
                 obstacles: &world.obstacles,
                 index: &self.index,
+                bodies: &self.bodies,
                 flow: None,
             },
             Some(i) => {
@@ -158,11 +167,17 @@ impl Scene {
                 At {
                     obstacles: &p.obstacles,
                     index: &p.index,
+                    bodies: &p.bodies,
                     flow: p.flow.as_deref(),
                 }
             }
         }
     }
+}
+
+/// The index of the obstacles' bodies.
+fn bodies_index(obstacles: &[Obstacle]) -> DiskIndex {
+    DiskIndex::new(&obstacles.iter().map(|o| (o.center, o.body)).collect::<Vec<_>>())
 }
 
 /// Why obstacles could not be placed.

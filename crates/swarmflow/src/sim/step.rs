@@ -840,7 +840,9 @@ impl<F: FlowField + ?Sized> Simulation<F> {
     /// on its surface, along the radius; they are returned.
     fn put_back(&mut self, slot: Slot) -> Vec<u32> {
         let at = self.scene.at(&self.world, slot);
-        let (obstacles, index) = (at.obstacles, at.index);
+        // The bodies' own index: the first body (in the obstacles' order)
+        // that holds an agent, as the pass's index would give it.
+        let (obstacles, index) = (at.obstacles, at.bodies);
         let hits: Vec<Vec<u32>> = self
             .state
             .x
