@@ -14,6 +14,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+pub mod number;
 mod timeseries;
 pub use timeseries::{
     COLUMNS as TIMESERIES_COLUMNS, SeriesRecorder, SeriesTable, TRACKING_COLUMNS, Timeseries, read_timeseries_arrow, read_timeseries_csv,
@@ -111,21 +112,25 @@ impl TrajectoryCsv {
     /// the same bytes.
     pub fn write_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
         use rayon::prelude::*;
-        use std::fmt::Write as _;
         const BLOCK: usize = 8192;
-        let t = frame.time;
+        let mut t = String::new();
+        number::push_f64(&mut t, frame.time);
+        t.push(',');
         let heading = self.heading.then_some(frame.heading.unwrap_or(&[]));
+        // `t,agent,x,y,vx,vy[,heading]`, as `Display` writes each number.
         let format = |range: std::ops::Range<usize>, text: &mut String| {
             for i in range {
-                match heading {
-                    None => {
-                        let _ = writeln!(text, "{t},{i},{},{},{},{}", frame.x[i], frame.y[i], frame.vx[i], frame.vy[i]);
-                    }
-                    Some(h) => {
-                        let h = h.get(i).copied().unwrap_or(0.0);
-                        let _ = writeln!(text, "{t},{i},{},{},{},{},{h}", frame.x[i], frame.y[i], frame.vx[i], frame.vy[i]);
-                    }
+                text.push_str(&t);
+                number::push_usize(text, i);
+                for v in [frame.x[i], frame.y[i], frame.vx[i], frame.vy[i]] {
+                    text.push(',');
+                    number::push_f64(text, v);
                 }
+                if let Some(h) = heading {
+                    text.push(',');
+                    number::push_f64(text, h.get(i).copied().unwrap_or(0.0));
+                }
+                text.push('\n');
             }
         };
         let n = frame.x.len();
