@@ -19,18 +19,22 @@ pub fn push_f64(out: &mut String, v: f64) {
         let _ = write!(out, "{v}");
         return;
     }
-    let (negative, text) = match text.strip_prefix('-') {
+    let bytes = text.as_bytes();
+    // ryu writes an exponent only below 1e-5 and from 1e16 on, within its
+    // last five bytes.
+    let Some(e) = bytes.iter().rposition(|&b| b == b'e') else {
+        // Plain already ("123.45", "0.001"), but for the ".0" of a whole number.
+        out.push_str(if bytes.ends_with(b".0") { &text[..text.len() - 2] } else { text });
+        return;
+    };
+    let (mantissa, exponent) = (&text[..e], &text[e + 1..]);
+    let (negative, mantissa) = match mantissa.strip_prefix('-') {
         Some(rest) => (true, rest),
-        None => (false, text),
+        None => (false, mantissa),
     };
     if negative {
         out.push('-');
     }
-    let Some((mantissa, exponent)) = text.split_once('e') else {
-        // Plain already ("123.45", "0.001"), but for the ".0" of a whole number.
-        out.push_str(text.strip_suffix(".0").unwrap_or(text));
-        return;
-    };
     // `d.ddd` times `10^e`: the digits, and how many of them come before
     // the decimal point.
     let (whole, fraction) = mantissa.split_once('.').unwrap_or((mantissa, ""));
