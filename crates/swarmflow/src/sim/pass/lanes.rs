@@ -412,14 +412,19 @@ impl Scratch {
     }
 
     /// Makes room for `n` neighbours and a lane group past them (grows only).
+    #[inline]
     fn room(&mut self, n: usize) {
-        let n = n + LANES;
-        if self.dx.len() < n {
-            self.dx.resize(n, 0.0);
-            self.dy.resize(n, 0.0);
-            self.d2.resize(n, 0.0);
-            self.k.resize(n, 0);
+        if self.dx.len() < n + LANES {
+            self.grow(n + LANES);
         }
+    }
+
+    #[cold]
+    fn grow(&mut self, n: usize) {
+        self.dx.resize(n, 0.0);
+        self.dy.resize(n, 0.0);
+        self.d2.resize(n, 0.0);
+        self.k.resize(n, 0);
     }
 }
 
