@@ -125,8 +125,15 @@ const INDEX_MIN_DISKS: usize = 12;
 /// fewer disks that a point's cell meets but the point does not).
 const CELL_PER_RADIUS: f64 = 0.25;
 
-/// At most about this many cells per disk (a coarser grid past it).
+/// At most about this many cells per disk on average (a coarser grid past
+/// it).
 const CELLS_PER_DISK: usize = 64;
+
+/// At most about this many listings per disk on average, counted by the
+/// disks' bounding squares (a coarser grid past it): a few large disks
+/// among many small ones would otherwise each be listed in most of the
+/// cells.
+const LISTINGS_PER_DISK: usize = 96;
 
 impl DiskIndex {
     /// An index over disks `(centre, radius)`.
@@ -158,19 +165,29 @@ impl DiskIndex {
         radii.sort_by(f64::total_cmp);
         let (w, h) = ((hi.re - lo.re).max(1e-300), (hi.im - lo.im).max(1e-300));
         let mut cell = (CELL_PER_RADIUS * radii[radii.len() / 2]).max(1e-300);
-        // Keep the grid at most a few tens of cells per disk.
-        let max_cells = CELLS_PER_DISK * disks.len() + 64;
-        while ((w / cell).ceil() + 1.0) * ((h / cell).ceil() + 1.0) > max_cells as f64 {
+        // Keep the grid at most a few tens of cells per disk, and the
+        // listings as many (the counts are `u32`: far below 2^32).
+        let max_cells = (CELLS_PER_DISK * disks.len() + 64) as f64;
+        let max_listings = ((LISTINGS_PER_DISK * disks.len() + 4096) as f64).min(f64::from(u32::MAX / 2));
+        // Where a point lands is rounded (`near`'s `(z - min) / cell`, to
+        // about 1e-16 of the coordinates), so a disk is listed in every
+        // cell that it meets grown by a margin far above that rounding:
+        // still a superset of the disks that contain a point of the cell,
+        // by any test of the caller's.
+        let margin = 1e-13 * (w + h + lo.re.abs() + lo.im.abs());
+        let listings = |cell: f64| {
+            disks
+                .iter()
+                .map(|&(_, r)| ((2.0 * (r + margin + 1e-13 * cell) / cell).ceil() + 1.0).powi(2))
+                .sum::<f64>()
+        };
+        while ((w / cell).ceil() + 1.0) * ((h / cell).ceil() + 1.0) > max_cells || (listings(cell) > max_listings && cell < 2.0 * (w + h)) {
             cell *= 1.5;
         }
         let nx = (w / cell).ceil() as usize + 1;
         let ny = (h / cell).ceil() as usize + 1;
         let inv_cell = 1.0 / cell;
-        // Where a point lands is rounded (`near`'s `(z - min) / cell`), so
-        // a disk is listed in every cell that it meets grown by a margin
-        // far above that rounding: still a superset of the disks that
-        // contain a point of the cell, by any test of the caller's.
-        let margin = 1e-9 * (w + h + lo.re.abs() + lo.im.abs() + cell);
+        let margin = margin + 1e-13 * cell;
         let cells = |c: Complex64, r: f64| {
             let r = r + margin;
             let i0 = (((c.re - r - lo.re) * inv_cell).floor().max(0.0) as usize).min(nx - 1);
@@ -269,6 +286,46 @@ mod tests {
                 }
             }
             assert_eq!(first_overlap(&disks), brute, "trial {trial}");
+        }
+    }
+
+    /// `near` lists every disk that holds a point (by the callers' test,
+    /// `|z - c|^2 < r^2` or `<=`), in increasing order, for fields near
+    /// and far from the origin, with points on and near the circles; and a
+    /// few large disks among many small ones do not blow the index up.
+    #[test]
+    fn near_lists_every_disk_that_holds_a_point() {
+        let mut r = crate::testing::uniforms(11);
+        for (offset, large) in [(0.0, 0), (1e9, 0), (-3e12, 0), (0.0, 40), (5e6, 200)] {
+            let mut disks: Vec<(Complex64, f64)> = (0..2000)
+                .map(|_| (Complex64::new(offset + 300.0 * r(), offset - 300.0 * r()), 0.1 + 2.0 * r()))
+                .collect();
+            disks.extend((0..large).map(|_| (Complex64::new(offset + 300.0 * r(), offset - 300.0 * r()), 100.0 + 200.0 * r())));
+            let index = DiskIndex::new(&disks);
+            assert!(index.is_grid());
+            assert!(
+                index.items.len() <= LISTINGS_PER_DISK * disks.len() + 4096,
+                "{} listings for {} disks ({offset}, {large}; {} cells)",
+                index.items.len(),
+                disks.len(),
+                index.start.len()
+            );
+            for _ in 0..20_000 {
+                let (c, rad) = disks[(r() * disks.len() as f64) as usize];
+                // On the circle, a hair inside or outside, or anywhere.
+                let z = match (r() * 3.0) as u32 {
+                    0 => c + Complex64::from_polar(rad * (1.0 + 1e-15 * (r() - 0.5)), std::f64::consts::TAU * r()),
+                    1 => c + Complex64::from_polar(rad * r(), std::f64::consts::TAU * r()),
+                    _ => Complex64::new(offset - 10.0 + 320.0 * r(), offset + 10.0 - 320.0 * r()),
+                };
+                let near = index.near(z);
+                assert!(near.windows(2).all(|w| w[0] < w[1]), "not in increasing order");
+                for (k, &(c, rad)) in disks.iter().enumerate() {
+                    if (z - c).norm_sqr() <= rad * rad {
+                        assert!(near.contains(&(k as u32)), "disk {k} {c} r {rad} holds {z} but is not listed");
+                    }
+                }
+            }
         }
     }
 }

@@ -19,12 +19,21 @@ impl Repellent {
     /// `(A / l) (x - b) exp(-|x - b|^2 / l)` while `|x - b| <= reach * a`, else 0.
     #[inline]
     pub fn push(&self, x: Complex64, center: Complex64, radius: f64) -> Complex64 {
+        self.push_within(x, center, radius).unwrap_or(Complex64::new(0.0, 0.0))
+    }
+
+    /// [`Repellent::push`] where `x` is within reach, `None` past it (so
+    /// that a sum of pushes does not depend on how many repellents out of
+    /// reach it was handed: adding a zero push would turn a `-0.0` into
+    /// `+0.0`).
+    #[inline]
+    pub fn push_within(&self, x: Complex64, center: Complex64, radius: f64) -> Option<Complex64> {
         let y = x - center;
         let r2 = y.norm_sqr();
         let reach = self.reach * radius;
         if r2 > reach * reach {
-            return Complex64::new(0.0, 0.0);
+            return None;
         }
-        y * (self.strength / self.width * (-r2 / self.width).exp())
+        Some(y * (self.strength / self.width * (-r2 / self.width).exp()))
     }
 }

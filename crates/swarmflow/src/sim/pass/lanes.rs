@@ -534,7 +534,12 @@ impl<F: FlowField + ?Sized> Lanes<'_, F> {
                 && !self.events_only
                 && let Some(r) = &self.world.repellents[k]
             {
-                v += r.push(z, o.center, o.radius);
+                // Only within reach: the obstacles listed near the agent
+                // depend on the index's cells, and a zero push would still
+                // turn a -0.0 of the velocity into +0.0.
+                if let Some(p) = r.push_within(z, o.center, o.radius) {
+                    v += p;
+                }
             }
             if let Some(range) = hide_reach {
                 let reach = o.radius + range;
