@@ -48,22 +48,21 @@ pub fn push_f64(out: &mut String, v: f64) {
     let point = exponent + whole.len() as i64;
     let zeros = |out: &mut String, n: i64| out.extend(std::iter::repeat_n('0', n.max(0) as usize));
     if point <= 0 {
+        // Below 1e-5: "0.0000" and the digits.
         out.push_str("0.");
         zeros(out, -point);
         out.push_str(whole);
         out.push_str(fraction);
     } else if point as usize >= digits {
+        // From 1e16: the digits and zeros.
         out.push_str(whole);
         out.push_str(fraction);
         zeros(out, point - digits as i64);
     } else {
-        // (ryu writes an exponent only past 16 digits or below 1e-5, so
-        // this is not reached; written out for completeness.)
-        let all: String = [whole, fraction].concat();
-        let (a, b) = all.split_at(point as usize);
-        out.push_str(a);
-        out.push('.');
-        out.push_str(b);
+        // Never (ryu writes an exponent only below 1e-5 and from 1e16 on,
+        // where the point is not among the digits); `Display` itself then.
+        out.truncate(out.len() - usize::from(negative));
+        let _ = write!(out, "{v}");
     }
 }
 

@@ -26,7 +26,6 @@ pub use exact::{ExactReport, SolveProgress, SolveSnapshot, TOLERANCE as EXACT_TO
 pub use motion::{Motion, PathPoint};
 pub use obstacle::Obstacle;
 pub use threshold::threshold_weight;
-use threshold::threshold_weight_select;
 use validate::{check_geometry, validate};
 
 use crate::error::FlowError;
@@ -611,11 +610,7 @@ impl Field {
                         let b = &self.bands[k as usize];
                         let r = z - b.center;
                         let r2 = r.norm_sqr();
-                        let s = if r2 < b.inner2 {
-                            1.0
-                        } else {
-                            threshold_weight_select(r2.sqrt(), b.big_r)
-                        };
+                        let s = if r2 < b.inner2 { 1.0 } else { threshold_weight(r2.sqrt(), b.big_r) };
                         let next = d + s * (b.image / (r * r));
                         d = if !(r2 >= b.band2) & (s > 0.0) { next } else { d };
                     }

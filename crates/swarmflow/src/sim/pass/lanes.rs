@@ -289,6 +289,22 @@ fn compress_slots(v: [u32; LANES], to_front: u32x8) -> [u32; LANES] {
     [c[0], c[2], c[4], c[6]]
 }
 
+/// The events' part of a lane group of candidates at offsets `(dx, dy)`
+/// (`off`: each lane's slot minus the agent's, `end`: the row's end
+/// likewise): which lanes are others in the row (`other`), their squared
+/// distances, and the closest (`best`) and close (`close`, under `two_r2`)
+/// pairs taken in. One arithmetic for the scan and for the pairs at the
+/// present positions.
+#[inline(always)]
+fn pair_lanes(dx: f64x4, dy: f64x4, off: f64x4, end: f64x4, two_r2: f64x4, best: &mut f64x4, close: &mut f64x4) -> (f64x4, f64x4) {
+    let d2 = dx * dx + dy * dy;
+    let other = off.simd_ne(f64x4::ZERO) & off.simd_lt(end);
+    // No NaN reaches the minimum (masked lanes are infinity).
+    *best = best.fast_min(other.select(d2, f64x4::splat(f64::INFINITY)));
+    *close |= other & d2.simd_lt(two_r2);
+    (d2, other)
+}
+
 /// A [`Hider`] in every lane.
 #[derive(Clone, Copy, Default)]
 struct HiderLanes {
@@ -742,11 +758,7 @@ impl<F: FlowField + ?Sized> Lanes<'_, F> {
                 let py = lanes(&ys[k..k + LANES]);
                 let dx = px - xv;
                 let dy = py - yv;
-                let d2 = dx * dx + dy * dy;
-                let other = off.simd_ne(zero) & off.simd_lt(end);
-                // No NaN reaches the minimum (masked lanes are infinity).
-                best = best.fast_min(other.select(d2, f64x4::splat(f64::INFINITY)));
-                close |= other & d2.simd_lt(two_r2);
+                let (d2, other) = pair_lanes(dx, dy, off, end, two_r2, &mut best, &mut close);
                 let keep = other & d2.simd_le(range2) & (dx * hx + dy * hy).simd_gt(ahead);
                 // The kept lanes moved to the front and written whole at
                 // `m` (always: no branch to mispredict); the lanes after
@@ -871,10 +883,7 @@ impl<F: FlowField + ?Sized> Lanes<'_, F> {
             while k < r.end {
                 let dx = lanes(&now.0[k..k + LANES]) - xv;
                 let dy = lanes(&now.1[k..k + LANES]) - yv;
-                let d2 = dx * dx + dy * dy;
-                let other = off.simd_ne(zero) & off.simd_lt(end);
-                best = best.fast_min(other.select(d2, f64x4::splat(f64::INFINITY)));
-                close |= other & d2.simd_lt(two_r2);
+                pair_lanes(dx, dy, off, end, two_r2, &mut best, &mut close);
                 off += step;
                 k += LANES;
             }
