@@ -66,7 +66,14 @@ pub struct NeighborGrid {
     by_band: Vec<u32>,
     band_pos: Vec<u32>,
     slot_by_pos: Vec<u32>,
+    /// What its caller named the last build (with [`set_key`](Self::set_key)):
+    /// cleared by every build and [`hide`](Self::hide), so that a grid
+    /// with a key is the one built for it.
+    key: Option<GridKey>,
 }
+
+/// A caller's name for the input of a build: the same key, the same grid.
+pub type GridKey = [u64; 5];
 
 impl NeighborGrid {
     /// Rebuilds the grid over `xs, ys` so that every agent within `radius`
@@ -86,6 +93,7 @@ impl NeighborGrid {
     /// least `at_least` (for the closest pairs within a collision distance).
     pub fn build_at_least(&mut self, xs: &[f64], ys: &[f64], radius: f64, at_least: f64) {
         assert_eq!(xs.len(), ys.len(), "one y for each x");
+        self.key = None;
         let n = xs.len();
         let parallel = n >= PARALLEL_MIN && rayon::current_num_threads() > 1;
         let bounds = |xs: &[f64], ys: &[f64]| {
@@ -379,11 +387,22 @@ impl NeighborGrid {
     /// is finite, so no search radius keeps them and no closest pair is
     /// theirs). Their own slots must not be queried from.
     pub fn hide(&mut self, gone: &[bool]) {
+        self.key = None;
         for (i, _) in gone.iter().enumerate().filter(|g| *g.1) {
             let k = self.slot_of[i] as usize;
             self.xs[k] = f64::INFINITY;
             self.ys[k] = f64::INFINITY;
         }
+    }
+
+    /// Names the grid as it is now (until the next build or hide).
+    pub fn set_key(&mut self, key: GridKey) {
+        self.key = Some(key);
+    }
+
+    /// The name given to the grid as it is, if any.
+    pub fn key(&self) -> Option<GridKey> {
+        self.key
     }
 
     /// Slot `k` of the cell order: `(agent, x, y)`.
@@ -441,6 +460,25 @@ impl NeighborGrid {
         let (i, j) = self.cell_coords(x, y);
         let c = j * self.nx + i;
         let cell = self.start[c] as usize..self.start[c + 1] as usize;
+        (self.rows_around(i, j), cell)
+    }
+
+    /// The cell that `(x, y)` falls in, as `(column, row)`: every point of
+    /// one cell has the same [`rows`](Self::rows)
+    /// ([`rows_of_cell`](Self::rows_of_cell)).
+    #[inline]
+    pub fn cell_at(&self, x: f64, y: f64) -> (usize, usize) {
+        self.cell_coords(x, y)
+    }
+
+    /// The [`rows`](Self::rows) of the points of cell `(column, row)`.
+    #[inline]
+    pub fn rows_of_cell(&self, (i, j): (usize, usize)) -> Rows {
+        self.rows_around(i, j)
+    }
+
+    #[inline]
+    fn rows_around(&self, i: usize, j: usize) -> Rows {
         let j0 = j.saturating_sub(REACH);
         let j1 = (j + REACH).min(self.ny - 1);
         let i0 = i.saturating_sub(REACH);
@@ -451,7 +489,7 @@ impl NeighborGrid {
             let row = cj * self.nx;
             *r = self.start[row + i0] as usize..self.start[row + i1 + 1] as usize;
         }
-        (rows, cell)
+        rows
     }
 
     /// The number of connected components of the graph that links agents
@@ -588,6 +626,23 @@ mod tests {
             g.build(&xs, &ys, range);
             assert_eq!(g.components(range), want, "n {n} side {side} range {range} outliers {outliers}");
         }
+    }
+
+    /// A key names only the grid it was given to: any build or hide after
+    /// it forgets it.
+    #[test]
+    fn a_build_or_a_hide_forgets_the_key() {
+        let (xs, ys) = (vec![0.0, 1.0, 2.0], vec![0.0, 0.5, 1.0]);
+        let mut g = NeighborGrid::default();
+        g.build(&xs, &ys, 1.0);
+        assert_eq!(g.key(), None);
+        g.set_key([1, 2, 3, 4, 5]);
+        assert_eq!(g.key(), Some([1, 2, 3, 4, 5]));
+        g.build(&xs, &ys, 1.0);
+        assert_eq!(g.key(), None);
+        g.set_key([1, 2, 3, 4, 5]);
+        g.hide(&[false, true, false]);
+        assert_eq!(g.key(), None);
     }
 
     #[test]

@@ -282,6 +282,15 @@ pub struct DelayRing {
     k: usize,
     x: Vec<Vec<f64>>,
     y: Vec<Vec<f64>>,
+    /// Changed by every write, to a number no ring had before: the same
+    /// version, the same positions.
+    version: u64,
+}
+
+/// A ring version never handed out before.
+fn fresh_version() -> u64 {
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+    NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
 }
 
 impl DelayRing {
@@ -292,7 +301,14 @@ impl DelayRing {
             k,
             x: vec![x.to_vec(); k],
             y: vec![y.to_vec(); k],
+            version: fresh_version(),
         }
+    }
+
+    /// Its version: unchanged while no position it keeps changes (so that
+    /// what is built from the positions seen at one step can be kept).
+    pub fn version(&self) -> u64 {
+        self.version
     }
 
     /// How many states it keeps.
@@ -317,6 +333,7 @@ impl DelayRing {
         let s = (n % self.k as u64) as usize;
         self.x[s].copy_from_slice(x);
         self.y[s].copy_from_slice(y);
+        self.version = fresh_version();
     }
 
     /// Room for one more agent, seen at `(x, y)` in every kept state.
@@ -325,6 +342,7 @@ impl DelayRing {
             self.x[s].push(x);
             self.y[s].push(y);
         }
+        self.version = fresh_version();
     }
 }
 
@@ -426,5 +444,23 @@ mod tests {
             assert_eq!(seen, want, "step {n}");
             ring.keep(n, &[n as f64], &[0.0]);
         }
+    }
+
+    /// Every write gives the ring a version no ring had (what was built
+    /// from its positions is kept only while the version is the same).
+    #[test]
+    fn every_write_changes_the_version() {
+        let mut ring = DelayRing::new(2, &[0.0], &[0.0]);
+        let other = DelayRing::new(2, &[0.0], &[0.0]);
+        let mut seen = vec![ring.version(), other.version()];
+        ring.keep(0, &[1.0], &[1.0]);
+        seen.push(ring.version());
+        ring.push(2.0, 2.0);
+        seen.push(ring.version());
+        let copy = ring.clone();
+        assert_eq!(copy.version(), ring.version(), "a copy holds the same positions");
+        seen.sort_unstable();
+        seen.dedup();
+        assert_eq!(seen.len(), 4, "versions repeat: {seen:?}");
     }
 }

@@ -973,6 +973,7 @@ fn seen_at<'a>(sensing: Option<&'a Sensing>, n: u64, now: (&'a [f64], &'a [f64])
         noise: s.spec.position_noise,
         rng: &s.rng,
         delayed: s.ring.is_some(),
+        version: s.ring.as_ref().map_or(0, |r| r.version()),
     })
 }
 

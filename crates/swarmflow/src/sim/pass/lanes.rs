@@ -52,9 +52,32 @@ impl<F: FlowField + ?Sized> VelocityPass<F> for LanePass {
         let n = input.x.len();
         // The grid holds the others where they are seen (delayed).
         let (gx, gy) = input.seen.map_or((input.x, input.y), |s| (s.x, s.y));
-        work.grid.build_at_least(gx, gy, input.search_radius, 2.0 * input.agent_radius);
-        if let Some(r) = input.retired {
-            work.grid.hide(r);
+        // Others seen where they were (a delay) are seen at the same
+        // positions at every stage of a step: a stage's pass keeps the grid
+        // of the step's earlier pass (the state's pass, which any change
+        // of the retired agents precedes, always builds its own).
+        let key = input.seen.filter(|s| s.delayed).map(|s| {
+            let at_least = if input.search_radius.is_nan() {
+                2.0 * input.agent_radius
+            } else {
+                0.0
+            };
+            [
+                s.version,
+                input.step,
+                input.search_radius.to_bits(),
+                at_least.to_bits(),
+                u64::from(input.retired.is_some()),
+            ]
+        });
+        if events.is_some() || key.is_none() || work.grid.key() != key {
+            work.grid.build_at_least(gx, gy, input.search_radius, 2.0 * input.agent_radius);
+            if let Some(r) = input.retired {
+                work.grid.hide(r);
+            }
+            if let Some(key) = key {
+                work.grid.set_key(key);
+            }
         }
         for v in [&mut work.svx, &mut work.svy] {
             v.resize(n, 0.0);
@@ -178,8 +201,9 @@ impl<F: FlowField + ?Sized> VelocityPass<F> for LanePass {
                     // the pairs it saw where the others were seen are
                     // replaced by those where they are.
                     let mut now = ChunkEvents::new();
+                    let mut rows = None;
                     for k in 0..vx.len() {
-                        lanes.pairs_now(c * CHUNK + k, &mut now);
+                        lanes.pairs_now(c * CHUNK + k, &mut rows, &mut now);
                     }
                     (ev.min_pair, ev.pairs) = (now.min_pair, now.pairs);
                 }
@@ -369,6 +393,9 @@ struct Scratch {
     /// The slots of the last agent's cell, and its rows.
     cell: Range<usize>,
     rows: Rows,
+    /// Where the grid holds the others where they were sensed: the cell
+    /// that the last agent is in now, whose rows `rows` are.
+    present_cell: Option<(usize, usize)>,
 }
 
 thread_local! {
@@ -384,6 +411,7 @@ impl Scratch {
         SCRATCH.with(|cell| match cell.try_borrow_mut() {
             Ok(mut s) => {
                 s.cell = 0..0;
+                s.present_cell = None;
                 f(&mut s)
             }
             Err(_) => f(&mut Scratch::default()),
@@ -720,7 +748,13 @@ impl<F: FlowField + ?Sized> Lanes<'_, F> {
         // Agents come in cell order, and those of one cell share their rows
         // (not where the grid holds the others where they were sensed).
         if self.present.is_some() {
-            s.rows = grid.rows(x, y);
+            // The agents in the cell order of where they were seen are
+            // mostly in one cell where they are, too.
+            let cell = grid.cell_at(x, y);
+            if s.present_cell != Some(cell) {
+                s.rows = grid.rows_of_cell(cell);
+                s.present_cell = Some(cell);
+            }
             s.cell = 0..0;
         } else if !s.cell.contains(&slot) {
             (s.rows, s.cell) = grid.rows_and_cell(x, y);
@@ -860,14 +894,23 @@ impl<F: FlowField + ?Sized> Lanes<'_, F> {
     /// among the grid's candidates around where it is, at their present
     /// positions (cell order, padded like the grid's; a retired agent's
     /// infinitely far), with the arithmetic of [`scan`](Self::scan).
-    fn pairs_now(&self, slot: usize, ev: &mut ChunkEvents) {
+    /// `last` keeps the rows of the last agent's cell.
+    fn pairs_now(&self, slot: usize, last: &mut Option<((usize, usize), Rows)>, ev: &mut ChunkEvents) {
         let Some(now) = self.present else { return };
         let i = self.grid.order()[slot];
         if self.retired.is_some_and(|r| r[i as usize]) {
             return;
         }
         let (x, y) = (now.0[slot], now.1[slot]);
-        let rows = self.grid.rows(x, y);
+        let cell = self.grid.cell_at(x, y);
+        let rows = match last {
+            Some((c, rows)) if *c == cell => rows.clone(),
+            _ => {
+                let rows = self.grid.rows_of_cell(cell);
+                *last = Some((cell, rows.clone()));
+                rows
+            }
+        };
         let zero = f64x4::ZERO;
         let (xv, yv) = (f64x4::splat(x), f64x4::splat(y));
         let two_r2 = f64x4::splat(4.0 * self.agent_radius * self.agent_radius);

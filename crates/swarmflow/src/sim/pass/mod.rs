@@ -119,6 +119,10 @@ pub struct Seen<'a> {
     /// Whether `x, y` are where the others were (a delay), not where the
     /// agents' command points are now.
     pub delayed: bool,
+    /// Where delayed, the ring's version: at one step and one version,
+    /// the same positions (a stage's pass may keep the grid that the
+    /// step's earlier pass built over them).
+    pub version: u64,
 }
 
 impl Seen<'_> {
