@@ -2048,3 +2048,43 @@ fn check_json_lists_each_obstacles_influence_radius() {
     let v = json(&run(&["check", "paper/fig02", "--json", "--set", "flow.method=\"exact\""]));
     assert!(v["obstacles"][0]["influence_radius"].is_null(), "{v}");
 }
+
+/// A robot's feedback loop past the integrator's stability limit is
+/// warned about before the run (it stays finite for a while, so nothing
+/// fails); a stable one is not. An `--animate` path that cannot be written
+/// is refused before the run, leaving nothing behind.
+#[test]
+fn unstable_gains_are_warned_about_and_unwritable_animations_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = |k: f64| {
+        format!(
+            "name = \"g\"\n[flow]\nuniform = {{ speed = 1.0 }}\n[agents]\npositions = [[0.0, 0.0], [1.0, 1.0]]\n[robot]\nmodel = \"double-integrator\"\nk_velocity = {k:?}\n[sim]\ndt = 0.01\nduration = 0.05\n"
+        )
+    };
+    for (k, warned) in [(1e9, true), (5.0, false)] {
+        let p = write(tmp.path(), "g.toml", &text(k));
+        let out = tmp.path().join(format!("o{k}"));
+        let o = run(&["run", p.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        assert_eq!(
+            stderr(&o).contains("warning: ") && stderr(&o).contains("robot.k_velocity * sim.dt"),
+            warned,
+            "k {k}: {}",
+            stderr(&o)
+        );
+    }
+    let p = write(tmp.path(), "g.toml", &text(5.0));
+    let out = tmp.path().join("anim");
+    let o = run(&[
+        "run",
+        p.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+        "--animate",
+        "/proc/no/such.gif",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).starts_with("error: --animate /proc/no/such.gif"), "{}", stderr(&o));
+    assert!(!out.exists(), "a refused run left its folder");
+}

@@ -417,6 +417,34 @@ impl Scenario {
                 ),
             ));
         }
+        // A robot that tracks a point ahead of it has its command computed
+        // there (MODEL.md section 11): where the start's heading is given,
+        // that point is known now and must not be singular either.
+        if let Some(robot) = &self.robot
+            && let swarmflow::sim::Tracking::LookAhead(l) = robot.tracking
+        {
+            let heading = |i: usize| match &robot.heading {
+                swarmflow::sim::StartHeading::All(a) => Some(*a),
+                swarmflow::sim::StartHeading::Each(list) => list.get(i).copied(),
+                swarmflow::sim::StartHeading::Command => None,
+            };
+            let ahead = |i: usize| heading(i).map(|h| starts[i] + Complex64::from_polar(l, h));
+            let bad = (0..starts.len())
+                .into_par_iter()
+                .position_first(|i| ahead(i).is_some_and(|p| singular(p) && !singular(starts[i])));
+            if let Some(i) = bad {
+                let (z, p) = (starts[i], ahead(i).unwrap_or_default());
+                let origin = self.origins.robot.as_ref().or(self.origins.agents.as_ref());
+                return Err(self.error(
+                    origin,
+                    "robot.look_ahead",
+                    format!(
+                        "agent {i} at ({}, {}) tracks the point {} ahead of it, ({}, {}), where the flow's velocity is infinite (a sink or an obstacle centre); move the agent, or change robot.heading or robot.look_ahead",
+                        z.re, z.im, l, p.re, p.im
+                    ),
+                ));
+            }
+        }
         Ok(starts)
     }
 

@@ -290,3 +290,42 @@ fn one_of(text: &str) -> String {
         .unwrap()
         .replace("method = \"thresholded\"\ninfluence = \"auto\"\n", "")
 }
+
+/// Keys of `[robot]` that the model does not use are type-checked and
+/// ignored (MODEL.md section 11): their values are not checked, and they
+/// change nothing; those it uses are checked as before.
+#[test]
+fn robot_keys_the_model_does_not_use_are_only_type_checked() {
+    let scenario = |robot: &str| {
+        format!(
+            "name = \"r\"\n[flow]\nuniform = {{ speed = 1.0 }}\n[agents]\npositions = [[0.0, 0.0], [1.0, 1.0]]\n[robot]\n{robot}\n[sim]\ndt = 0.1\nduration = 1.0\n"
+        )
+    };
+    let plain = parse(&scenario("model = \"double-integrator\""), "r", &[]).unwrap();
+    let ignored = parse(
+        &scenario("model = \"double-integrator\"\nmax_turn_rate = -1.0\nheading = [1.0]\nfeedforward = \"sideways\"\nwheelbase = 0"),
+        "r",
+        &[],
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    // (Debug: the unused wheelbase is NaN, never equal to itself.)
+    assert_eq!(
+        format!("{:?}", ignored.robot),
+        format!("{:?}", plain.robot),
+        "an ignored key changed the robot"
+    );
+    // Of the wrong type: refused with its key and line.
+    let e = parse(&scenario("model = \"double-integrator\"\nwheelbase = \"wide\""), "r", &[]).unwrap_err();
+    assert_eq!(e.key.as_deref(), Some("robot.wheelbase"), "{e}");
+    assert!(e.to_string().contains(":8:"), "{e}");
+    let e = parse(&scenario("model = \"point\"\nheading = [1.0, \"x\"]"), "r", &[]).unwrap_err();
+    assert_eq!(e.key.as_deref(), Some("robot.heading"), "{e}");
+    // Used by the model: checked.
+    for robot in [
+        "model = \"unicycle\"\nmax_turn_rate = -1.0",
+        "model = \"unicycle\"\nheading = [1.0]",
+        "model = \"double-integrator\"\nmax_accel = 0.0",
+    ] {
+        assert!(parse(&scenario(robot), "r", &[]).is_err(), "{robot}");
+    }
+}

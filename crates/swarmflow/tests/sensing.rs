@@ -111,6 +111,34 @@ fn a_delayed_swarm_follows_its_recursion() {
     assert!((plain.positions().0[1] - x[1]).abs() > 1e-6);
 }
 
+/// A delay longer than the run sees only the start, like a delay of the
+/// run's own length (the ring keeps the states taken, not `k` of them: a
+/// delay of 10^9 steps runs in the memory of a few).
+#[test]
+fn a_delay_longer_than_the_run_sees_the_start() {
+    let starts = [c(0.0, 0.0), c(0.9, 0.3), c(-0.4, 0.8)];
+    let steps = 30;
+    let end = |k: u64| {
+        let world = World::of_field(Arc::new(uniform(vec![]))).with_swarm(Some(laws(Connectivity::All, View::All, f64::INFINITY)));
+        let spec = SenseSpec {
+            delay_steps: k,
+            ..SenseSpec::default()
+        };
+        let mut sim = Simulation::new(world, config(Integrator::Rk4, steps), &starts)
+            .unwrap()
+            .with_sensing(spec)
+            .unwrap();
+        sim.run(&mut NoObserver).unwrap();
+        let (x, y) = sim.positions();
+        (x.to_vec(), y.to_vec())
+    };
+    let whole = end(steps);
+    assert_eq!(end(1_000_000_000), whole);
+    // State 0 is the start: a delay of one step less still sees it only.
+    assert_eq!(end(steps - 1), whole);
+    assert_ne!(end(steps - 2), whole, "the last step sees state 1: the test measures");
+}
+
 /// A crowd among bodies with repellents and line of sight.
 fn crowd(connectivity: Connectivity) -> (World, Vec<Complex64>) {
     let obstacles = vec![Obstacle::new(c(0.0, 1.5), 1.0), Obstacle::new(c(0.5, -1.8), 0.8)];

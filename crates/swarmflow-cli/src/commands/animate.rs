@@ -35,7 +35,18 @@ pub fn check_folder(path: &Path) -> Result {
     if path.is_dir() {
         return Err(Failure::Input(format!("--animate {}: is a folder", path.display())));
     }
-    Ok(())
+    // Whether the file can be written there, found now rather than after
+    // the whole run (an existing file is opened without being changed; a
+    // new one is made and taken away again).
+    let probe = if path.exists() {
+        std::fs::OpenOptions::new().append(true).open(path).map(drop)
+    } else {
+        std::fs::OpenOptions::new().write(true).create_new(true).open(path).and_then(|f| {
+            drop(f);
+            std::fs::remove_file(path)
+        })
+    };
+    probe.map_err(|e| Failure::Input(format!("--animate {}: cannot be written: {e}", path.display())))
 }
 
 pub fn check_target(path: &Path) -> Result {

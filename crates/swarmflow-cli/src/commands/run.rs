@@ -171,6 +171,43 @@ fn jump_warning(s: &Scenario, field: &Field, starts: &[Complex64]) {
     }
 }
 
+/// Warns where a robot's feedback loop is past the integrator's stability
+/// limit for `dt` (`k dt` above 2 for Euler, about 2.785 for RK4, on
+/// `dx/dt = -k x`): the loop then overshoots at every step instead of
+/// settling (a double integrator's velocity grows without bound, a heading
+/// chatters), finite for a while, so nothing fails at once.
+fn gain_warning(s: &Scenario) {
+    use swarmflow::sim::Model;
+    let (Some(sim), Some(robot)) = (s.sim, s.robot.as_ref()) else {
+        return;
+    };
+    let limit = match sim.integrator {
+        swarmflow::sim::Integrator::Euler => 2.0,
+        swarmflow::sim::Integrator::Rk4 => 2.785,
+    };
+    let mut loops = Vec::new();
+    match robot.model {
+        Model::DoubleIntegrator if robot.max_accel.is_infinite() => loops.push(("robot.k_velocity", robot.k_velocity, "robot.max_accel")),
+        Model::Unicycle | Model::DiffDrive if robot.max_turn_rate.is_infinite() => match robot.tracking {
+            swarmflow::sim::Tracking::Heading => loops.push(("robot.k_heading", robot.k_heading, "robot.max_turn_rate")),
+            // The turn rate is Im(u e^{-i theta}) / l: a gain of |u| / l.
+            swarmflow::sim::Tracking::LookAhead(_) => {}
+        },
+        _ => {}
+    }
+    for (key, k, bound) in loops {
+        if k * sim.dt > limit {
+            tell!(
+                "warning: {}: {key} * sim.dt = {:.3e}, past the stability limit of {} ({limit}): the loop overshoots at every step instead of settling (a velocity grows without bound, a heading chatters); take sim.dt below {:.3e}, a smaller gain, or a limit ({bound})",
+                s.source,
+                k * sim.dt,
+                sim.integrator.name(),
+                limit / k
+            );
+        }
+    }
+}
+
 pub fn run(args: &RunArgs) -> Result {
     if let Some(t) = args.threads {
         super::check_threads(t)?;
@@ -198,6 +235,7 @@ pub fn run(args: &RunArgs) -> Result {
         let field = Arc::new(super::solve::field_showing_progress(&s, !args.quiet)?);
         let starts = s.starts_in(&field)?;
         jump_warning(&s, &field, &starts);
+        gain_warning(&s);
         // An earlier run's `metrics.json` (written last, the mark of a
         // whole run) goes first, so that a failure leaves nothing that
         // passes for a whole run; the rest is replaced only by a run that
@@ -308,9 +346,10 @@ fn run_into(args: &RunArgs, s: &Scenario, field: &Arc<Field>, dir: &RunDir) -> R
         files.push(a.display().to_string());
     }
     tell!(
-        "{}: {} agents, {} steps in {:.2} s: {} collided with obstacles, {} arrived, {} stuck; wrote {} in {}",
+        "{}: {} agent{}, {} steps in {:.2} s: {} collided with obstacles, {} arrived, {} stuck; wrote {} in {}",
         s.name,
         m.agents,
+        if m.agents == 1 { "" } else { "s" },
         m.steps,
         result.wall_seconds,
         m.agents_collided.len(),

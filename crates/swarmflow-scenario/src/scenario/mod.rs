@@ -174,6 +174,8 @@ pub struct Origins {
     pub starts: Vec<Origin>,
     /// The `[sim]` table.
     pub sim: Option<Origin>,
+    /// The `[robot]` table's `look_ahead` key (or the table).
+    pub robot: Option<Origin>,
 }
 
 pub(crate) struct Walker<'a> {
@@ -412,7 +414,17 @@ pub fn from_tree(doc: &Node, file: &str) -> Result<Scenario, ScenarioError> {
         Starts::Random { count, .. } => *count,
     });
     let robot = top.get("robot").map(|n| robot::read_robot(&w, n, count)).transpose()?;
+    if let Some(n) = top.get("robot") {
+        let look_ahead = match &n.value {
+            Value::Table(entries) => entries.iter().find(|(k, _)| k == "look_ahead").map(|(_, v)| v.origin.clone()),
+            _ => None,
+        };
+        origins.robot = Some(look_ahead.unwrap_or_else(|| n.origin.clone()));
+    }
     let sense = top.get("sense").map(|n| sense::read_sense(&w, n, sim.as_ref())).transpose()?;
+    if let (Some(sense), Some(sim), Some(count), Some(n)) = (&sense, &sim, count, top.get("sense")) {
+        sense::check_ring(&w, n, &sense.spec, sim, count)?;
+    }
     check_motions(&w, &obstacles, &flow, sim.as_ref(), &origins)?;
     let mut obstacles = obstacles;
     auto_thresholds(&w, &mut obstacles, &flow, sim.as_ref(), &origins)?;

@@ -37,19 +37,28 @@ pub(crate) fn read_robot(w: &Walker, n: &Node, agents: Option<usize>) -> Result<
             Model::ALL.into_iter().find(|m| m.name() == name).unwrap_or_default()
         }
     };
+    // Keys the model does not use are type-checked, then ignored (MODEL.md
+    // section 11): their values are not read.
+    let uses = |key: &str| model_keys(model).contains(&key);
+    for &key in ROBOT_KEYS.iter().filter(|&&k| k != "model" && k != "tracking" && !uses(k)) {
+        if let Some(v) = t.get(key) {
+            type_check(w, v, &t.key(key))?;
+        }
+    }
+    let get = |key: &str| t.get(key).filter(|_| uses(key));
     let positive = |key: &str, default: f64| -> Result<f64, ScenarioError> {
-        t.get(key)
+        get(key)
             .map(|v| w.positive(v, &t.key(key)))
             .transpose()
             .map(|v| v.unwrap_or(default))
     };
     let gain = |key: &str, default: f64| -> Result<f64, ScenarioError> {
-        t.get(key)
+        get(key)
             .map(|v| w.non_negative(v, &t.key(key)))
             .transpose()
             .map(|v| v.unwrap_or(default))
     };
-    let look_ahead = t.get("look_ahead").map(|v| w.positive(v, "robot.look_ahead")).transpose()?;
+    let look_ahead = get("look_ahead").map(|v| w.positive(v, "robot.look_ahead")).transpose()?;
     let tracking = match t.get("tracking") {
         None => Tracking::Heading,
         Some(v) => match w.choice(v, "robot.tracking", &["heading", "look-ahead"])? {
@@ -76,7 +85,7 @@ pub(crate) fn read_robot(w: &Walker, n: &Node, agents: Option<usize>) -> Result<
             }
         },
     };
-    let wheelbase = t.get("wheelbase").map(|v| w.positive(v, "robot.wheelbase")).transpose()?;
+    let wheelbase = get("wheelbase").map(|v| w.positive(v, "robot.wheelbase")).transpose()?;
     if model == Model::DiffDrive && wheelbase.is_none() {
         return Err(w.err(
             t.origin,
@@ -84,14 +93,14 @@ pub(crate) fn read_robot(w: &Walker, n: &Node, agents: Option<usize>) -> Result<
             "missing: a \"diff-drive\" needs its wheelbase `wheelbase = L > 0` (the distance between its wheels)",
         ));
     }
-    let feedforward = match t.get("feedforward") {
+    let feedforward = match get("feedforward") {
         None => Feedforward::None,
         Some(v) => match w.choice(v, "robot.feedforward", &["none", "flow"])? {
             "none" => Feedforward::None,
             _ => Feedforward::Flow,
         },
     };
-    let start_velocity = match t.get("start_velocity") {
+    let start_velocity = match get("start_velocity") {
         None => StartVelocity::Command,
         Some(v) => match w.choice(v, "robot.start_velocity", &["command", "zero"])? {
             "command" => StartVelocity::Command,
@@ -109,10 +118,57 @@ pub(crate) fn read_robot(w: &Walker, n: &Node, agents: Option<usize>) -> Result<
         k_heading: gain("k_heading", d.k_heading)?,
         k_velocity: gain("k_velocity", d.k_velocity)?,
         feedforward,
-        heading: read_heading(w, &t, agents)?,
+        heading: if uses("heading") {
+            read_heading(w, &t, agents)?
+        } else {
+            StartHeading::Command
+        },
         start_velocity,
         speed_scale: d.speed_scale,
     })
+}
+
+/// The keys of `[robot]` that `model` uses (besides `model` and
+/// `tracking`).
+fn model_keys(model: Model) -> &'static [&'static str] {
+    match model {
+        Model::Point => &[],
+        Model::Unicycle => &["look_ahead", "max_speed", "max_turn_rate", "k_heading", "feedforward", "heading"],
+        Model::DiffDrive => &[
+            "look_ahead",
+            "max_speed",
+            "max_turn_rate",
+            "wheelbase",
+            "wheel_speed",
+            "k_heading",
+            "feedforward",
+            "heading",
+        ],
+        Model::DoubleIntegrator => &["max_speed", "max_accel", "k_velocity", "start_velocity"],
+    }
+}
+
+/// A key the model does not use, checked for its type alone: a number,
+/// a string, or (`heading`) a string, a number or a list of numbers.
+fn type_check(w: &Walker, v: &Node, key: &str) -> Result<(), ScenarioError> {
+    let numeric = |v: &Node| matches!(v.value, Value::Int(_) | Value::Float(_));
+    let (ok, expected) = match key {
+        "robot.feedforward" | "robot.start_velocity" => (matches!(v.value, Value::Str(_)), "a string"),
+        "robot.heading" => (
+            match &v.value {
+                Value::Str(_) | Value::Int(_) | Value::Float(_) => true,
+                Value::Array(items) => items.iter().all(numeric),
+                _ => false,
+            },
+            "\"command\", a number (radians) or a list of numbers",
+        ),
+        _ => (numeric(v), "a number"),
+    };
+    if ok {
+        Ok(())
+    } else {
+        Err(w.err(&v.origin, key, format!("expected {expected}, got {}", v.value.type_name())))
+    }
 }
 
 /// `heading = "command" | radians | [radians per agent]`.

@@ -46,7 +46,9 @@ pub(crate) fn read_sense(w: &Walker, n: &Node, sim: Option<&SimSpec>) -> Result<
         let ratio = delay / sim.dt;
         let k = ratio.round();
         let origin = t.get("delay").map_or(t.origin, |v| &v.origin);
-        if !((ratio - k).abs() < 1e-9) || k < 1.0 {
+        // Within 1e-9 of a whole number of steps, zero included (then no
+        // delay: MODEL.md section 12 rounds it to k = 0).
+        if !((ratio - k).abs() < 1e-9) {
             return Err(w.err(
                 origin,
                 "sense.delay",
@@ -79,4 +81,33 @@ pub(crate) fn read_sense(w: &Walker, n: &Node, sim: Option<&SimSpec>) -> Result<
             actuation_noise: get("actuation_noise")?,
         },
     })
+}
+
+/// The most memory the delayed positions may take: as much as the most
+/// agents a scenario may have (about 100 bytes each).
+pub(crate) const MAX_RING_BYTES: f64 = super::MAX_AGENTS as f64 * 100.0;
+
+/// Refuses a delay whose positions would not fit in memory: a run keeps
+/// `min(k, steps)` past positions of each agent (16 bytes each), before
+/// anything is allocated.
+pub(crate) fn check_ring(w: &Walker, n: &Node, spec: &SenseSpec, sim: &SimSpec, agents: usize) -> Result<(), ScenarioError> {
+    let steps = swarmflow::sim::step_count(sim.duration, sim.dt);
+    let kept = (spec.delay_steps as f64).min(steps);
+    let bytes = kept * agents as f64 * 16.0;
+    if bytes <= MAX_RING_BYTES {
+        return Ok(());
+    }
+    let t = w.table(n, "sense")?;
+    let origin = t.get("delay").map_or(t.origin, |v| &v.origin);
+    Err(w.err(
+        origin,
+        "sense.delay",
+        format!(
+            "{} steps of delay keep {} past positions of each of {agents} agents: {:.1} GB, more than the {:.0} GB allowed",
+            spec.delay_steps,
+            kept,
+            bytes / 1e9,
+            MAX_RING_BYTES / 1e9
+        ),
+    ))
 }

@@ -189,9 +189,24 @@ impl<F: FlowField + ?Sized> Simulation<F> {
     /// The error of agent `i` whose rate (or position) is not finite.
     pub(super) fn non_finite(&self, i: usize, step: u64, t: f64, stage: usize) -> SimError {
         let z = Complex64::new(self.state.x[i], self.state.y[i]);
-        let at_singularity = self.world.sinks.iter().any(|s| (z - s.at).norm() < 1e-6 * (1.0 + s.at.norm()))
-            || self.world.obstacles.iter().any(|o| (z - o.center_at(t)).norm() < 1e-6 * o.radius);
-        let cause = if !(z.re.is_finite() && z.im.is_finite() && at_singularity) {
+        let singular = |z: Complex64| {
+            z.re.is_finite()
+                && z.im.is_finite()
+                && (self.world.sinks.iter().any(|s| (z - s.at).norm() < 1e-6 * (1.0 + s.at.norm()))
+                    || self.world.obstacles.iter().any(|o| (z - o.center_at(t)).norm() < 1e-6 * o.radius))
+        };
+        // A robot that tracks a point ahead of it is commanded there.
+        let (mut rx, mut ry) = (Vec::new(), Vec::new());
+        let ahead = (self.dynamics.moves_reference() && self.dynamics.reference(&self.state, &mut rx, &mut ry))
+            .then(|| Complex64::new(rx[i], ry[i]))
+            .filter(|&p| singular(p) && !singular(z));
+        let cause = if ahead.is_some() {
+            if step == 0 {
+                "the point the robot tracks ahead of it starts at a singularity of the flow (a sink or an obstacle centre, where the velocity is infinite); move its start, or change robot.heading or robot.look_ahead"
+            } else {
+                "the point the robot tracks ahead of it reached a singularity of the flow (a sink or an obstacle centre, where the velocity is infinite); change robot.look_ahead, or give the sink a capture radius"
+            }
+        } else if !singular(z) {
             "the state blew up: dt is probably too large for the stiffest term (repellent strength / width, attraction, or the flow near a sink); try a smaller sim.dt"
         } else if step == 0 {
             "the agent starts at a singularity of the flow (a sink or an obstacle centre, where the velocity is infinite); move its start"

@@ -275,11 +275,19 @@ impl Ziggurat {
 }
 
 /// The delayed positions: the reference points of the last `k` states,
-/// slot `n mod k` holding state `n` (written when step `n` is taken), all
-/// slots the start's until then.
+/// slot `n mod k` holding state `n` (written when step `n` is taken), the
+/// start's seen until then. The slots are made as the states come, so a
+/// run shorter than its delay keeps only the states it takes, and the
+/// start's positions are kept only until the ring is full (at most `k`
+/// positions per agent at any time).
 #[derive(Debug, Clone, Default)]
 pub struct DelayRing {
     k: usize,
+    /// The start's positions, seen while `n < k` (none once every slot
+    /// holds a state).
+    start: Option<(Vec<f64>, Vec<f64>)>,
+    /// State `m` in slot `m mod k` (fewer than `k` slots until `k` states
+    /// are kept).
     x: Vec<Vec<f64>>,
     y: Vec<Vec<f64>>,
     /// Changed by every write, to a number no ring had before: the same
@@ -294,21 +302,16 @@ fn fresh_version() -> u64 {
 }
 
 impl DelayRing {
-    /// A ring of `k` states of the positions `(x, y)` (the start's).
+    /// A ring of `k` states, the start's positions `(x, y)` seen until
+    /// state `0` is `k` states old.
     pub fn new(k: u64, x: &[f64], y: &[f64]) -> Self {
-        let k = k as usize;
         DelayRing {
-            k,
-            x: vec![x.to_vec(); k],
-            y: vec![y.to_vec(); k],
+            k: k as usize,
+            start: Some((x.to_vec(), y.to_vec())),
+            x: Vec::new(),
+            y: Vec::new(),
             version: fresh_version(),
         }
-    }
-
-    /// Its version: unchanged while no position it keeps changes (so that
-    /// what is built from the positions seen at one step can be kept).
-    pub fn version(&self) -> u64 {
-        self.version
     }
 
     /// How many states it keeps.
@@ -321,28 +324,74 @@ impl DelayRing {
         self.k == 0
     }
 
+    /// Its version: unchanged while no position it keeps changes (so that
+    /// what is built from the positions seen at one step can be kept).
+    pub fn version(&self) -> u64 {
+        self.version
+    }
+
     /// The positions seen at step `n`: those of state `n - k` (the start's
     /// while `n < k`).
     pub fn seen(&self, n: u64) -> (&[f64], &[f64]) {
-        let s = (n % self.k as u64) as usize;
-        (&self.x[s], &self.y[s])
+        let s = (n % self.k.max(1) as u64) as usize;
+        match &self.start {
+            Some((x, y)) if n < self.k as u64 || s >= self.x.len() => (x, y),
+            _ => (&self.x[s], &self.y[s]),
+        }
     }
 
-    /// Keeps state `n`'s positions (once it has been seen at step `n`).
+    /// Keeps state `n`'s positions (once it has been seen at step `n`;
+    /// states are kept in order).
     pub fn keep(&mut self, n: u64, x: &[f64], y: &[f64]) {
+        if self.k == 0 {
+            return;
+        }
         let s = (n % self.k as u64) as usize;
-        self.x[s].copy_from_slice(x);
-        self.y[s].copy_from_slice(y);
+        if s < self.x.len() {
+            self.x[s].copy_from_slice(x);
+            self.y[s].copy_from_slice(y);
+        } else {
+            // A new slot; the last one takes the start's space, no longer
+            // seen once every slot holds a state.
+            while self.x.len() <= s {
+                let last = self.x.len() + 1 == self.k;
+                let (mut sx, mut sy) = match (last, self.start.take()) {
+                    (true, Some(start)) => start,
+                    (_, start) => {
+                        let fresh = start
+                            .as_ref()
+                            .map_or_else(|| (x.to_vec(), y.to_vec()), |(a, b)| (a.clone(), b.clone()));
+                        self.start = start;
+                        fresh
+                    }
+                };
+                if self.x.len() == s {
+                    sx.copy_from_slice(x);
+                    sy.copy_from_slice(y);
+                }
+                self.x.push(sx);
+                self.y.push(sy);
+            }
+        }
         self.version = fresh_version();
     }
 
     /// Room for one more agent, seen at `(x, y)` in every kept state.
     pub fn push(&mut self, x: f64, y: f64) {
-        for s in 0..self.k {
+        if let Some((sx, sy)) = &mut self.start {
+            sx.push(x);
+            sy.push(y);
+        }
+        for s in 0..self.x.len() {
             self.x[s].push(x);
             self.y[s].push(y);
         }
         self.version = fresh_version();
+    }
+
+    /// How many positions per agent it holds now (at most `k`).
+    pub fn held(&self) -> usize {
+        self.x.len() + usize::from(self.start.is_some())
     }
 }
 
@@ -444,6 +493,41 @@ mod tests {
             assert_eq!(seen, want, "step {n}");
             ring.keep(n, &[n as f64], &[0.0]);
         }
+    }
+
+    /// The ring holds the states it has taken, never more than `k`
+    /// positions per agent (the start's given up once full), and a delay
+    /// far longer than the run keeps only the states taken.
+    #[test]
+    fn the_ring_holds_at_most_k_states() {
+        for k in [1u64, 2, 3, 7] {
+            let mut ring = DelayRing::new(k, &[0.0, 0.0], &[0.0, 0.0]);
+            let mut agents = 2;
+            for n in 0..20u64 {
+                let seen = ring.seen(n).0[1];
+                let want = n.checked_sub(k).map_or(0.0, |m| m as f64);
+                assert_eq!(seen, want, "k {k}, step {n}");
+                let mut x = vec![-1.0, n as f64, 5.0];
+                x.truncate(agents);
+                ring.keep(n, &x, &vec![0.0; agents]);
+                assert!(ring.held() <= k as usize, "k {k}, step {n}: {} held", ring.held());
+                if n == 5 {
+                    // An agent added: seen where it is added until then.
+                    ring.push(9.0, 9.0);
+                    agents = 3;
+                }
+            }
+            // The added agent: where it was added until its states are k old.
+            let third = |n: u64| ring.seen(n).0[2];
+            assert_eq!(third(19), if k <= 13 { 5.0 } else { 9.0 }, "k {k}");
+            assert_eq!(ring.seen(20).0.len(), 3);
+        }
+        let mut long = DelayRing::new(1_000_000_000, &[0.0], &[0.0]);
+        for n in 0..20u64 {
+            assert_eq!(long.seen(n).0[0], 0.0);
+            long.keep(n, &[n as f64], &[0.0]);
+        }
+        assert_eq!(long.held(), 21);
     }
 
     /// Every write gives the ring a version no ring had (what was built
