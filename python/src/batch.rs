@@ -52,11 +52,12 @@ impl PyBatch {
             .as_slice()
             .map_err(|_| PyValueError::new_err(format!("{what}: not contiguous")))?
             .to_vec();
-        if let Some(k) = flat.iter().position(|v| !v.is_finite()) {
+        if let Some(k) = flat.iter().position(|&v| !crate::in_range(v)) {
             return Err(PyValueError::new_err(format!(
-                "{what}: world {}, robot {}: not finite",
+                "{what}: world {}, robot {}: not finite, or more than {:e} in magnitude",
                 k / (2 * a.max(1)),
-                (k / 2) % a.max(1)
+                (k / 2) % a.max(1),
+                crate::MAX_MAGNITUDE
             )));
         }
         Ok(flat)
@@ -104,10 +105,11 @@ impl PyBatch {
         let s = match scenario.extract::<PyRef<'_, PyScenario>>() {
             Ok(s) => s.scenario.clone(),
             Err(_) => {
-                let path: String = scenario
+                // A str or any os.PathLike.
+                let path: std::path::PathBuf = scenario
                     .extract()
                     .map_err(|_| PyValueError::new_err("scenario: expected a Scenario or a path / built-in name"))?;
-                swarmflow_scenario::load(&path, &[]).map_err(|e| ScenarioError::new_err(e.to_string()))?
+                swarmflow_scenario::load(&path.to_string_lossy(), &[]).map_err(|e| ScenarioError::new_err(e.to_string()))?
             }
         };
         if !(1..=1_000_000).contains(&worlds) {
@@ -209,7 +211,7 @@ impl PyBatch {
                 out.shape()
             )));
         }
-        let slice = out.as_slice_mut().map_err(|_| PyValueError::new_err("out: must be C-contiguous"))?;
+        let slice = c_order(&mut out)?;
         self.batch.positions_into(slice).map_err(run_error)
     }
 
@@ -296,6 +298,7 @@ impl PyBatch {
     fn observe_into(&mut self, py: Python<'_>, mut out: numpy::PyReadwriteArray3<'_, f32>, k: i64, m: i64) -> PyResult<()> {
         let (k, m) = (crate::count(k, "k")?, crate::count(m, "m")?);
         let (w, a) = (self.batch.len(), self.batch.agents());
+        super::check_slots(w * a, k, m)?;
         let width = self.batch.observation_len(k, m);
         if out.shape() != [w, a, width] {
             return Err(PyValueError::new_err(format!(
@@ -303,7 +306,7 @@ impl PyBatch {
                 out.shape()
             )));
         }
-        let slice = out.as_slice_mut().map_err(|_| PyValueError::new_err("out: must be C-contiguous"))?;
+        let slice = c_order(&mut out)?;
         self.detached(py, |b| b.observe_into(k, m, slice)).map_err(run_error)
     }
 
@@ -311,6 +314,7 @@ impl PyBatch {
     #[pyo3(signature = (k=4, m=2))]
     fn observation_size(&self, k: i64, m: i64) -> PyResult<usize> {
         let (k, m) = (crate::count(k, "k")?, crate::count(m, "m")?);
+        super::check_slots(self.batch.len() * self.batch.agents(), k, m)?;
         Ok(self.batch.observation_len(k, m))
     }
 
@@ -322,4 +326,16 @@ impl PyBatch {
             self.batch.agents()
         )
     }
+}
+
+/// The elements of `out` in C order (row-major, contiguous): a Fortran-
+/// ordered or strided array is refused (written as a flat slice, its
+/// values would land in the wrong places).
+fn c_order<'a, T: numpy::Element>(out: &'a mut numpy::PyReadwriteArray3<'_, T>) -> PyResult<&'a mut [T]> {
+    if !out.as_array().is_standard_layout() {
+        return Err(PyValueError::new_err(
+            "out: must be C-contiguous (row-major; e.g. np.zeros(shape) or np.ascontiguousarray)",
+        ));
+    }
+    out.as_slice_mut().map_err(|_| PyValueError::new_err("out: must be C-contiguous"))
 }

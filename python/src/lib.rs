@@ -580,6 +580,15 @@ impl PyField {
     }
 }
 
+/// The largest magnitude of a coordinate or velocity given from Python:
+/// the scenario files' (the model's products must fit in `f64`).
+pub(crate) const MAX_MAGNITUDE: f64 = swarmflow_scenario::MAX_MAGNITUDE;
+
+/// Whether `v` is finite and at most [`MAX_MAGNITUDE`] in magnitude.
+pub(crate) fn in_range(v: f64) -> bool {
+    v.abs() <= MAX_MAGNITUDE
+}
+
 /// A count from Python (`n`, `k`, `m`): a negative one is a `ValueError`
 /// that names the argument, not an `OverflowError`.
 pub(crate) fn count(v: i64, what: &str) -> PyResult<usize> {
@@ -642,9 +651,9 @@ impl PySimulation {
                 x.len()
             )));
         }
-        if let Some(i) = (0..n).find(|&i| !(x[i].is_finite() && y[i].is_finite())) {
+        if let Some(i) = (0..n).find(|&i| !(in_range(x[i]) && in_range(y[i]))) {
             return Err(PyValueError::new_err(format!(
-                "{what}: row {i} is ({}, {}): every value must be finite",
+                "{what}: row {i} is ({}, {}): every value must be finite and at most {MAX_MAGNITUDE:e} in magnitude",
                 x[i], y[i]
             )));
         }
@@ -1183,8 +1192,23 @@ fn paper<'py>(py: Python<'py>, threads: Option<i64>) -> PyResult<Bound<'py, PyAn
 /// uniform flow, sensor range 3, `steps` steps of 0.01.
 #[pyfunction]
 #[pyo3(signature = (agents, connectivity="line-of-sight", method="thresholded", steps=20, seed=1))]
-fn constant_density(agents: usize, connectivity: &str, method: &str, steps: u64, seed: u64) -> String {
-    swarmflow_scenario::synthetic::constant_density(agents, connectivity, method, steps, seed)
+fn constant_density(agents: i64, connectivity: &str, method: &str, steps: i64, seed: i64) -> PyResult<String> {
+    let max = swarmflow_scenario::MAX_AGENTS;
+    if !(1..=max).contains(&agents) {
+        return Err(PyValueError::new_err(format!("agents: {agents}: expected 1 to {max}")));
+    }
+    let steps = u64::try_from(steps)
+        .ok()
+        .filter(|&s| s >= 1 && s as f64 <= swarmflow_scenario::MAX_STEPS)
+        .ok_or_else(|| PyValueError::new_err(format!("steps: {steps}: expected 1 to {:e}", swarmflow_scenario::MAX_STEPS)))?;
+    let seed = u64::try_from(seed).map_err(|_| PyValueError::new_err(format!("seed: {seed}: expected a seed >= 0")))?;
+    Ok(swarmflow_scenario::synthetic::constant_density(
+        agents as usize,
+        connectivity,
+        method,
+        steps,
+        seed,
+    ))
 }
 
 /// A sweep file (`swarmflow sweep`'s): its plan, one run, its rows.

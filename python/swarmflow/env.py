@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 from typing import Any, Optional, Sequence, Union
 
 import numpy as np
@@ -62,11 +63,15 @@ __all__ = ["SwarmflowParallelEnv", "SwarmflowVectorEnv", "parallel_env", "vector
 ACTIONS = ("velocity", "unicycle")
 
 
-def _scenario(scenario: Union[Scenario, str], set: Optional[Sequence[str]]) -> Scenario:
-    if isinstance(scenario, str):
-        return Scenario.load(scenario, set=list(set or []))
-    if set:
-        return scenario.with_set(list(set))
+def _scenario(scenario: Union[Scenario, str, "os.PathLike[str]"], set: Union[None, str, Sequence[str]]) -> Scenario:
+    # One override or a list of them (a string is not split into letters).
+    sets = [set] if isinstance(set, str) else list(set or [])
+    if isinstance(scenario, (str, os.PathLike)):
+        return Scenario.load(os.fspath(scenario), set=sets)
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"scenario: expected a Scenario or a path, got {type(scenario).__name__}")
+    if sets:
+        return scenario.with_set(sets)
     return scenario
 
 
@@ -84,8 +89,12 @@ class _Rules:
         self.flow_dir = np.array([math.cos(angle), math.sin(angle)])
         if max_speed is None:
             max_speed = u[0] if u else 1.0
-        if not (isinstance(max_speed, (int, float)) and math.isfinite(max_speed) and max_speed > 0):
-            raise ValueError(f"max_speed: {max_speed!r}: expected a finite number > 0")
+        if isinstance(max_speed, np.generic):
+            max_speed = max_speed.item()
+        # The action's bounds are float32: a speed past its range would be inf.
+        f32 = float(np.finfo(np.float32).max)
+        if isinstance(max_speed, bool) or not (isinstance(max_speed, (int, float)) and 0 < max_speed <= f32):
+            raise ValueError(f"max_speed: {max_speed!r}: expected a finite number > 0 (at most {f32:.3e}, float32's largest)")
         self.max_speed = float(max_speed)
         self.action = action
 

@@ -248,3 +248,53 @@ def test_an_action_whose_length_overflows_is_capped_not_zeroed():
     np.testing.assert_allclose(u[0], [2.0 / np.sqrt(2.0), 2.0 / np.sqrt(2.0)], rtol=1e-15)
     np.testing.assert_allclose(u[1], [1.2, 1.6], rtol=1e-15)
     np.testing.assert_array_equal(u[2], [0.3, 0.4])
+
+
+# 11. A new user's try of every input (issue 27's review).
+def test_huge_or_odd_arguments_are_value_errors_not_crashes():
+    with pytest.raises(ValueError, match="agents: 1000000000000"):
+        swarmflow.constant_density(10**12)
+    with pytest.raises(ValueError, match="seed: -1"):
+        swarmflow.constant_density(5, seed=-1)
+    assert len(swarmflow.Simulation(swarmflow.Scenario.from_toml(swarmflow.constant_density(5)))) == 5
+    # A key path of thousands of parts: an error, not a stack overflow.
+    with pytest.raises(swarmflow.ScenarioError, match="parts"):
+        swarmflow.Scenario.load("paper/fig10", set=[".".join(["a"] * 80000) + "=1"])
+
+
+def test_batch_observation_slots_are_checked_and_out_arrays_must_be_c_ordered():
+    b = swarmflow.Batch("paper/fig08", 2)
+    with pytest.raises(ValueError, match="slots"):
+        b.observation_size(4, 2**62)
+    with pytest.raises(ValueError, match="slots"):
+        b.observe_into(np.zeros((2, len(b.positions[0]), 16), np.float32), k=4, m=2**62)
+    out = np.asfortranarray(np.zeros((2, b.agents, 2)))
+    with pytest.raises(ValueError, match="C-contiguous"):
+        b.positions_into(out)
+    o = np.asfortranarray(np.zeros((2, b.agents, b.observation_size()), np.float32))
+    with pytest.raises(ValueError, match="C-contiguous"):
+        b.observe_into(o)
+    good = np.zeros((2, b.agents, 2))
+    b.positions_into(good)
+    np.testing.assert_array_equal(good, b.positions)
+    assert len(swarmflow.Batch(pathlib.Path("paper/fig08"), 1)) == 1
+
+
+def test_inputs_beyond_the_models_range_are_refused():
+    sim = swarmflow.Simulation(swarmflow.Scenario.load("paper/fig07"))
+    with pytest.raises(ValueError, match="extra_velocity: row 0"):
+        sim.step(1, extra_velocity=np.full((len(sim), 2), 1.7e308))
+    assert sim.step_index == 0
+    b = swarmflow.Batch("paper/fig08", 1)
+    with pytest.raises(ValueError, match="magnitude"):
+        b.step(1, extra_velocity=np.full((1, b.agents, 2), 1e300))
+
+
+def test_environments_take_one_override_as_a_string_and_numpy_scalars():
+    pytest.importorskip("pettingzoo")
+    from swarmflow.env import parallel_env
+
+    env = parallel_env("paper/fig10", set="sim.seed=3", max_speed=np.float32(2.0))
+    assert env._rules.max_speed == 2.0
+    with pytest.raises(ValueError, match="max_speed"):
+        parallel_env("paper/fig10", max_speed=1e308)

@@ -14,7 +14,8 @@ pub mod tree;
 
 pub use error::ScenarioError;
 pub use scenario::{
-    AgentsSpec, FlowSpec, MAX_AGENTS, MAX_MAGNITUDE, ObstacleSpec, Origins, Scenario, SenseFile, SimSpec, Starts, UniformSpec, short,
+    AgentsSpec, FlowSpec, MAX_AGENTS, MAX_MAGNITUDE, MAX_STEPS, ObstacleSpec, Origins, Scenario, SenseFile, SimSpec, Starts, UniformSpec,
+    short,
 };
 pub use tree::Origin;
 

@@ -295,6 +295,9 @@ fn split_assignment(arg: &str) -> Option<(&str, &str)> {
     None
 }
 
+/// The most parts a `--set` key path may have.
+const MAX_KEY_PARTS: usize = 32;
+
 /// Applies `KEY=VALUE` to the document. Missing tables on the way are
 /// created; array elements must exist.
 pub fn apply_override(doc: &mut Node, arg: &str) -> Result<(), String> {
@@ -307,6 +310,15 @@ pub fn apply_override(doc: &mut Node, arg: &str) -> Result<(), String> {
             "--set {arg}: `{key}` is not a key path (use dots, e.g. swarm.connectivity or obstacles[0].radius)"
         ));
     };
+    // No scenario key is nested deeper; a path of thousands of parts would
+    // make tables as deep (their drop recursing past the stack).
+    if steps.len() > MAX_KEY_PARTS {
+        let shown: String = key.chars().take(40).collect();
+        return Err(format!(
+            "--set {shown}...: a key path of {} parts; no scenario key has more than {MAX_KEY_PARTS}",
+            steps.len()
+        ));
+    }
     let origin = Origin::Set(arg.to_string());
     let new = parse_override_value(value.trim(), &origin);
     let mut cur = doc;
