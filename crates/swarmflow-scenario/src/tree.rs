@@ -393,6 +393,21 @@ fn render(steps: &[Step]) -> String {
 mod tests {
     use super::*;
 
+    /// A key path deeper than any scenario's is refused before any table
+    /// is made (80,000 parts overflowed the stack when dropped).
+    #[test]
+    fn deep_key_paths_are_refused() {
+        let mut doc = Node {
+            value: Value::Table(Vec::new()),
+            origin: Origin::Line(1),
+        };
+        let deep = format!("{}=1", vec!["a"; 80_000].join("."));
+        let e = apply_override(&mut doc, &deep).unwrap_err();
+        assert!(e.contains("80000 parts"), "{e}");
+        assert!(e.len() < 200, "the message repeats the whole key: {} bytes", e.len());
+        assert!(apply_override(&mut doc, &format!("{}=1", vec!["a"; MAX_KEY_PARTS].join("."))).is_ok());
+    }
+
     #[test]
     fn paths_split_both_ways() {
         assert_eq!(split_path("obstacles[1].radius"), split_path("obstacles.1.radius"));
