@@ -99,8 +99,12 @@ fn run(s: &Scenario, field: &Arc<Field>, files: Option<&mut RunFiles>, watch: &m
     let prepared = s.prepare(Some(Arc::clone(field)))?;
     let config = prepared.config;
     let mut sim = prepared.simulation().map_err(|e| Error::Input(format!("{}: {e}", s.source)))?;
+    let agents = prepared.starts.len();
+    // The simulation holds what it needs: the starts (16 bytes an agent)
+    // are not kept through the run.
+    drop(prepared);
     let started = Instant::now();
-    let kept = KeptFrames::new(prepared.starts.len(), config.steps, config.record_every);
+    let kept = KeptFrames::new(agents, config.steps, config.record_every);
     let (trajectory, series) = match files {
         Some(f) => (
             Some(Recorder::new(&mut f.trajectory, config.record_every)),
@@ -110,6 +114,10 @@ fn run(s: &Scenario, field: &Arc<Field>, files: Option<&mut RunFiles>, watch: &m
     };
     let mut observer = Both(Watch { watch, repeated: false }, Both(Both(Maybe(trajectory), Maybe(series)), kept));
     let outcome = sim.run(&mut observer).map_err(|e| Error::Run(format!("{}: {e}", s.source)))?;
+    // What is left to do needs neither the simulation nor the final
+    // positions (the recorders have them): their memory goes first.
+    drop(sim);
+    let swarmflow::sim::Outcome { stop, metrics, .. } = outcome;
     let Both(watched, Both(Both(trajectory, series), kept)) = observer;
     if let Some(r) = trajectory.0 {
         r.finish().map_err(|e| Error::Run(format!("cannot write the trajectory: {e}")))?;
@@ -120,11 +128,11 @@ fn run(s: &Scenario, field: &Arc<Field>, files: Option<&mut RunFiles>, watch: &m
     let wall_seconds = started.elapsed().as_secs_f64();
     let frames_kept = kept.frames;
     let headings_kept = kept.headings;
-    let layer = layer_from(&frames_kept, &headings_kept, &outcome.metrics, outcome.metrics.agents);
+    let layer = layer_from(&frames_kept, &headings_kept, &metrics, metrics.agents);
     Ok(RunResult {
-        interrupted: outcome.stop == StopReason::Interrupted,
+        interrupted: stop == StopReason::Interrupted,
         gave_up_pass: watched.repeated,
-        metrics: outcome.metrics,
+        metrics,
         layer,
         frames_kept,
         headings_kept,

@@ -207,6 +207,25 @@ fn positions_can_be_set_between_steps() {
     assert_eq!(a.positions(), b.positions());
 }
 
+/// A run's outcome is the same however often it is asked for, also after
+/// the agents are moved once it has ended (its final positions are the
+/// state's until then, and kept when they are moved).
+#[test]
+fn the_outcome_keeps_its_final_positions() {
+    let (world, starts) = busy_world(Connectivity::LineOfSight);
+    let mut sim = Simulation::new(world, config(Integrator::Euler, 5), &starts).unwrap();
+    let ran = sim.run(&mut NoObserver).unwrap();
+    assert_eq!((ran.x.as_slice(), ran.y.as_slice()), sim.positions());
+    let again = sim.finish().unwrap();
+    assert_eq!((&again.x, &again.y), (&ran.x, &ran.y));
+    let moved: Vec<f64> = ran.x.iter().map(|x| x + 1.0).collect();
+    sim.set_positions(&moved, &ran.y).unwrap();
+    assert_eq!(sim.positions().0, &moved[..]);
+    let after = sim.finish().unwrap();
+    assert_eq!((&after.x, &after.y), (&ran.x, &ran.y), "moving the agents changed the outcome");
+    assert_eq!(format!("{:?}", after.metrics), format!("{:?}", ran.metrics));
+}
+
 /// A path whose squared steps overflow (or underflow) is still measured:
 /// `path_length_mean` stays finite and right (it was infinite, printed as
 /// null).

@@ -233,8 +233,9 @@ pub fn run(args: &RunArgs) -> Result {
             super::animate::check_folder(a)?;
         }
         let field = Arc::new(super::solve::field_showing_progress(&s, !args.quiet)?);
-        let starts = s.starts_in(&field)?;
-        jump_warning(&s, &field, &starts);
+        // The starts are checked and warned about here, then dropped: the
+        // run makes its own (16 bytes an agent not held twice).
+        jump_warning(&s, &field, &s.starts_in(&field)?);
         gain_warning(&s);
         // An earlier run's `metrics.json` (written last, the mark of a
         // whole run) goes first, so that a failure leaves nothing that

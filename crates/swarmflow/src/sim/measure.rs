@@ -152,7 +152,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             min_agent_distance: finite(events.min_agent_distance),
             arrived: self.recorder.arrival.iter().filter(|a| a.is_some()).count(),
             stuck,
-            collisions: self.recorder.collided_first.iter().filter(|c| c.is_some()).count(),
+            collisions: self.recorder.collided_first.count(),
             agent_agent: self.recorder.pair_count,
             mean_speed: if counted == 0 { 0.0 } else { speed / counted as f64 },
             in_swarm: counted,
@@ -182,8 +182,34 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             x: self.state.x.clone(),
             y: self.state.y.clone(),
         };
-        self.ended = Some(outcome.clone());
+        // Kept without the final positions: they are the state's until
+        // `set_positions` moves the agents, which keeps them first (one
+        // copy less of every position at a run's end).
+        self.ended = Some(Outcome {
+            stop,
+            metrics: outcome.metrics.clone(),
+            x: Vec::new(),
+            y: Vec::new(),
+        });
         outcome
+    }
+
+    /// The outcome of a run that has ended, its final positions whole.
+    pub(super) fn ended_outcome(&self) -> Option<Outcome> {
+        let mut o = self.ended.clone()?;
+        if o.x.len() != self.state.x.len() {
+            (o.x, o.y) = (self.state.x.clone(), self.state.y.clone());
+        }
+        Some(o)
+    }
+
+    /// Keeps the final positions in the ended outcome before the agents
+    /// are moved.
+    pub(super) fn keep_final_positions(&mut self) {
+        let n = self.state.x.len();
+        if let Some(o) = self.ended.as_mut().filter(|o| o.x.len() != n) {
+            (o.x, o.y) = (self.state.x.clone(), self.state.y.clone());
+        }
     }
 
     /// The error of agent `i` whose rate (or position) is not finite.

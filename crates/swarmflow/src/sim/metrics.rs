@@ -153,13 +153,69 @@ impl DisjointSets {
     }
 }
 
+/// Each agent's first body collision, `(step, x, y)`: few agents have
+/// one, so each agent holds only the place of its record (4 bytes, not
+/// the 32 of an `Option` of it).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct FirstCollisions {
+    /// Each agent's record in `records`, or [`FirstCollisions::NONE`].
+    place: Vec<u32>,
+    records: Vec<(u64, f64, f64)>,
+}
+
+impl FirstCollisions {
+    const NONE: u32 = u32::MAX;
+
+    /// `n` agents, none collided.
+    pub fn new(n: usize) -> Self {
+        FirstCollisions {
+            place: vec![Self::NONE; n],
+            records: Vec::new(),
+        }
+    }
+
+    /// Agent `i`'s first collision.
+    pub fn get(&self, i: usize) -> Option<(u64, f64, f64)> {
+        let p = self.place[i];
+        (p != Self::NONE).then(|| self.records[p as usize])
+    }
+
+    /// Records `(step, x, y)` as agent `i`'s first collision unless it has
+    /// one; whether it is its first.
+    pub fn first(&mut self, i: usize, record: (u64, f64, f64)) -> bool {
+        if self.place[i] != Self::NONE {
+            return false;
+        }
+        // Fewer agents than u32::MAX (NO_PARTNER bounds them), so every
+        // place fits.
+        self.place[i] = self.records.len() as u32;
+        self.records.push(record);
+        true
+    }
+
+    /// How many agents have collided.
+    pub fn count(&self) -> usize {
+        self.records.len()
+    }
+
+    /// Whether each agent has collided.
+    pub fn collided(&self) -> impl Iterator<Item = bool> + '_ {
+        self.place.iter().map(|&p| p != Self::NONE)
+    }
+
+    /// One more agent, not collided.
+    pub fn add_agent(&mut self) {
+        self.place.push(Self::NONE);
+    }
+}
+
 /// What a run has seen so far, state by state: everything its metrics are
 /// made from (MODEL.md sections 7 and 9). The simulation feeds it at each
 /// state; [`Recorder::metrics`] turns it into [`Metrics`] at any point.
 #[derive(Debug, Clone)]
 pub(crate) struct Recorder {
     /// `(step, x, y)` of each agent's first body collision.
-    pub collided_first: Vec<Option<(u64, f64, f64)>>,
+    pub collided_first: FirstCollisions,
     /// Pairs that came closer than twice the agent radius: the partners
     /// `j > i` of each agent `i`, sorted (empty until the first pair).
     pub pairs: Vec<Vec<u32>>,
@@ -187,7 +243,7 @@ pub(crate) struct Recorder {
 impl Recorder {
     pub fn new(n: usize) -> Self {
         Recorder {
-            collided_first: vec![None; n],
+            collided_first: FirstCollisions::new(n),
             pairs: Vec::new(),
             pair_count: 0,
             min_clearance: f64::INFINITY,
@@ -230,7 +286,7 @@ impl Recorder {
 
     /// Makes room for one more agent, with nothing recorded.
     pub fn add_agent(&mut self) {
-        self.collided_first.push(None);
+        self.collided_first.add_agent();
         if !self.pairs.is_empty() {
             self.pairs.push(Vec::new());
         }
@@ -299,10 +355,10 @@ impl Recorder {
     ) -> Metrics {
         let n = self.arrival.len();
         let last_step = self.last_step;
-        let agents_collided: Vec<usize> = (0..n).filter(|&i| self.collided_first[i].is_some()).collect();
+        let agents_collided: Vec<usize> = (0..n).filter(|&i| self.collided_first.get(i).is_some()).collect();
         let first_collisions = agents_collided
             .iter()
-            .filter_map(|&i| self.collided_first[i].map(|(s, x, y)| (i, s, x, y)))
+            .filter_map(|&i| self.collided_first.get(i).map(|(s, x, y)| (i, s, x, y)))
             .collect();
         let arrived_times: Vec<f64> = self.arrival.iter().flatten().map(|&s| s as f64 * dt).collect();
         let w = stuck_window;

@@ -56,7 +56,9 @@ pub struct Simulation<F: FlowField + ?Sized = Field> {
     /// The control input: an extra velocity per agent.
     pub(super) extra: Option<(Vec<f64>, Vec<f64>)>,
     pub(super) recorder: Recorder,
-    /// Set once the run has ended (its last state evaluated and recorded).
+    /// Set once the run has ended (its last state evaluated and recorded);
+    /// its positions are the state's until the agents are moved
+    /// ([`Simulation::finish`] gives them whole).
     pub(super) ended: Option<Outcome>,
     /// Set when a step failed: the state is not usable any more.
     pub(super) failed: Option<SimError>,
@@ -348,7 +350,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
 
     /// Whether each agent has been inside a body at some state so far.
     pub fn collided(&self) -> Vec<bool> {
-        self.recorder.collided_first.iter().map(Option::is_some).collect()
+        self.recorder.collided_first.collided().collect()
     }
 
     /// The random stream of the run (keyed by seed, agent and step).
@@ -361,6 +363,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
     pub fn set_positions(&mut self, x: &[f64], y: &[f64]) -> Result<(), SimError> {
         self.check_lengths("positions", x.len(), y.len())?;
         check_finite_input("position", x, y)?;
+        self.keep_final_positions();
         self.state.x.copy_from_slice(x);
         self.state.y.copy_from_slice(y);
         // The last move's contacts were of the old positions.

@@ -244,8 +244,8 @@ impl<F: FlowField + ?Sized> Simulation<F> {
     /// (events, the velocity at it), and returns the outcome (complete
     /// when every step was taken). Called again, the same outcome.
     pub fn finish(&mut self) -> Result<Outcome, SimError> {
-        if let Some(o) = &self.ended {
-            return Ok(o.clone());
+        if let Some(o) = self.ended_outcome() {
+            return Ok(o);
         }
         if let Some(e) = &self.failed {
             return Err(e.clone());
@@ -569,8 +569,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             for &i in &ev.inside {
                 let i = i as usize;
                 inside.push(i);
-                if rec.collided_first[i].is_none() {
-                    rec.collided_first[i] = Some((step, x[i], y[i]));
+                if rec.collided_first.first(i, (step, x[i], y[i])) {
                     first_collisions.push(i);
                 }
             }
@@ -589,8 +588,7 @@ impl<F: FlowField + ?Sized> Simulation<F> {
             if !inside.contains(&i) {
                 inside.push(i);
             }
-            if rec.collided_first[i].is_none() {
-                rec.collided_first[i] = Some((step, x[i], y[i]));
+            if rec.collided_first.first(i, (step, x[i], y[i])) {
                 first_collisions.push(i);
             }
         }
