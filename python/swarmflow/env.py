@@ -63,6 +63,30 @@ __all__ = ["SwarmflowParallelEnv", "SwarmflowVectorEnv", "parallel_env", "vector
 ACTIONS = ("velocity", "unicycle")
 
 
+def _whole(name: str, value: Any, least: int) -> int:
+    """A whole number argument (int or NumPy integer, not bool), at least
+    ``least``: a ValueError that names it otherwise (1.5 is not truncated)."""
+    if isinstance(value, np.integer):
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, int) or value < least:
+        raise ValueError(f"{name}: {value!r}: expected an integer >= {least}")
+    return value
+
+
+def _penalty(value: Any) -> float:
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"collision_penalty: {value!r}: expected a finite number")
+    return float(value)
+
+
+def _seed(seed: Any) -> Optional[int]:
+    if seed is None:
+        return None
+    return _whole("seed", seed, 0)
+
+
 def _scenario(scenario: Union[Scenario, str, "os.PathLike[str]"], set: Union[None, str, Sequence[str]]) -> Scenario:
     # One override or a list of them (a string is not split into letters).
     sets = [set] if isinstance(set, str) else list(set or [])
@@ -155,10 +179,9 @@ class SwarmflowParallelEnv(ParallelEnv):
         action: str = "velocity",
     ) -> None:
         scenario = _scenario(scenario, set)
-        if k_neighbors < 0 or k_obstacles < 0:
-            raise ValueError("k_neighbors and k_obstacles must be >= 0")
-        if steps_per_action < 1:
-            raise ValueError("steps_per_action must be >= 1")
+        k_neighbors, k_obstacles = _whole("k_neighbors", k_neighbors, 0), _whole("k_obstacles", k_obstacles, 0)
+        steps_per_action = _whole("steps_per_action", steps_per_action, 1)
+        collision_penalty = _penalty(collision_penalty)
         self._base = scenario
         self._scenario = scenario
         self._rules = _Rules(scenario, max_speed, action)
@@ -200,8 +223,9 @@ class SwarmflowParallelEnv(ParallelEnv):
         return self._sim
 
     def reset(self, seed: Optional[int] = None, options: Optional[dict] = None):
+        seed = _seed(seed)
         if seed is not None:
-            self._scenario = self._base.with_set([f"sim.seed={int(seed)}"])
+            self._scenario = self._base.with_set([f"sim.seed={seed}"])
         self._sim = Simulation(self._scenario, threads=self.threads)
         self.agents = self.possible_agents[:]
         obs = self._observations()
@@ -298,12 +322,10 @@ class SwarmflowVectorEnv:
         action: str = "velocity",
     ) -> None:
         scenario = _scenario(scenario, set)
-        if not isinstance(num_envs, int) or num_envs < 1:
-            raise ValueError(f"num_envs: {num_envs!r}: expected an integer >= 1")
-        if k_neighbors < 0 or k_obstacles < 0:
-            raise ValueError("k_neighbors and k_obstacles must be >= 0")
-        if steps_per_action < 1:
-            raise ValueError("steps_per_action must be >= 1")
+        num_envs = _whole("num_envs", num_envs, 1)
+        k_neighbors, k_obstacles = _whole("k_neighbors", k_neighbors, 0), _whole("k_obstacles", k_obstacles, 0)
+        steps_per_action = _whole("steps_per_action", steps_per_action, 1)
+        collision_penalty = _penalty(collision_penalty)
         self._rules = _Rules(scenario, max_speed, action)
         self.scenario = scenario
         self.num_envs = num_envs
@@ -340,6 +362,7 @@ class SwarmflowVectorEnv:
         self._terminated = np.zeros((num_envs, self.num_agents), dtype=bool)
         self._truncated = np.zeros((num_envs, self.num_agents), dtype=bool)
         self._pos = np.zeros((num_envs, self.num_agents, 2))
+        self._started = False
 
     @property
     def batch(self) -> Batch:
@@ -351,14 +374,18 @@ class SwarmflowVectorEnv:
         return self._obs.copy()
 
     def reset(self, seed: Optional[int] = None, options: Optional[dict] = None):
-        seeds = [int(seed) + w for w in range(self.num_envs)] if seed is not None else None
+        seed = _seed(seed)
+        seeds = [seed + w for w in range(self.num_envs)] if seed is not None else None
         self._batch.reset(None, seeds)
+        self._started = True
         self._done[:] = False
         self._terminated[:] = False
         self._truncated[:] = False
         return self._observe(), {}
 
     def step(self, actions):
+        if not self._started:
+            raise RuntimeError("call reset() first")
         b = self._batch
         act = np.asarray(actions, dtype=np.float64)
         if act.shape != (self.num_envs, self.num_agents, 2):

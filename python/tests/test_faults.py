@@ -298,3 +298,31 @@ def test_environments_take_one_override_as_a_string_and_numpy_scalars():
     assert env._rules.max_speed == 2.0
     with pytest.raises(ValueError, match="max_speed"):
         parallel_env("paper/fig10", max_speed=1e308)
+
+
+def test_environment_arguments_are_whole_numbers_and_finite():
+    pytest.importorskip("pettingzoo")
+    from swarmflow.env import parallel_env, vector_env
+
+    for kwargs, name in [
+        ({"k_neighbors": 1.5}, "k_neighbors"),
+        ({"k_obstacles": "2"}, "k_obstacles"),
+        ({"steps_per_action": 1.5}, "steps_per_action"),
+        ({"collision_penalty": float("nan")}, "collision_penalty"),
+    ]:
+        with pytest.raises(ValueError, match=name):
+            parallel_env("paper/fig08", **kwargs)
+        with pytest.raises(ValueError, match=name):
+            vector_env("paper/fig08", 2, **kwargs)
+    env = parallel_env("paper/fig08", k_neighbors=np.int64(2))
+    assert env.k_neighbors == 2
+    with pytest.raises(ValueError, match="seed: 1.7"):
+        env.reset(seed=1.7)
+    v = vector_env("paper/fig08", np.int64(2))
+    with pytest.raises(RuntimeError, match="reset"):
+        v.step(np.zeros((2, v.num_agents, 2)))
+    with pytest.raises(ValueError, match="seed"):
+        v.reset(seed="3")
+    obs, _ = v.reset(seed=np.int64(3))
+    assert obs.shape == (2, v.num_agents, v.observation_size)
+    v.step(np.zeros((2, v.num_agents, 2)))
