@@ -2063,8 +2063,7 @@ fn unstable_gains_are_warned_about_and_unwritable_animations_refused() {
     };
     for (k, warned) in [(1e9, true), (5.0, false)] {
         let p = write(tmp.path(), "g.toml", &text(k));
-        let out = tmp.path().join(format!("o{k}"));
-        let o = run(&["run", p.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"]);
+        let (_t, _, o) = run_dir(p.to_str().unwrap(), &[]);
         assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
         assert_eq!(
             stderr(&o).contains("warning: ") && stderr(&o).contains("robot.k_velocity * sim.dt"),
@@ -2074,16 +2073,7 @@ fn unstable_gains_are_warned_about_and_unwritable_animations_refused() {
         );
     }
     let p = write(tmp.path(), "g.toml", &text(5.0));
-    let out = tmp.path().join("anim");
-    let o = run(&[
-        "run",
-        p.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "-q",
-        "--animate",
-        "/proc/no/such.gif",
-    ]);
+    let (_t, out, o) = run_dir(p.to_str().unwrap(), &["--animate", "/proc/no/such.gif"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).starts_with("error: --animate /proc/no/such.gif"), "{}", stderr(&o));
     assert!(!out.exists(), "a refused run left its folder");

@@ -53,6 +53,20 @@ fn laws(connectivity: Connectivity, view: View, range: f64) -> SwarmLaws {
     }
 }
 
+/// An all-to-all swarm in a uniform flow from `starts`, seeing the others
+/// `k` steps late.
+fn delayed_swarm(starts: &[Complex64], k: u64, integrator: Integrator, steps: u64) -> Simulation {
+    let world = World::of_field(Arc::new(uniform(vec![]))).with_swarm(Some(laws(Connectivity::All, View::All, f64::INFINITY)));
+    let spec = SenseSpec {
+        delay_steps: k,
+        ..SenseSpec::default()
+    };
+    Simulation::new(world, config(integrator, steps), starts)
+        .unwrap()
+        .with_sensing(spec)
+        .unwrap()
+}
+
 /// Three agents, all-to-all, a uniform flow, a delay of 3 steps: each step
 /// by the recursion of MODEL.md section 12 written out here,
 /// `x_i(n+1) = x_i(n) + dt (U + sum_j g(x_i(n) - x_j(n - 3)))`, with
@@ -65,15 +79,7 @@ fn a_delayed_swarm_follows_its_recursion() {
     let starts = [c(0.0, 0.0), c(0.9, 0.3), c(-0.4, 0.8)];
     let k = 3usize;
     let steps = 200;
-    let world = World::of_field(Arc::new(uniform(vec![]))).with_swarm(Some(laws(Connectivity::All, View::All, f64::INFINITY)));
-    let spec = SenseSpec {
-        delay_steps: k as u64,
-        ..SenseSpec::default()
-    };
-    let mut sim = Simulation::new(world, config(Integrator::Euler, steps), &starts)
-        .unwrap()
-        .with_sensing(spec)
-        .unwrap();
+    let mut sim = delayed_swarm(&starts, k as u64, Integrator::Euler, steps);
     sim.run(&mut NoObserver).unwrap();
     let mut history: Vec<Vec<Complex64>> = vec![starts.to_vec()];
     for n in 0..steps as usize {
@@ -119,15 +125,7 @@ fn a_delay_longer_than_the_run_sees_the_start() {
     let starts = [c(0.0, 0.0), c(0.9, 0.3), c(-0.4, 0.8)];
     let steps = 30;
     let end = |k: u64| {
-        let world = World::of_field(Arc::new(uniform(vec![]))).with_swarm(Some(laws(Connectivity::All, View::All, f64::INFINITY)));
-        let spec = SenseSpec {
-            delay_steps: k,
-            ..SenseSpec::default()
-        };
-        let mut sim = Simulation::new(world, config(Integrator::Rk4, steps), &starts)
-            .unwrap()
-            .with_sensing(spec)
-            .unwrap();
+        let mut sim = delayed_swarm(&starts, k, Integrator::Rk4, steps);
         sim.run(&mut NoObserver).unwrap();
         let (x, y) = sim.positions();
         (x.to_vec(), y.to_vec())

@@ -351,26 +351,20 @@ impl DelayRing {
             self.x[s].copy_from_slice(x);
             self.y[s].copy_from_slice(y);
         } else {
-            // A new slot; the last one takes the start's space, no longer
-            // seen once every slot holds a state.
-            while self.x.len() <= s {
-                let last = self.x.len() + 1 == self.k;
-                let (mut sx, mut sy) = match (last, self.start.take()) {
-                    (true, Some(start)) => start,
-                    (_, start) => {
-                        let fresh = start
-                            .as_ref()
-                            .map_or_else(|| (x.to_vec(), y.to_vec()), |(a, b)| (a.clone(), b.clone()));
-                        self.start = start;
-                        fresh
-                    }
-                };
-                if self.x.len() == s {
-                    sx.copy_from_slice(x);
-                    sy.copy_from_slice(y);
-                }
+            // States come in order: this is the next slot. The last one
+            // takes the start's space, not seen once every slot holds a
+            // state.
+            debug_assert_eq!(s, self.x.len(), "states kept out of order");
+            if s + 1 == self.k
+                && let Some((mut sx, mut sy)) = self.start.take()
+            {
+                sx.copy_from_slice(x);
+                sy.copy_from_slice(y);
                 self.x.push(sx);
                 self.y.push(sy);
+            } else {
+                self.x.push(x.to_vec());
+                self.y.push(y.to_vec());
             }
         }
         self.version = fresh_version();
